@@ -1,0 +1,421 @@
+//! The spanned syntax tree of an instruction: pest pairs → AST, one
+//! `from_pair` per rule. Words are still words here; the checker resolves them.
+
+use super::grammar::Rule;
+use crate::scene::Attribute;
+use pest::iterators::Pair;
+
+/// A byte range of the instruction text.
+pub type Span = (usize, usize);
+
+fn span(p: &Pair<'_, Rule>) -> Span {
+    (p.as_span().start(), p.as_span().end())
+}
+
+/// A word and where it is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Word<'a> {
+    /// the text as written
+    pub text: &'a str,
+    /// where
+    pub span: Span,
+}
+
+impl<'a> Word<'a> {
+    fn from_pair(p: Pair<'a, Rule>) -> Word<'a> {
+        Word {
+            text: p.as_str(),
+            span: span(&p),
+        }
+    }
+}
+
+/// A whole instruction.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Sentence<'a> {
+    /// a question, with its optional introduction ("There is a red ball;")
+    Question {
+        /// the introduced noun phrase, that `it` refers to
+        intro: Option<Np<'a>>,
+        /// the question
+        body: Question<'a>,
+    },
+    /// goals that must all hold
+    Goals(Vec<Goal<'a>>),
+}
+
+/// A relation goal: `subject` stands in `relation` to `anchor`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Goal<'a> {
+    /// what must move
+    pub subject: Np<'a>,
+    /// the relation
+    pub relation: RelPhrase<'a>,
+    /// what it is relative to
+    pub anchor: Anchor<'a>,
+}
+
+/// The question forms.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Question<'a> {
+    /// is there such an object
+    Exist(Np<'a>),
+    /// how many; the optional trailing predicate restricts the noun phrase
+    Count(Np<'a>, Option<PostMod<'a>>),
+    /// what value of an attribute
+    Query(Attribute, Anchor<'a>),
+    /// whether two objects share an attribute
+    CompareAttr(Attribute, Anchor<'a>, Anchor<'a>),
+    /// comparing two counts
+    CompareCount(CountCmp, Np<'a>, Np<'a>),
+    /// whether a relation holds
+    Relation(Goal<'a>),
+}
+
+/// A count comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CountCmp {
+    /// the same number
+    Equal,
+    /// more
+    Greater,
+    /// fewer
+    Less,
+}
+
+/// What a relation or comparison is anchored on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Anchor<'a> {
+    /// `it`/`its`: the introduced object
+    It(Span),
+    /// "the …"
+    The(Box<Np<'a>>),
+}
+
+/// A noun phrase.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Np<'a> {
+    /// where
+    pub span: Span,
+    /// adjectives and noun, in order
+    pub words: Vec<Word<'a>>,
+    /// "other"/"another"/"anything else" was said
+    pub other: bool,
+    /// "anything else"
+    pub anything: bool,
+    /// the restriction after the words
+    pub post: Option<Box<PostMod<'a>>>,
+}
+
+/// A restriction after a noun phrase's words.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PostMod<'a> {
+    /// "left of the cube"
+    Relation(RelPhrase<'a>, Anchor<'a>),
+    /// "both left of the cube and behind the sphere"
+    Both(RelPhrase<'a>, Anchor<'a>, RelPhrase<'a>, Anchor<'a>),
+    /// "the same size as the cube"
+    Same(Attribute, Anchor<'a>),
+    /// "either red cubes or spheres"
+    Either(Np<'a>, Np<'a>),
+}
+
+/// A relation phrase; `word` is its head word.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RelPhrase<'a> {
+    /// the head word ("left", "front")
+    pub word: Word<'a>,
+}
+
+fn attribute(p: &Pair<'_, Rule>) -> Attribute {
+    let inner = p
+        .clone()
+        .into_inner()
+        .next()
+        .expect("grammar: attribute_name");
+    match inner.as_rule() {
+        Rule::k_size => Attribute::Size,
+        Rule::k_color => Attribute::Color,
+        Rule::k_material => Attribute::Material,
+        Rule::k_shape => Attribute::Shape,
+        r => unreachable!("grammar: {r:?} as attribute"),
+    }
+}
+
+/// Drop keyword tokens, keep structure.
+fn structural<'a>(p: Pair<'a, Rule>) -> impl Iterator<Item = Pair<'a, Rule>> {
+    p.into_inner().filter(|q| !is_keyword(q.as_rule()))
+}
+
+fn is_keyword(r: Rule) -> bool {
+    format!("{r:?}").starts_with("k_")
+}
+
+impl<'a> Sentence<'a> {
+    /// From an `instruction` pair.
+    pub(crate) fn from_pair(p: Pair<'a, Rule>) -> Sentence<'a> {
+        let sentence = p.into_inner().next().expect("grammar: sentence");
+        let first = sentence
+            .into_inner()
+            .next()
+            .expect("grammar: question or goals");
+        match first.as_rule() {
+            Rule::question => {
+                let mut intro = None;
+                let mut body = None;
+                for q in first.into_inner() {
+                    match q.as_rule() {
+                        Rule::intro => {
+                            intro = Some(Np::from_pair(structural(q).next().expect("grammar: np")))
+                        }
+                        Rule::separator => {}
+                        Rule::question_body => {
+                            body =
+                                Some(Question::from_pair(q.into_inner().next().expect("grammar")))
+                        }
+                        r => unreachable!("grammar: {r:?} in question"),
+                    }
+                }
+                Sentence::Question {
+                    intro,
+                    body: body.expect("grammar: question_body"),
+                }
+            }
+            Rule::goals => Sentence::Goals(
+                first
+                    .into_inner()
+                    .filter(|g| g.as_rule() == Rule::goal)
+                    .map(|g| Goal::from_pair(g.into_inner().next().expect("grammar")))
+                    .collect(),
+            ),
+            r => unreachable!("grammar: {r:?} as sentence"),
+        }
+    }
+}
+
+impl<'a> Goal<'a> {
+    fn from_pair(p: Pair<'a, Rule>) -> Goal<'a> {
+        let mut it = structural(p).filter(|q| q.as_rule() != Rule::verb);
+        let subject = Np::from_definite(it.next().expect("grammar: subject"));
+        let relation = RelPhrase::from_pair(it.next().expect("grammar: relation"));
+        let anchor = Anchor::from_pair(it.next().expect("grammar: anchor"));
+        Goal {
+            subject,
+            relation,
+            anchor,
+        }
+    }
+}
+
+impl<'a> Question<'a> {
+    fn from_pair(p: Pair<'a, Rule>) -> Question<'a> {
+        let rule = p.as_rule();
+        let raw: Vec<Pair<'a, Rule>> = p.into_inner().collect();
+        let has = |r: Rule| raw.iter().any(|q| q.as_rule() == r);
+        let parts: Vec<Pair<'a, Rule>> = raw
+            .iter()
+            .filter(|q| !is_keyword(q.as_rule()))
+            .cloned()
+            .collect();
+        match rule {
+            Rule::exist_q => Question::Exist(Np::from_pair(parts[0].clone())),
+            Rule::count_q => {
+                let np = Np::from_pair(parts[0].clone());
+                let tail = parts.get(1).and_then(|t| {
+                    structural(t.clone()).next().map(|m| match m.as_rule() {
+                        Rule::same_phrase => PostMod::from_same_phrase(m),
+                        _ => PostMod::from_pair(m),
+                    })
+                });
+                Question::Count(np, tail)
+            }
+            Rule::query_q => {
+                let attr = parts
+                    .iter()
+                    .find(|q| q.as_rule() == Rule::attribute_name)
+                    .map(attribute);
+                let attr = match attr {
+                    Some(a) => a,
+                    None if has(Rule::k_big) => Attribute::Size,
+                    None => Attribute::Material, // "what is … made of"
+                };
+                let anchor = match parts.iter().find(|q| q.as_rule() == Rule::anchor) {
+                    Some(a) => Anchor::from_pair(a.clone()),
+                    None => {
+                        let its = raw
+                            .iter()
+                            .find(|q| q.as_rule() == Rule::k_its)
+                            .expect("grammar: its");
+                        Anchor::It(span(its))
+                    }
+                };
+                Question::Query(attr, anchor)
+            }
+            Rule::compare_attr => {
+                let attr = attribute(
+                    parts
+                        .iter()
+                        .find(|q| q.as_rule() == Rule::attribute_name)
+                        .expect("grammar"),
+                );
+                let mut anchors: Vec<Anchor<'a>> = parts
+                    .iter()
+                    .filter(|q| q.as_rule() == Rule::anchor)
+                    .map(|q| Anchor::from_pair(q.clone()))
+                    .collect();
+                if anchors.len() == 1 {
+                    let its = raw
+                        .iter()
+                        .find(|q| q.as_rule() == Rule::k_its)
+                        .expect("grammar: its");
+                    anchors.insert(0, Anchor::It(span(its)));
+                }
+                let b = anchors.pop().expect("grammar: two anchors");
+                let a = anchors.pop().expect("grammar: two anchors");
+                Question::CompareAttr(attr, a, b)
+            }
+            Rule::compare_count => {
+                let nps: Vec<Np<'a>> = parts
+                    .iter()
+                    .filter(|q| q.as_rule() == Rule::np)
+                    .map(|q| Np::from_pair(q.clone()))
+                    .collect();
+                let cmp = if has(Rule::equal_number) {
+                    CountCmp::Equal
+                } else if let Some(m) = parts.iter().find(|q| q.as_rule() == Rule::more_or_fewer) {
+                    let k = m.clone().into_inner().next().expect("grammar").as_rule();
+                    if k == Rule::k_more {
+                        CountCmp::Greater
+                    } else {
+                        CountCmp::Less
+                    }
+                } else {
+                    let c = parts
+                        .iter()
+                        .find(|q| q.as_rule() == Rule::count_comparator)
+                        .expect("grammar: comparator");
+                    let ks: Vec<Rule> = c.clone().into_inner().map(|k| k.as_rule()).collect();
+                    if ks.contains(&Rule::k_same) || ks.contains(&Rule::k_equal) {
+                        CountCmp::Equal
+                    } else if ks.contains(&Rule::k_greater) || ks.contains(&Rule::k_more) {
+                        CountCmp::Greater
+                    } else {
+                        CountCmp::Less
+                    }
+                };
+                let mut it = nps.into_iter();
+                let a = it.next().expect("grammar: np");
+                let b = it.next().expect("grammar: np");
+                Question::CompareCount(cmp, a, b)
+            }
+            Rule::relation_q => {
+                let subject = Np::from_definite(parts[0].clone());
+                let relation = RelPhrase::from_pair(parts[1].clone());
+                let anchor = Anchor::from_pair(parts[2].clone());
+                Question::Relation(Goal {
+                    subject,
+                    relation,
+                    anchor,
+                })
+            }
+            r => unreachable!("grammar: {r:?} as question body"),
+        }
+    }
+}
+
+impl<'a> Anchor<'a> {
+    fn from_pair(p: Pair<'a, Rule>) -> Anchor<'a> {
+        let sp = span(&p);
+        let inner = p.into_inner().next().expect("grammar: anchor");
+        match inner.as_rule() {
+            Rule::k_it => Anchor::It(sp),
+            Rule::definite_np => Anchor::The(Box::new(Np::from_definite(inner))),
+            r => unreachable!("grammar: {r:?} as anchor"),
+        }
+    }
+}
+
+impl<'a> Np<'a> {
+    fn from_definite(p: Pair<'a, Rule>) -> Np<'a> {
+        Np::from_pair(structural(p).next().expect("grammar: np"))
+    }
+
+    fn from_pair(p: Pair<'a, Rule>) -> Np<'a> {
+        let mut np = Np {
+            span: span(&p),
+            words: vec![],
+            other: false,
+            anything: false,
+            post: None,
+        };
+        for q in p.into_inner() {
+            match q.as_rule() {
+                Rule::anything_else => {
+                    np.anything = true;
+                    np.other = true;
+                }
+                Rule::determiner => {
+                    if q.into_inner()
+                        .next()
+                        .is_some_and(|k| k.as_rule() == Rule::k_another)
+                    {
+                        np.other = true;
+                    }
+                }
+                Rule::other => np.other = true,
+                Rule::np_words => np.words = q.into_inner().map(Word::from_pair).collect(),
+                Rule::post_modifier => {
+                    np.post = Some(Box::new(PostMod::from_pair(
+                        q.into_inner().next().expect("grammar"),
+                    )))
+                }
+                r => unreachable!("grammar: {r:?} in np"),
+            }
+        }
+        np
+    }
+}
+
+impl<'a> PostMod<'a> {
+    fn from_pair(p: Pair<'a, Rule>) -> PostMod<'a> {
+        let rule = p.as_rule();
+        let parts: Vec<Pair<'a, Rule>> = structural(p).collect();
+        match rule {
+            Rule::relation_mod => PostMod::Relation(
+                RelPhrase::from_pair(parts[0].clone()),
+                Anchor::from_pair(parts[1].clone()),
+            ),
+            Rule::both_and => PostMod::Both(
+                RelPhrase::from_pair(parts[0].clone()),
+                Anchor::from_pair(parts[1].clone()),
+                RelPhrase::from_pair(parts[2].clone()),
+                Anchor::from_pair(parts[3].clone()),
+            ),
+            Rule::same_mod => {
+                PostMod::from_same_phrase(parts.into_iter().last().expect("grammar: same_phrase"))
+            }
+            Rule::either_or => PostMod::Either(
+                Np::from_pair(parts[0].clone()),
+                Np::from_pair(parts[1].clone()),
+            ),
+            r => unreachable!("grammar: {r:?} as post-modifier"),
+        }
+    }
+
+    fn from_same_phrase(p: Pair<'a, Rule>) -> PostMod<'a> {
+        let parts: Vec<Pair<'a, Rule>> = structural(p).collect();
+        PostMod::Same(attribute(&parts[0]), Anchor::from_pair(parts[1].clone()))
+    }
+}
+
+impl<'a> RelPhrase<'a> {
+    fn from_pair(p: Pair<'a, Rule>) -> RelPhrase<'a> {
+        let w = p
+            .into_inner()
+            .find(|q| q.as_rule() == Rule::relation_word)
+            .expect("grammar: relation_word");
+        RelPhrase {
+            word: Word::from_pair(w),
+        }
+    }
+}

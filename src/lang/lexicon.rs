@@ -1,0 +1,170 @@
+//! The lexicon: which word means which attribute value, noun or relation.
+//!
+//! The grammar knows only the *shape* of a sentence; every content word is
+//! looked up here. Lexicons are written in family files (`lexicon { … }`
+//! blocks, see [`crate::family`]); the CLEVR vocabulary ships as
+//! `grammar/families/clevr.family` and is the base of every other family.
+//!
+//! ```
+//! use hal::lang::{Lexicon, Sense};
+//! use hal::scene::{AttrValue, Shape};
+//! let lex = Lexicon::clevr();
+//! assert_eq!(lex.content("balls"), Some(Sense::Noun(Some(Shape::Sphere))));
+//! assert_eq!(lex.content("MATTE"), Some(Sense::Value(AttrValue::Material(hal::scene::Material::Rubber))));
+//! ```
+
+use crate::scene::{AttrValue, Relation, Shape};
+use std::collections::HashMap;
+
+/// What a content word means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Sense {
+    /// an adjective: keep objects with this value ("red", "matte", "big")
+    Value(AttrValue),
+    /// a noun: objects of this shape, or any object ("thing", "object")
+    Noun(Option<Shape>),
+}
+
+/// Word → meaning tables (all keys lowercase).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Lexicon {
+    content: HashMap<String, Sense>,
+    relations: HashMap<String, Relation>,
+    /// preferred surface word of each value/noun, for rendering (first declared)
+    nouns_singular: HashMap<Option<Shape>, Vec<String>>,
+    value_words: HashMap<AttrValue, Vec<String>>,
+    relation_words: HashMap<Relation, Vec<String>>,
+}
+
+impl Lexicon {
+    /// An empty lexicon.
+    pub fn new() -> Lexicon {
+        Lexicon::default()
+    }
+
+    /// The shipped CLEVR v1.0 vocabulary (`grammar/families/clevr.family`).
+    pub fn clevr() -> Lexicon {
+        crate::family::Family::clevr().lexicon.clone()
+    }
+
+    /// Declare `word` as an adjective for `v`.
+    pub fn add_value(&mut self, v: AttrValue, word: &str) {
+        let w = word.to_ascii_lowercase();
+        self.content.insert(w.clone(), Sense::Value(v));
+        push_unique(self.value_words.entry(v).or_default(), w);
+    }
+
+    /// Declare `word` as a noun for `shape` (`None`: any object); its plural
+    /// (`word` + "s", or `plural`) is added too.
+    pub fn add_noun(&mut self, shape: Option<Shape>, word: &str, plural: Option<&str>) {
+        let w = word.to_ascii_lowercase();
+        let p = plural.map_or_else(|| format!("{w}s"), str::to_ascii_lowercase);
+        self.content.insert(w.clone(), Sense::Noun(shape));
+        self.content.insert(p, Sense::Noun(shape));
+        push_unique(self.nouns_singular.entry(shape).or_default(), w);
+    }
+
+    /// Declare `word` as the head word of relation `r` ("left", "front").
+    pub fn add_relation(&mut self, r: Relation, word: &str) {
+        let w = word.to_ascii_lowercase();
+        self.relations.insert(w.clone(), r);
+        push_unique(self.relation_words.entry(r).or_default(), w);
+    }
+
+    /// Add every entry of `other` (later entries win on conflicts).
+    pub fn extend(&mut self, other: &Lexicon) {
+        for (v, ws) in &other.value_words {
+            for w in ws {
+                self.add_value(*v, w);
+            }
+        }
+        for (s, ws) in &other.nouns_singular {
+            for w in ws {
+                self.add_noun(*s, w, None);
+            }
+        }
+        // plurals that were given explicitly
+        for (w, s) in &other.content {
+            self.content.entry(w.clone()).or_insert(*s);
+        }
+        for (r, ws) in &other.relation_words {
+            for w in ws {
+                self.add_relation(*r, w);
+            }
+        }
+    }
+
+    /// The meaning of a content word (case-insensitive).
+    pub fn content(&self, word: &str) -> Option<Sense> {
+        lookup(&self.content, word)
+    }
+
+    /// The relation a head word names (case-insensitive).
+    pub fn relation(&self, word: &str) -> Option<Relation> {
+        lookup(&self.relations, word)
+    }
+
+    /// The known content word nearest to `word`, for "did you mean".
+    pub fn suggest_content(&self, word: &str) -> Option<&str> {
+        crate::scene::nearest(
+            &word.to_ascii_lowercase(),
+            self.content.keys().map(String::as_str),
+        )
+    }
+
+    /// The known relation word nearest to `word`.
+    pub fn suggest_relation(&self, word: &str) -> Option<&str> {
+        crate::scene::nearest(
+            &word.to_ascii_lowercase(),
+            self.relations.keys().map(String::as_str),
+        )
+    }
+
+    /// Every word for value `v`, preferred first.
+    pub fn value_words(&self, v: AttrValue) -> &[String] {
+        self.value_words.get(&v).map_or(&[], Vec::as_slice)
+    }
+
+    /// Every singular noun for `shape` (`None`: any object), preferred first.
+    pub fn noun_words(&self, shape: Option<Shape>) -> &[String] {
+        self.nouns_singular.get(&shape).map_or(&[], Vec::as_slice)
+    }
+
+    /// Every head word of relation `r`, preferred first.
+    pub fn relation_words(&self, r: Relation) -> &[String] {
+        self.relation_words.get(&r).map_or(&[], Vec::as_slice)
+    }
+
+    /// Number of content and relation words.
+    pub fn len(&self) -> usize {
+        self.content.len() + self.relations.len()
+    }
+
+    /// Whether the lexicon has no words.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+fn push_unique(v: &mut Vec<String>, w: String) {
+    if !v.contains(&w) {
+        v.push(w);
+    }
+}
+
+fn lookup<T: Copy>(map: &HashMap<String, T>, word: &str) -> Option<T> {
+    if let Some(v) = map.get(word) {
+        return Some(*v);
+    }
+    if word.bytes().any(|b| b.is_ascii_uppercase()) {
+        let mut buf = [0u8; 64];
+        if word.len() <= buf.len() {
+            let b = &mut buf[..word.len()];
+            b.copy_from_slice(word.as_bytes());
+            b.make_ascii_lowercase();
+            return map.get(std::str::from_utf8(b).ok()?).copied();
+        }
+        return map.get(&word.to_ascii_lowercase()).copied();
+    }
+    None
+}

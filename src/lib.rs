@@ -1,0 +1,27 @@
+//! # hal — language as an abstraction for hierarchical RL
+//!
+//! A Rust implementation of Jiang, Gu, Murphy & Finn, *Language as an
+//! Abstraction for Hierarchical Deep Reinforcement Learning* (NeurIPS 2019),
+//! language first. Instructions are parsed by a pest grammar into typed
+//! functional [`program`]s; evaluating a program over a [`scene`]'s relation
+//! graph is Ψ (is the instruction satisfied?), and enumerating instruction
+//! [`family`] files over a scene is Ω (which instructions apply?). The
+//! [`supervisor`] computes both, and the achieved set of a step, fast enough
+//! to sit inside an environment step.
+//!
+//! ```
+//! use hal::{lang, scene::{Scene, RelationGraph, RelationRule}};
+//! let scene = Scene::from_json(r#"{"objects":[
+//!   {"color":"red","shape":"sphere","size":"large","material":"rubber","position":[0.0,0.0,0.13]},
+//!   {"color":"cyan","shape":"sphere","size":"large","material":"rubber","position":[0.3,0.05,0.13]}]}"#).unwrap();
+//! let graph = RelationGraph::new(&scene, &RelationRule::default());
+//! let goal = lang::parse("There is a red ball; are there any matte cyan spheres right of it?").unwrap();
+//! assert!(goal.holds(&graph));
+//! ```
+#![warn(missing_docs)]
+
+pub mod family;
+pub mod lang;
+pub mod program;
+pub mod scene;
+pub mod supervisor;

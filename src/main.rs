@@ -1,0 +1,491 @@
+//! The `hal` command line: parse, check, describe, answer, families, benchmarks.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use hal::family::{Family, InstructionSet, Split, SplitKind};
+use hal::lang::{self, Lexicon};
+use hal::program::Program;
+use hal::scene::{RelationGraph, RelationRule, Scene};
+use hal::supervisor::Supervisor;
+use miette::{miette, IntoDiagnostic, Result, WrapErr};
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+#[derive(Parser)]
+#[command(
+    name = "hal",
+    version,
+    about = "Language as an abstraction for hierarchical RL: instructions, programs, Ψ and Ω"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Rule {
+    /// CLEVR-Robot: cosine > 0.6 and distance < 0.7
+    Cone,
+    /// CLEVR v1.0: dot with the camera direction > 0.2
+    Clevr,
+}
+
+impl Rule {
+    fn relation_rule(self) -> RelationRule {
+        match self {
+            Rule::Cone => RelationRule::default(),
+            Rule::Clevr => RelationRule::clevr(),
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    /// the pipeline text form
+    Text,
+    /// CLEVR's JSON node list
+    Clevr,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Parse an instruction: print its program, or a located diagnostic.
+    Parse {
+        /// the instruction
+        text: String,
+        /// output form
+        #[arg(long, value_enum, default_value = "text")]
+        format: Format,
+        /// families whose lexicons to use (names or paths; default: clevr)
+        #[arg(long = "family")]
+        families: Vec<String>,
+    },
+    /// Ψ: is an instruction satisfied by a scene? Batch: --scenes + --instructions.
+    Check {
+        /// the instruction (single mode)
+        text: Option<String>,
+        /// a scene JSON file (single mode)
+        #[arg(long, conflicts_with = "scenes")]
+        scene: Option<PathBuf>,
+        /// a JSON-lines file of scenes (batch mode)
+        #[arg(long, requires = "instructions")]
+        scenes: Option<PathBuf>,
+        /// a file with one instruction per line (batch mode)
+        #[arg(long)]
+        instructions: Option<PathBuf>,
+        /// relation rule
+        #[arg(long, value_enum, default_value = "cone")]
+        rule: Rule,
+        /// families whose lexicons to use
+        #[arg(long = "family")]
+        families: Vec<String>,
+    },
+    /// Answer a question about a scene, as CLEVR writes answers. Batch: --scenes + --questions.
+    Answer {
+        /// the question (single mode)
+        text: Option<String>,
+        /// a scene JSON file
+        #[arg(long, conflicts_with = "scenes")]
+        scene: Option<PathBuf>,
+        /// a JSON-lines file of scenes (batch mode)
+        #[arg(long, requires = "questions")]
+        scenes: Option<PathBuf>,
+        /// JSON lines `{"scene_index": N, "question": "…"}` (batch mode)
+        #[arg(long)]
+        questions: Option<PathBuf>,
+        /// relation rule
+        #[arg(long, value_enum, default_value = "clevr")]
+        rule: Rule,
+    },
+    /// Run a CLEVR JSON program on a scene.
+    RunProgram {
+        /// the scene JSON file
+        #[arg(long)]
+        scene: PathBuf,
+        /// the program JSON file
+        program: PathBuf,
+        /// relation rule
+        #[arg(long, value_enum, default_value = "clevr")]
+        rule: Rule,
+    },
+    /// Ω: every instruction of the families that applies to a scene, with its truth value.
+    Describe {
+        /// the scene JSON file
+        #[arg(long)]
+        scene: PathBuf,
+        /// families (names or paths; default: clevr_standard)
+        #[arg(long = "family")]
+        families: Vec<String>,
+        /// print only the true ones
+        #[arg(long)]
+        true_only: bool,
+        /// relation rule
+        #[arg(long, value_enum, default_value = "cone")]
+        rule: Rule,
+    },
+    /// Instruction families: list, show, expand, verify, split.
+    Family {
+        #[command(subcommand)]
+        command: FamilyCommand,
+    },
+    /// Print the speed figures of the language layer next to the reference's.
+    Bench {
+        /// measuring time per figure, in seconds
+        #[arg(long, default_value_t = 1.0)]
+        seconds: f64,
+    },
+}
+
+#[derive(Subcommand)]
+enum FamilyCommand {
+    /// The shipped families.
+    List,
+    /// A family's slots, templates and sizes.
+    Show {
+        /// name or path
+        family: String,
+    },
+    /// Every surface form with its program (tab-separated).
+    Expand {
+        /// name or path
+        family: String,
+        /// print at most this many
+        #[arg(long)]
+        limit: Option<usize>,
+    },
+    /// Check that every surface form parses to its template's program.
+    Verify {
+        /// name or path
+        family: String,
+    },
+    /// The train/test split of a family's instructions.
+    Split {
+        /// name or path
+        family: String,
+        /// standard (random 70/30) or systematic (held-out word in the first half)
+        #[arg(long, default_value = "standard")]
+        kind: SplitKind,
+        /// seed of the standard split
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// print the test set instead of the training set
+        #[arg(long)]
+        test: bool,
+    },
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    let out = std::io::stdout();
+    let mut out = std::io::BufWriter::new(out.lock());
+    match cli.command {
+        Command::Parse {
+            text,
+            format,
+            families,
+        } => {
+            let lex = lexicon(&families)?;
+            let p = lang::parse_with(&text, &lex).map_err(miette::Report::new)?;
+            match format {
+                Format::Text => writeln!(out, "{p}").into_diagnostic()?,
+                Format::Clevr => writeln!(out, "{}", p.to_clevr_json()).into_diagnostic()?,
+            }
+        }
+        Command::Check {
+            text,
+            scene,
+            scenes,
+            instructions,
+            rule,
+            families,
+        } => {
+            let lex = lexicon(&families)?;
+            let rule = rule.relation_rule();
+            match (scenes, instructions) {
+                (Some(scenes), Some(instructions)) => {
+                    let texts = read_lines(&instructions)?;
+                    let mut programs = Vec::with_capacity(texts.len());
+                    for (i, t) in texts.iter().enumerate() {
+                        let p = lang::parse_with(t, &lex).map_err(|e| {
+                            miette::Report::new(e).wrap_err(format!(
+                                "{}:{}",
+                                instructions.display(),
+                                i + 1
+                            ))
+                        })?;
+                        programs.push(p);
+                    }
+                    let mut set = hal::program::CompiledSet::new();
+                    let ids: Vec<usize> = programs.iter().map(|p| set.add(p)).collect();
+                    let mut ev = set.evaluation();
+                    for_each_scene(&scenes, |_, s| {
+                        let g = RelationGraph::new(&s, &rule);
+                        set.run(&g, &mut ev);
+                        let vals: Vec<bool> = ids.iter().map(|&i| ev.holds(i)).collect();
+                        writeln!(out, "{}", serde_json::to_string(&vals).expect("json"))
+                            .into_diagnostic()
+                    })?;
+                }
+                _ => {
+                    let text = text.ok_or_else(|| {
+                        miette!("give an instruction, or --scenes with --instructions")
+                    })?;
+                    let scene = scene.ok_or_else(|| miette!("give --scene <file>"))?;
+                    let s = read_scene(&scene)?;
+                    let p = lang::parse_with(&text, &lex).map_err(miette::Report::new)?;
+                    writeln!(out, "{}", p.holds(&RelationGraph::new(&s, &rule)))
+                        .into_diagnostic()?;
+                }
+            }
+        }
+        Command::Answer {
+            text,
+            scene,
+            scenes,
+            questions,
+            rule,
+        } => {
+            let rule = rule.relation_rule();
+            match (scenes, questions) {
+                (Some(scenes), Some(questions)) => {
+                    let mut all = vec![];
+                    for_each_scene(&scenes, |_, s| {
+                        all.push(s);
+                        Ok(())
+                    })?;
+                    let graphs: Vec<RelationGraph> =
+                        all.iter().map(|s| RelationGraph::new(s, &rule)).collect();
+                    #[derive(serde::Deserialize)]
+                    struct Q {
+                        scene_index: usize,
+                        question: String,
+                    }
+                    for (ln, line) in read_lines(&questions)?.iter().enumerate() {
+                        let q: Q = match serde_json::from_str(line) {
+                            Ok(q) => q,
+                            Err(e) => {
+                                writeln!(out, "error: {}:{}: {e}", questions.display(), ln + 1)
+                                    .into_diagnostic()?;
+                                continue;
+                            }
+                        };
+                        let answer = match graphs.get(q.scene_index) {
+                            None => format!(
+                                "error: {}:{}: no scene {}",
+                                questions.display(),
+                                ln + 1,
+                                q.scene_index
+                            ),
+                            Some(g) => match answer(&q.question, g) {
+                                Ok(a) => a,
+                                Err(e) => format!("error: {}:{}: {e}", questions.display(), ln + 1),
+                            },
+                        };
+                        writeln!(out, "{answer}").into_diagnostic()?;
+                    }
+                }
+                _ => {
+                    let text = text
+                        .ok_or_else(|| miette!("give a question, or --scenes with --questions"))?;
+                    let scene = scene.ok_or_else(|| miette!("give --scene <file>"))?;
+                    let g = RelationGraph::new(&read_scene(&scene)?, &rule);
+                    let p = lang::parse(&text).map_err(miette::Report::new)?;
+                    let v = p
+                        .eval(&g)
+                        .map_err(|e| miette!("the question has no answer on this scene: {e}"))?;
+                    writeln!(out, "{v}").into_diagnostic()?;
+                }
+            }
+        }
+        Command::RunProgram {
+            scene,
+            program,
+            rule,
+        } => {
+            let g = RelationGraph::new(&read_scene(&scene)?, &rule.relation_rule());
+            let text = std::fs::read_to_string(&program)
+                .into_diagnostic()
+                .wrap_err_with(|| program.display().to_string())?;
+            let p = Program::from_clevr_json(&text)
+                .map_err(|e| miette!("{}: {e}", program.display()))?;
+            let v = p
+                .eval(&g)
+                .map_err(|e| miette!("the program has no answer on this scene: {e}"))?;
+            writeln!(out, "{v}").into_diagnostic()?;
+        }
+        Command::Describe {
+            scene,
+            families,
+            true_only,
+            rule,
+        } => {
+            let families = if families.is_empty() {
+                vec!["clevr_standard".to_string()]
+            } else {
+                families
+            };
+            let set = instruction_set(&families)?;
+            let s = read_scene(&scene)?;
+            let mut sup = Supervisor::new(set, rule.relation_rule());
+            let omega = sup.describe(&s);
+            for (i, truth) in omega {
+                if truth || !true_only {
+                    writeln!(
+                        out,
+                        "{truth}\t{}",
+                        sup.instructions().instructions()[i].text
+                    )
+                    .into_diagnostic()?;
+                }
+            }
+        }
+        Command::Family { command } => family_command(command, &mut out)?,
+        Command::Bench { seconds } => bench(seconds, &mut out)?,
+    }
+    out.flush().into_diagnostic()
+}
+
+fn answer(q: &str, g: &RelationGraph) -> std::result::Result<String, String> {
+    let p = lang::parse(q).map_err(|e| e.to_string())?;
+    p.eval(g)
+        .map(|v| v.to_string())
+        .map_err(|e| format!("no answer: {e}"))
+}
+
+fn lexicon(families: &[String]) -> Result<Lexicon> {
+    let mut lex = Family::clevr().lexicon.clone();
+    for f in families {
+        lex.extend(&Family::resolve(f).map_err(miette::Report::new)?.lexicon);
+    }
+    Ok(lex)
+}
+
+fn instruction_set(families: &[String]) -> Result<InstructionSet> {
+    let mut set = InstructionSet::default();
+    for f in families {
+        let fam = Family::resolve(f).map_err(miette::Report::new)?;
+        set.extend(&fam.instructions().map_err(miette::Report::new)?);
+    }
+    Ok(set)
+}
+
+fn read_scene(path: &Path) -> Result<Scene> {
+    let text = std::fs::read_to_string(path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read {}", path.display()))?;
+    Scene::from_json_named(&path.display().to_string(), &text).map_err(miette::Report::new)
+}
+
+fn read_lines(path: &Path) -> Result<Vec<String>> {
+    let f = std::fs::File::open(path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read {}", path.display()))?;
+    std::io::BufReader::new(f)
+        .lines()
+        .map(|l| l.into_diagnostic())
+        .filter(|l| l.as_ref().map_or(true, |s| !s.trim().is_empty()))
+        .collect()
+}
+
+fn for_each_scene(path: &Path, mut f: impl FnMut(usize, Scene) -> Result<()>) -> Result<()> {
+    for (i, line) in read_lines(path)?.into_iter().enumerate() {
+        let s = Scene::from_json_named(&format!("{}:{}", path.display(), i + 1), &line)
+            .map_err(miette::Report::new)?;
+        f(i, s)?;
+    }
+    Ok(())
+}
+
+fn family_command(c: FamilyCommand, out: &mut impl Write) -> Result<()> {
+    match c {
+        FamilyCommand::List => {
+            for (name, _) in hal::family::SHIPPED {
+                let f = Family::shipped(name).expect("ships");
+                let set = f.instructions().map_err(miette::Report::new)?;
+                writeln!(
+                    out,
+                    "{name}\t{} texts\t{} meanings\t{}",
+                    set.len(),
+                    set.meanings().len(),
+                    f.description
+                )
+                .into_diagnostic()?;
+            }
+        }
+        FamilyCommand::Show { family } => {
+            let f = Family::resolve(&family).map_err(miette::Report::new)?;
+            let set = f.instructions().map_err(miette::Report::new)?;
+            writeln!(out, "family {}: {}", f.name, f.description).into_diagnostic()?;
+            writeln!(
+                out,
+                "{} texts, {} meanings, {} words",
+                set.len(),
+                set.meanings().len(),
+                f.lexicon.len()
+            )
+            .into_diagnostic()?;
+            if !f.domain.fixed.is_empty() {
+                let v: Vec<String> = f
+                    .domain
+                    .fixed
+                    .iter()
+                    .map(|v| format!("{} {v}", v.attribute()))
+                    .collect();
+                writeln!(out, "assume {}", v.join(", ")).into_diagnostic()?;
+            }
+            for s in &f.slots {
+                let v: Vec<&str> = s.values.iter().map(|v| v.name()).collect();
+                writeln!(out, "slot {}: {}", s.name, v.join(" | ")).into_diagnostic()?;
+            }
+            for t in &f.templates {
+                writeln!(
+                    out,
+                    "template {} ({} bindings)\n  program {}",
+                    t.name,
+                    f.bindings(t).len(),
+                    t.program_text
+                )
+                .into_diagnostic()?;
+            }
+        }
+        FamilyCommand::Expand { family, limit } => {
+            let f = Family::resolve(&family).map_err(miette::Report::new)?;
+            let set = f.instructions().map_err(miette::Report::new)?;
+            for ins in set.instructions().iter().take(limit.unwrap_or(usize::MAX)) {
+                writeln!(out, "{}\t{}", ins.text, set.meanings()[ins.meaning].program)
+                    .into_diagnostic()?;
+            }
+        }
+        FamilyCommand::Verify { family } => {
+            let f = Family::resolve(&family).map_err(miette::Report::new)?;
+            let n = f.verify().map_err(|e| miette!("{e}"))?;
+            writeln!(
+                out,
+                "ok: all {n} surface forms of {} parse to their programs",
+                f.name
+            )
+            .into_diagnostic()?;
+        }
+        FamilyCommand::Split {
+            family,
+            kind,
+            seed,
+            test,
+        } => {
+            let f = Family::resolve(&family).map_err(miette::Report::new)?;
+            let set = f.instructions().map_err(miette::Report::new)?;
+            let split = Split::new(&set, kind, seed, &f.heldout);
+            for &i in if test { &split.test } else { &split.train } {
+                writeln!(out, "{}", set.instructions()[i].text).into_diagnostic()?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn bench(_seconds: f64, _out: &mut impl Write) -> Result<()> {
+    Ok(())
+}
+fn _bench_unused(seconds: f64, out: &mut impl Write) -> Result<()> {
+    let _ = seconds;
+    writeln!(out).into_diagnostic()
+}

@@ -1,0 +1,525 @@
+//! Typed functional programs: the meaning of an instruction.
+//!
+//! A [`Program`] is a tree of CLEVR-style operations stored as a list of
+//! [`Node`]s in post-order (inputs before their consumer, the root last), the
+//! same shape as CLEVR's JSON programs. Two programs are equal exactly when
+//! their trees are equal, because the constructor re-emits the tree in
+//! canonical post-order.
+//!
+//! # Types
+//! [`Type::Objects`] (a set), [`Type::Object`] (one object), [`Type::Bool`],
+//! [`Type::Int`], [`Type::Value`] (a value of one attribute).
+//!
+//! # Operations and their semantics
+//! | op | signature | meaning |
+//! |---|---|---|
+//! | `scene` | → Objects | every object of the scene |
+//! | `filter_<attr>[v]` | Objects → Objects | the members whose `<attr>` is `v` |
+//! | `unique` | Objects → Object | the only member; **zero or several members: no answer** |
+//! | `relate[r]` | Object → Objects | the objects standing in relation `r` to it (never itself) |
+//! | `same_<attr>` | Object → Objects | the *other* objects with the same `<attr>` (never itself) |
+//! | `union`, `intersect` | Objects, Objects → Objects | set union, intersection |
+//! | `count` | Objects → Int | number of members |
+//! | `exist` | Objects → Bool | whether there is a member |
+//! | `query_<attr>` | Object → Value | the object's `<attr>` |
+//! | `equal_<attr>` | Value, Value → Bool | whether two values of `<attr>` are equal |
+//! | `equal_integer`, `less_than`, `greater_than` | Int, Int → Bool | integer comparison |
+//! | `and`, `or` | Bool, Bool → Bool | conjunction, disjunction of goals |
+//! | `not` | Bool → Bool | negation |
+//!
+//! "No answer" propagates: an operation with an input that has no answer has
+//! none either. As a *statement* (Ψ), a program without an answer is **false**
+//! — the reference engine's rule: "There is a red ball; …" is false when the
+//! scene has no red ball or several. As a *question* (`hal answer`) it is an
+//! error that names the `unique` that failed.
+//!
+//! # Text form
+//! Programs print and parse as pipelines, `scene | filter_color[red] | unique | query_shape`;
+//! operations with several inputs take them in parentheses, and a piped value
+//! becomes the first input: `equal_color(scene | filter_shape[cube] | unique | query_color,
+//! scene | filter_shape[sphere] | unique | query_color)`.
+//!
+//! ```
+//! use hal::program::Program;
+//! let p: Program = "scene | filter_color[red] | filter_shape[sphere] | exist".parse().unwrap();
+//! assert_eq!(p.to_string(), "scene | filter_color[red] | filter_shape[sphere] | exist");
+//! assert_eq!(p.output_type(), hal::program::Type::Bool);
+//! ```
+
+mod clevr_json;
+mod compiled;
+mod eval;
+pub(crate) mod text;
+
+pub use clevr_json::ClevrJsonError;
+pub use compiled::{CompiledSet, Evaluation};
+pub use eval::{EvalError, Value};
+pub use text::ProgramParseError;
+
+use crate::scene::{AttrValue, Attribute, Relation};
+use std::fmt;
+
+/// The type of a program value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Type {
+    /// a set of objects
+    Objects,
+    /// one object
+    Object,
+    /// a truth value
+    Bool,
+    /// a count
+    Int,
+    /// a value of the given attribute
+    Value(Attribute),
+}
+
+impl fmt::Display for Type {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Type::Objects => f.write_str("a set of objects"),
+            Type::Object => f.write_str("an object"),
+            Type::Bool => f.write_str("a truth value"),
+            Type::Int => f.write_str("a number"),
+            Type::Value(a) => write!(f, "a {a}"),
+        }
+    }
+}
+
+/// One operation (see the module docs for the semantics of each).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Op {
+    /// every object
+    Scene,
+    /// keep the members with this value
+    Filter(AttrValue),
+    /// the only member
+    Unique,
+    /// the objects in this relation to the input object
+    Relate(Relation),
+    /// the other objects sharing this attribute with the input object
+    Same(Attribute),
+    /// set union
+    Union,
+    /// set intersection
+    Intersect,
+    /// number of members
+    Count,
+    /// whether there is a member
+    Exist,
+    /// the input object's value of this attribute
+    Query(Attribute),
+    /// whether two values of this attribute are equal
+    Equal(Attribute),
+    /// integer equality
+    EqualInteger,
+    /// first < second
+    LessThan,
+    /// first > second
+    GreaterThan,
+    /// conjunction
+    And,
+    /// disjunction
+    Or,
+    /// negation
+    Not,
+}
+
+impl Op {
+    /// Input types and output type.
+    pub fn signature(self) -> (&'static [Type], Type) {
+        use Type::*;
+        match self {
+            Op::Scene => (&[], Objects),
+            Op::Filter(_) => (&[Objects], Objects),
+            Op::Unique => (&[Objects], Object),
+            Op::Relate(_) | Op::Same(_) => (&[Object], Objects),
+            Op::Union | Op::Intersect => (&[Objects, Objects], Objects),
+            Op::Count => (&[Objects], Int),
+            Op::Exist => (&[Objects], Bool),
+            Op::Query(a) => (
+                match a {
+                    Attribute::Size | Attribute::Color | Attribute::Material | Attribute::Shape => {
+                        &[Object]
+                    }
+                },
+                Value(a),
+            ),
+            Op::Equal(a) => (
+                match a {
+                    Attribute::Size => &[Value(Attribute::Size), Value(Attribute::Size)],
+                    Attribute::Color => &[Value(Attribute::Color), Value(Attribute::Color)],
+                    Attribute::Material => {
+                        &[Value(Attribute::Material), Value(Attribute::Material)]
+                    }
+                    Attribute::Shape => &[Value(Attribute::Shape), Value(Attribute::Shape)],
+                },
+                Bool,
+            ),
+            Op::EqualInteger | Op::LessThan | Op::GreaterThan => (&[Int, Int], Bool),
+            Op::And | Op::Or => (&[Bool, Bool], Bool),
+            Op::Not => (&[Bool], Bool),
+        }
+    }
+
+    /// Number of inputs.
+    pub fn arity(self) -> usize {
+        self.signature().0.len()
+    }
+
+    /// The CLEVR function name (`filter_color`, `relate`, `equal_integer`, …).
+    pub fn function_name(self) -> String {
+        match self {
+            Op::Scene => "scene".into(),
+            Op::Filter(v) => format!("filter_{}", v.attribute()),
+            Op::Unique => "unique".into(),
+            Op::Relate(_) => "relate".into(),
+            Op::Same(a) => format!("same_{a}"),
+            Op::Union => "union".into(),
+            Op::Intersect => "intersect".into(),
+            Op::Count => "count".into(),
+            Op::Exist => "exist".into(),
+            Op::Query(a) => format!("query_{a}"),
+            Op::Equal(a) => format!("equal_{a}"),
+            Op::EqualInteger => "equal_integer".into(),
+            Op::LessThan => "less_than".into(),
+            Op::GreaterThan => "greater_than".into(),
+            Op::And => "and".into(),
+            Op::Or => "or".into(),
+            Op::Not => "not".into(),
+        }
+    }
+
+    /// The bracketed argument (`red`, `left`), if the op has one.
+    pub fn value_input(self) -> Option<&'static str> {
+        match self {
+            Op::Filter(v) => Some(v.name()),
+            Op::Relate(r) => Some(r.name()),
+            _ => None,
+        }
+    }
+
+    /// The op named `name` with bracketed argument `arg` (CLEVR names).
+    pub fn from_name(name: &str, arg: Option<&str>) -> Result<Op, String> {
+        fn need_arg<'x>(name: &str, a: Option<&'x str>) -> Result<&'x str, String> {
+            a.ok_or_else(|| format!("`{name}` needs a value in brackets, e.g. `{name}[…]`"))
+        }
+        let no_arg = |op: Op| match arg {
+            None => Ok(op),
+            Some(a) => Err(format!("`{name}` takes no value, found `[{a}]`")),
+        };
+        if let Some(a) = name.strip_prefix("filter_") {
+            let attr: Attribute = a
+                .parse()
+                .map_err(|_| format!("unknown operation `{name}`"))?;
+            let v = need_arg(name, arg)?;
+            return AttrValue::parse_in(attr, v)
+                .map(Op::Filter)
+                .map_err(|e| e.to_string());
+        }
+        for (prefix, mk) in [
+            ("same_", Op::Same as fn(Attribute) -> Op),
+            ("query_", Op::Query as fn(Attribute) -> Op),
+            ("equal_", Op::Equal as fn(Attribute) -> Op),
+        ] {
+            if let Some(a) = name.strip_prefix(prefix) {
+                if let Ok(attr) = a.parse::<Attribute>() {
+                    return no_arg(mk(attr));
+                }
+            }
+        }
+        match name {
+            "scene" => no_arg(Op::Scene),
+            "unique" => no_arg(Op::Unique),
+            "relate" => need_arg(name, arg)?
+                .parse()
+                .map(Op::Relate)
+                .map_err(|e: crate::scene::UnknownValue| e.to_string()),
+            "union" => no_arg(Op::Union),
+            "intersect" => no_arg(Op::Intersect),
+            "count" => no_arg(Op::Count),
+            "exist" => no_arg(Op::Exist),
+            "equal_integer" => no_arg(Op::EqualInteger),
+            "less_than" => no_arg(Op::LessThan),
+            "greater_than" => no_arg(Op::GreaterThan),
+            "and" => no_arg(Op::And),
+            "or" => no_arg(Op::Or),
+            "not" => no_arg(Op::Not),
+            _ => Err(format!("unknown operation `{name}`")),
+        }
+    }
+}
+
+impl fmt::Display for Op {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.function_name())?;
+        if let Some(v) = self.value_input() {
+            write!(f, "[{v}]")?;
+        }
+        Ok(())
+    }
+}
+
+/// One node: an operation and the indices of its inputs (earlier nodes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Node {
+    /// the operation
+    pub op: Op,
+    /// input node indices; only the first `op.arity()` are meaningful (the rest are 0)
+    pub inputs: [u16; 2],
+}
+
+impl Node {
+    /// The meaningful inputs.
+    pub fn inputs(&self) -> &[u16] {
+        &self.inputs[..self.op.arity()]
+    }
+}
+
+/// A program that is not well-formed: an input of the wrong type, a node
+/// referring forward, or an empty program.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ProgramError {
+    /// no nodes
+    #[error("the program is empty")]
+    Empty,
+    /// a node's input is not an earlier node
+    #[error("node {node} ({op}) takes input {input}, which is not an earlier node")]
+    BadInput {
+        /// node index
+        node: usize,
+        /// its op
+        op: Op,
+        /// the bad input index
+        input: usize,
+    },
+    /// an input has the wrong type
+    #[error("`{op}` expects {expected} as input {position}, but gets {found}")]
+    TypeMismatch {
+        /// the consuming op
+        op: Op,
+        /// 1-based input position
+        position: usize,
+        /// expected type
+        expected: Type,
+        /// actual type
+        found: Type,
+    },
+    /// too many nodes for the u16 indices
+    #[error("a program holds at most 65535 nodes")]
+    TooLarge,
+}
+
+/// A well-typed program tree (see the module docs).
+#[derive(Clone, PartialEq, Eq, Hash)]
+pub struct Program {
+    nodes: Vec<Node>,
+}
+
+impl Program {
+    /// Check and canonicalise a node list (root last). Nodes not reachable
+    /// from the root are dropped; shared sub-trees are duplicated, so that
+    /// equal trees give equal programs.
+    pub fn from_nodes(nodes: Vec<Node>) -> Result<Program, ProgramError> {
+        if nodes.is_empty() {
+            return Err(ProgramError::Empty);
+        }
+        if nodes.len() > u16::MAX as usize {
+            return Err(ProgramError::TooLarge);
+        }
+        let mut types = Vec::with_capacity(nodes.len());
+        for (i, n) in nodes.iter().enumerate() {
+            let (ins, out) = n.op.signature();
+            for (k, (&inp, &want)) in n.inputs().iter().zip(ins).enumerate() {
+                let inp = inp as usize;
+                if inp >= i {
+                    return Err(ProgramError::BadInput {
+                        node: i,
+                        op: n.op,
+                        input: inp,
+                    });
+                }
+                if types[inp] != want {
+                    return Err(ProgramError::TypeMismatch {
+                        op: n.op,
+                        position: k + 1,
+                        expected: want,
+                        found: types[inp],
+                    });
+                }
+            }
+            types.push(out);
+        }
+        let mut out = Vec::with_capacity(nodes.len());
+        emit(&nodes, nodes.len() - 1, &mut out);
+        if out.len() > u16::MAX as usize {
+            return Err(ProgramError::TooLarge);
+        }
+        Ok(Program { nodes: out })
+    }
+
+    /// The nodes, in canonical post-order; the root is last.
+    pub fn nodes(&self) -> &[Node] {
+        &self.nodes
+    }
+
+    /// The root node.
+    pub fn root(&self) -> &Node {
+        self.nodes.last().expect("programs are never empty")
+    }
+
+    /// The type of the program's result.
+    pub fn output_type(&self) -> Type {
+        self.root().op.signature().1
+    }
+
+    /// The sub-program rooted at node `i`.
+    pub fn subprogram(&self, i: usize) -> Program {
+        let mut out = Vec::new();
+        emit(&self.nodes, i, &mut out);
+        Program { nodes: out }
+    }
+
+    /// Combine programs under a new root `op` (which must take them, in order).
+    pub fn apply(op: Op, args: &[&Program]) -> Result<Program, ProgramError> {
+        let mut nodes = Vec::new();
+        let mut inputs = [0u16; 2];
+        for (k, a) in args.iter().enumerate() {
+            let base = nodes.len();
+            nodes.extend(a.nodes.iter().map(|n| shift(n, base)));
+            if k < 2 {
+                inputs[k] = (nodes.len() - 1) as u16;
+            }
+        }
+        if args.len() != op.arity() {
+            return Err(ProgramError::BadInput {
+                node: nodes.len(),
+                op,
+                input: args.len(),
+            });
+        }
+        nodes.push(Node { op, inputs });
+        Program::from_nodes(nodes)
+    }
+
+    /// The program with the filters that `domain` makes redundant removed: in a
+    /// world where every object is large and rubber, `filter_material[rubber]`
+    /// is the identity. Used to compare paraphrases that mention such values
+    /// with those that do not.
+    pub fn simplify(&self, domain: &Domain) -> Program {
+        if domain.fixed.is_empty() {
+            return self.clone();
+        }
+        // Map each node to its replacement index in the new list.
+        let mut map: Vec<u16> = Vec::with_capacity(self.nodes.len());
+        let mut out: Vec<Node> = Vec::with_capacity(self.nodes.len());
+        for n in &self.nodes {
+            if let Op::Filter(v) = n.op {
+                if domain.fixed.contains(&v) {
+                    map.push(map[n.inputs[0] as usize]);
+                    continue;
+                }
+            }
+            let mut m = *n;
+            for k in 0..n.op.arity() {
+                m.inputs[k] = map[n.inputs[k] as usize];
+            }
+            out.push(m);
+            map.push((out.len() - 1) as u16);
+        }
+        Program::from_nodes(out).expect("removing identity filters keeps types")
+    }
+}
+
+fn shift(n: &Node, base: usize) -> Node {
+    let mut m = *n;
+    for k in 0..n.op.arity() {
+        m.inputs[k] += base as u16;
+    }
+    m
+}
+
+/// Post-order emission of the tree rooted at `i`.
+fn emit(nodes: &[Node], i: usize, out: &mut Vec<Node>) -> u16 {
+    let n = nodes[i];
+    let mut m = n;
+    for k in 0..n.op.arity() {
+        m.inputs[k] = emit(nodes, n.inputs[k] as usize, out);
+    }
+    out.push(m);
+    (out.len() - 1) as u16
+}
+
+/// Attribute values that every object of a world has (e.g. CLEVR-Robot's
+/// "large" and "rubber"). Filters on them are identities there.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Domain {
+    /// the fixed values
+    pub fixed: Vec<AttrValue>,
+}
+
+impl fmt::Debug for Program {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Program({self})")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Color, Material, Shape};
+
+    #[test]
+    fn type_errors_are_reported() {
+        let nodes = vec![
+            Node {
+                op: Op::Scene,
+                inputs: [0, 0],
+            },
+            Node {
+                op: Op::Relate(Relation::Left),
+                inputs: [0, 0],
+            },
+        ];
+        let e = Program::from_nodes(nodes).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "`relate[left]` expects an object as input 1, but gets a set of objects"
+        );
+    }
+
+    #[test]
+    fn canonical_post_order() {
+        // a shared scene node is duplicated; node order is canonical
+        let nodes = vec![
+            Node {
+                op: Op::Scene,
+                inputs: [0, 0],
+            },
+            Node {
+                op: Op::Filter(AttrValue::Color(Color::Red)),
+                inputs: [0, 0],
+            },
+            Node {
+                op: Op::Union,
+                inputs: [1, 0],
+            },
+        ];
+        let p = Program::from_nodes(nodes).unwrap();
+        assert_eq!(p.nodes().len(), 4);
+        assert_eq!(p.to_string(), "union(scene | filter_color[red], scene)");
+    }
+
+    #[test]
+    fn simplify_drops_domain_filters() {
+        let p: Program = "scene | filter_material[rubber] | filter_shape[sphere] | exist"
+            .parse()
+            .unwrap();
+        let d = Domain {
+            fixed: vec![AttrValue::Material(Material::Rubber)],
+        };
+        let q: Program = "scene | filter_shape[sphere] | exist".parse().unwrap();
+        assert_eq!(p.simplify(&d), q);
+        let _ = Shape::Sphere;
+    }
+}
