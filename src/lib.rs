@@ -20,6 +20,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod family;
 pub mod lang;
 pub mod program;

@@ -118,6 +118,9 @@ enum Command {
         /// print only the true ones
         #[arg(long)]
         true_only: bool,
+        /// print every surface form, not one text per meaning
+        #[arg(long)]
+        all_forms: bool,
         /// relation rule
         #[arg(long, value_enum, default_value = "cone")]
         rule: Rule,
@@ -178,11 +181,7 @@ fn main() -> Result<()> {
     let out = std::io::stdout();
     let mut out = std::io::BufWriter::new(out.lock());
     match cli.command {
-        Command::Parse {
-            text,
-            format,
-            families,
-        } => {
+        Command::Parse { text, format, families } => {
             let lex = lexicon(&families)?;
             let p = lang::parse_with(&text, &lex).map_err(miette::Report::new)?;
             match format {
@@ -190,14 +189,7 @@ fn main() -> Result<()> {
                 Format::Clevr => writeln!(out, "{}", p.to_clevr_json()).into_diagnostic()?,
             }
         }
-        Command::Check {
-            text,
-            scene,
-            scenes,
-            instructions,
-            rule,
-            families,
-        } => {
+        Command::Check { text, scene, scenes, instructions, rule, families } => {
             let lex = lexicon(&families)?;
             let rule = rule.relation_rule();
             match (scenes, instructions) {
@@ -206,11 +198,7 @@ fn main() -> Result<()> {
                     let mut programs = Vec::with_capacity(texts.len());
                     for (i, t) in texts.iter().enumerate() {
                         let p = lang::parse_with(t, &lex).map_err(|e| {
-                            miette::Report::new(e).wrap_err(format!(
-                                "{}:{}",
-                                instructions.display(),
-                                i + 1
-                            ))
+                            miette::Report::new(e).wrap_err(format!("{}:{}", instructions.display(), i + 1))
                         })?;
                         programs.push(p);
                     }
@@ -221,29 +209,19 @@ fn main() -> Result<()> {
                         let g = RelationGraph::new(&s, &rule);
                         set.run(&g, &mut ev);
                         let vals: Vec<bool> = ids.iter().map(|&i| ev.holds(i)).collect();
-                        writeln!(out, "{}", serde_json::to_string(&vals).expect("json"))
-                            .into_diagnostic()
+                        writeln!(out, "{}", serde_json::to_string(&vals).expect("json")).into_diagnostic()
                     })?;
                 }
                 _ => {
-                    let text = text.ok_or_else(|| {
-                        miette!("give an instruction, or --scenes with --instructions")
-                    })?;
+                    let text = text.ok_or_else(|| miette!("give an instruction, or --scenes with --instructions"))?;
                     let scene = scene.ok_or_else(|| miette!("give --scene <file>"))?;
                     let s = read_scene(&scene)?;
                     let p = lang::parse_with(&text, &lex).map_err(miette::Report::new)?;
-                    writeln!(out, "{}", p.holds(&RelationGraph::new(&s, &rule)))
-                        .into_diagnostic()?;
+                    writeln!(out, "{}", p.holds(&RelationGraph::new(&s, &rule))).into_diagnostic()?;
                 }
             }
         }
-        Command::Answer {
-            text,
-            scene,
-            scenes,
-            questions,
-            rule,
-        } => {
+        Command::Answer { text, scene, scenes, questions, rule } => {
             let rule = rule.relation_rule();
             match (scenes, questions) {
                 (Some(scenes), Some(questions)) => {
@@ -252,8 +230,7 @@ fn main() -> Result<()> {
                         all.push(s);
                         Ok(())
                     })?;
-                    let graphs: Vec<RelationGraph> =
-                        all.iter().map(|s| RelationGraph::new(s, &rule)).collect();
+                    let graphs: Vec<RelationGraph> = all.iter().map(|s| RelationGraph::new(s, &rule)).collect();
                     #[derive(serde::Deserialize)]
                     struct Q {
                         scene_index: usize,
@@ -263,18 +240,12 @@ fn main() -> Result<()> {
                         let q: Q = match serde_json::from_str(line) {
                             Ok(q) => q,
                             Err(e) => {
-                                writeln!(out, "error: {}:{}: {e}", questions.display(), ln + 1)
-                                    .into_diagnostic()?;
+                                writeln!(out, "error: {}:{}: {e}", questions.display(), ln + 1).into_diagnostic()?;
                                 continue;
                             }
                         };
                         let answer = match graphs.get(q.scene_index) {
-                            None => format!(
-                                "error: {}:{}: no scene {}",
-                                questions.display(),
-                                ln + 1,
-                                q.scene_index
-                            ),
+                            None => format!("error: {}:{}: no scene {}", questions.display(), ln + 1, q.scene_index),
                             Some(g) => match answer(&q.question, g) {
                                 Ok(a) => a,
                                 Err(e) => format!("error: {}:{}: {e}", questions.display(), ln + 1),
@@ -284,57 +255,39 @@ fn main() -> Result<()> {
                     }
                 }
                 _ => {
-                    let text = text
-                        .ok_or_else(|| miette!("give a question, or --scenes with --questions"))?;
+                    let text = text.ok_or_else(|| miette!("give a question, or --scenes with --questions"))?;
                     let scene = scene.ok_or_else(|| miette!("give --scene <file>"))?;
                     let g = RelationGraph::new(&read_scene(&scene)?, &rule);
                     let p = lang::parse(&text).map_err(miette::Report::new)?;
-                    let v = p
-                        .eval(&g)
-                        .map_err(|e| miette!("the question has no answer on this scene: {e}"))?;
+                    let v = p.eval(&g).map_err(|e| miette!("the question has no answer on this scene: {e}"))?;
                     writeln!(out, "{v}").into_diagnostic()?;
                 }
             }
         }
-        Command::RunProgram {
-            scene,
-            program,
-            rule,
-        } => {
+        Command::RunProgram { scene, program, rule } => {
             let g = RelationGraph::new(&read_scene(&scene)?, &rule.relation_rule());
-            let text = std::fs::read_to_string(&program)
-                .into_diagnostic()
-                .wrap_err_with(|| program.display().to_string())?;
-            let p = Program::from_clevr_json(&text)
-                .map_err(|e| miette!("{}: {e}", program.display()))?;
-            let v = p
-                .eval(&g)
-                .map_err(|e| miette!("the program has no answer on this scene: {e}"))?;
+            let text =
+                std::fs::read_to_string(&program).into_diagnostic().wrap_err_with(|| program.display().to_string())?;
+            let p = Program::from_clevr_json(&text).map_err(|e| miette!("{}: {e}", program.display()))?;
+            let v = p.eval(&g).map_err(|e| miette!("the program has no answer on this scene: {e}"))?;
             writeln!(out, "{v}").into_diagnostic()?;
         }
-        Command::Describe {
-            scene,
-            families,
-            true_only,
-            rule,
-        } => {
-            let families = if families.is_empty() {
-                vec!["clevr_standard".to_string()]
-            } else {
-                families
-            };
+        Command::Describe { scene, families, true_only, all_forms, rule } => {
+            let families = if families.is_empty() { vec!["clevr_standard".to_string()] } else { families };
             let set = instruction_set(&families)?;
             let s = read_scene(&scene)?;
             let mut sup = Supervisor::new(set, rule.relation_rule());
-            let omega = sup.describe(&s);
-            for (i, truth) in omega {
-                if truth || !true_only {
-                    writeln!(
-                        out,
-                        "{truth}\t{}",
-                        sup.instructions().instructions()[i].text
-                    )
-                    .into_diagnostic()?;
+            if all_forms {
+                for (i, truth) in sup.describe_texts(&s) {
+                    if truth || !true_only {
+                        writeln!(out, "{truth}\t{}", sup.instructions().instructions()[i].text).into_diagnostic()?;
+                    }
+                }
+            } else {
+                for (m, truth) in sup.describe(&s) {
+                    if truth || !true_only {
+                        writeln!(out, "{truth}\t{}", sup.instructions().text_of(m)).into_diagnostic()?;
+                    }
                 }
             }
         }
@@ -346,9 +299,7 @@ fn main() -> Result<()> {
 
 fn answer(q: &str, g: &RelationGraph) -> std::result::Result<String, String> {
     let p = lang::parse(q).map_err(|e| e.to_string())?;
-    p.eval(g)
-        .map(|v| v.to_string())
-        .map_err(|e| format!("no answer: {e}"))
+    p.eval(g).map(|v| v.to_string()).map_err(|e| format!("no answer: {e}"))
 }
 
 fn lexicon(families: &[String]) -> Result<Lexicon> {
@@ -369,16 +320,13 @@ fn instruction_set(families: &[String]) -> Result<InstructionSet> {
 }
 
 fn read_scene(path: &Path) -> Result<Scene> {
-    let text = std::fs::read_to_string(path)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("cannot read {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).into_diagnostic().wrap_err_with(|| format!("cannot read {}", path.display()))?;
     Scene::from_json_named(&path.display().to_string(), &text).map_err(miette::Report::new)
 }
 
 fn read_lines(path: &Path) -> Result<Vec<String>> {
-    let f = std::fs::File::open(path)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("cannot read {}", path.display()))?;
+    let f = std::fs::File::open(path).into_diagnostic().wrap_err_with(|| format!("cannot read {}", path.display()))?;
     std::io::BufReader::new(f)
         .lines()
         .map(|l| l.into_diagnostic())
@@ -388,8 +336,7 @@ fn read_lines(path: &Path) -> Result<Vec<String>> {
 
 fn for_each_scene(path: &Path, mut f: impl FnMut(usize, Scene) -> Result<()>) -> Result<()> {
     for (i, line) in read_lines(path)?.into_iter().enumerate() {
-        let s = Scene::from_json_named(&format!("{}:{}", path.display(), i + 1), &line)
-            .map_err(miette::Report::new)?;
+        let s = Scene::from_json_named(&format!("{}:{}", path.display(), i + 1), &line).map_err(miette::Report::new)?;
         f(i, s)?;
     }
     Ok(())
@@ -401,35 +348,18 @@ fn family_command(c: FamilyCommand, out: &mut impl Write) -> Result<()> {
             for (name, _) in hal::family::SHIPPED {
                 let f = Family::shipped(name).expect("ships");
                 let set = f.instructions().map_err(miette::Report::new)?;
-                writeln!(
-                    out,
-                    "{name}\t{} texts\t{} meanings\t{}",
-                    set.len(),
-                    set.meanings().len(),
-                    f.description
-                )
-                .into_diagnostic()?;
+                writeln!(out, "{name}\t{} texts\t{} meanings\t{}", set.len(), set.meanings().len(), f.description)
+                    .into_diagnostic()?;
             }
         }
         FamilyCommand::Show { family } => {
             let f = Family::resolve(&family).map_err(miette::Report::new)?;
             let set = f.instructions().map_err(miette::Report::new)?;
             writeln!(out, "family {}: {}", f.name, f.description).into_diagnostic()?;
-            writeln!(
-                out,
-                "{} texts, {} meanings, {} words",
-                set.len(),
-                set.meanings().len(),
-                f.lexicon.len()
-            )
-            .into_diagnostic()?;
+            writeln!(out, "{} texts, {} meanings, {} words", set.len(), set.meanings().len(), f.lexicon.len())
+                .into_diagnostic()?;
             if !f.domain.fixed.is_empty() {
-                let v: Vec<String> = f
-                    .domain
-                    .fixed
-                    .iter()
-                    .map(|v| format!("{} {v}", v.attribute()))
-                    .collect();
+                let v: Vec<String> = f.domain.fixed.iter().map(|v| format!("{} {v}", v.attribute())).collect();
                 writeln!(out, "assume {}", v.join(", ")).into_diagnostic()?;
             }
             for s in &f.slots {
@@ -437,40 +367,23 @@ fn family_command(c: FamilyCommand, out: &mut impl Write) -> Result<()> {
                 writeln!(out, "slot {}: {}", s.name, v.join(" | ")).into_diagnostic()?;
             }
             for t in &f.templates {
-                writeln!(
-                    out,
-                    "template {} ({} bindings)\n  program {}",
-                    t.name,
-                    f.bindings(t).len(),
-                    t.program_text
-                )
-                .into_diagnostic()?;
+                writeln!(out, "template {} ({} bindings)\n  program {}", t.name, f.bindings(t).len(), t.program_text)
+                    .into_diagnostic()?;
             }
         }
         FamilyCommand::Expand { family, limit } => {
             let f = Family::resolve(&family).map_err(miette::Report::new)?;
             let set = f.instructions().map_err(miette::Report::new)?;
             for ins in set.instructions().iter().take(limit.unwrap_or(usize::MAX)) {
-                writeln!(out, "{}\t{}", ins.text, set.meanings()[ins.meaning].program)
-                    .into_diagnostic()?;
+                writeln!(out, "{}\t{}", ins.text, set.meanings()[ins.meaning].program).into_diagnostic()?;
             }
         }
         FamilyCommand::Verify { family } => {
             let f = Family::resolve(&family).map_err(miette::Report::new)?;
             let n = f.verify().map_err(|e| miette!("{e}"))?;
-            writeln!(
-                out,
-                "ok: all {n} surface forms of {} parse to their programs",
-                f.name
-            )
-            .into_diagnostic()?;
+            writeln!(out, "ok: all {n} surface forms of {} parse to their programs", f.name).into_diagnostic()?;
         }
-        FamilyCommand::Split {
-            family,
-            kind,
-            seed,
-            test,
-        } => {
+        FamilyCommand::Split { family, kind, seed, test } => {
             let f = Family::resolve(&family).map_err(miette::Report::new)?;
             let set = f.instructions().map_err(miette::Report::new)?;
             let split = Split::new(&set, kind, seed, &f.heldout);
@@ -482,10 +395,7 @@ fn family_command(c: FamilyCommand, out: &mut impl Write) -> Result<()> {
     Ok(())
 }
 
-fn bench(_seconds: f64, _out: &mut impl Write) -> Result<()> {
-    Ok(())
-}
-fn _bench_unused(seconds: f64, out: &mut impl Write) -> Result<()> {
-    let _ = seconds;
-    writeln!(out).into_diagnostic()
+fn bench(seconds: f64, out: &mut impl Write) -> Result<()> {
+    let r = hal::bench::language(seconds);
+    write!(out, "{}", r.table()).into_diagnostic()
 }

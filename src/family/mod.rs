@@ -50,14 +50,8 @@ use std::sync::{Arc, OnceLock};
 /// The families that ship with the library: `(name, file text)`.
 pub const SHIPPED: &[(&str, &str)] = &[
     ("clevr", include_str!("../../grammar/families/clevr.family")),
-    (
-        "clevr_standard",
-        include_str!("../../grammar/families/clevr_standard.family"),
-    ),
-    (
-        "clevr_diverse",
-        include_str!("../../grammar/families/clevr_diverse.family"),
-    ),
+    ("clevr_standard", include_str!("../../grammar/families/clevr_standard.family")),
+    ("clevr_diverse", include_str!("../../grammar/families/clevr_diverse.family")),
 ];
 
 /// The type of a template slot.
@@ -192,11 +186,11 @@ impl Meaning {
             let Some((first, rest)) = ground.split_first() else {
                 return true;
             };
-            scene.objects.iter().enumerate().any(|(i, o)| {
-                used >> i & 1 == 0
-                    && first.iter().all(|v| o.has(*v))
-                    && go(rest, scene, used | 1 << i)
-            })
+            scene
+                .objects
+                .iter()
+                .enumerate()
+                .any(|(i, o)| used >> i & 1 == 0 && first.iter().all(|v| o.has(*v)) && go(rest, scene, used | 1 << i))
         }
         go(&self.ground, scene, 0)
     }
@@ -210,6 +204,7 @@ pub struct InstructionSet {
     meanings: Vec<Meaning>,
     by_text: HashMap<String, usize>,
     by_program: HashMap<Program, usize>,
+    first_text: Vec<usize>,
 }
 
 impl InstructionSet {
@@ -233,6 +228,10 @@ impl InstructionSet {
     pub fn find(&self, text: &str) -> Option<usize> {
         self.by_text.get(text).copied()
     }
+    /// The first (canonical) text of meaning `m`.
+    pub fn text_of(&self, m: usize) -> &str {
+        &self.instructions[self.first_text[m]].text
+    }
     /// The meaning with this program.
     pub fn find_meaning(&self, p: &Program) -> Option<usize> {
         self.by_program.get(p).copied()
@@ -246,9 +245,9 @@ impl InstructionSet {
         let m = match self.by_program.get(&meaning.program) {
             Some(&m) => m,
             None => {
-                self.by_program
-                    .insert(meaning.program.clone(), self.meanings.len());
+                self.by_program.insert(meaning.program.clone(), self.meanings.len());
                 self.meanings.push(meaning);
+                self.first_text.push(self.instructions.len());
                 self.meanings.len() - 1
             }
         };
@@ -314,40 +313,23 @@ impl Family {
     /// controls exactly which texts it has).
     fn slot_renderings(&self, slot: usize, value: SlotValue, plural: bool) -> Vec<String> {
         match value {
-            SlotValue::Relation(r) => self.phrases.get(&r).cloned().unwrap_or_else(|| {
-                self.lexicon
-                    .relation_words(r)
-                    .iter()
-                    .take(1)
-                    .map(|w| format!("{w} of"))
-                    .collect()
-            }),
-            SlotValue::Attr(AttrValue::Shape(s))
-                if self.slots[slot].ty == SlotType::Attr(Attribute::Shape) =>
-            {
-                let w = self
-                    .lexicon
-                    .noun_words(Some(s))
-                    .first()
-                    .cloned()
-                    .unwrap_or_else(|| s.name().to_string());
+            SlotValue::Relation(r) => {
+                self.phrases.get(&r).cloned().unwrap_or_else(|| {
+                    self.lexicon.relation_words(r).iter().take(1).map(|w| format!("{w} of")).collect()
+                })
+            }
+            SlotValue::Attr(AttrValue::Shape(s)) if self.slots[slot].ty == SlotType::Attr(Attribute::Shape) => {
+                let w = self.lexicon.noun_words(Some(s)).first().cloned().unwrap_or_else(|| s.name().to_string());
                 vec![if plural { format!("{w}s") } else { w }]
             }
-            SlotValue::Attr(v) => vec![self
-                .lexicon
-                .value_words(v)
-                .first()
-                .cloned()
-                .unwrap_or_else(|| v.name().to_string())],
+            SlotValue::Attr(v) => {
+                vec![self.lexicon.value_words(v).first().cloned().unwrap_or_else(|| v.name().to_string())]
+            }
         }
     }
 
     /// Every surface text of `template` under `binding` (slot index → value).
-    pub fn expand_texts(
-        &self,
-        template: &Template,
-        binding: &HashMap<usize, SlotValue>,
-    ) -> Vec<String> {
+    pub fn expand_texts(&self, template: &Template, binding: &HashMap<usize, SlotValue>) -> Vec<String> {
         let mut out = Vec::new();
         for t in &template.texts {
             let mut partial = vec![String::new()];
@@ -359,12 +341,7 @@ impl Family {
         out
     }
 
-    fn expand_pieces(
-        &self,
-        pieces: &[Piece],
-        binding: &HashMap<usize, SlotValue>,
-        acc: &mut Vec<String>,
-    ) {
+    fn expand_pieces(&self, pieces: &[Piece], binding: &HashMap<usize, SlotValue>, acc: &mut Vec<String>) {
         for p in pieces {
             let options: Vec<String> = match p {
                 Piece::Text(t) => vec![t.clone()],
@@ -401,11 +378,9 @@ impl Family {
                 for &v in &self.slots[s].values {
                     let mut b2 = b.clone();
                     b2.insert(s, v);
-                    let ok = template.constraints.iter().all(|&(x, y, eq)| {
-                        match (b2.get(&x), b2.get(&y)) {
-                            (Some(a), Some(c)) => (a == c) == eq,
-                            _ => true,
-                        }
+                    let ok = template.constraints.iter().all(|&(x, y, eq)| match (b2.get(&x), b2.get(&y)) {
+                        (Some(a), Some(c)) => (a == c) == eq,
+                        _ => true,
                     });
                     if ok {
                         next.push(b2);
@@ -418,15 +393,9 @@ impl Family {
     }
 
     /// The meaning of `template` under `binding`.
-    pub fn meaning(
-        &self,
-        template: &Template,
-        binding: &HashMap<usize, SlotValue>,
-    ) -> Result<Meaning, FamilyError> {
-        let by_name: HashMap<&str, SlotValue> = binding
-            .iter()
-            .map(|(&s, &v)| (self.slots[s].name.as_str(), v))
-            .collect();
+    pub fn meaning(&self, template: &Template, binding: &HashMap<usize, SlotValue>) -> Result<Meaning, FamilyError> {
+        let by_name: HashMap<&str, SlotValue> =
+            binding.iter().map(|(&s, &v)| (self.slots[s].name.as_str(), v)).collect();
         let program = crate::program::text::lower(&template.program_src, &template.program, &|n| {
             by_name.get(n).map(|v| v.name().to_string())
         })
@@ -445,17 +414,10 @@ impl Family {
                     .collect()
             })
             .collect();
-        let mut names: Vec<(String, SlotValue)> = binding
-            .iter()
-            .map(|(&s, &v)| (self.slots[s].name.clone(), v))
-            .collect();
+        let mut names: Vec<(String, SlotValue)> =
+            binding.iter().map(|(&s, &v)| (self.slots[s].name.clone(), v)).collect();
         names.sort();
-        Ok(Meaning {
-            program,
-            template: template.name.clone(),
-            binding: names,
-            ground,
-        })
+        Ok(Meaning { program, template: template.name.clone(), binding: names, ground })
     }
 
     /// The family's whole instruction set.
@@ -483,10 +445,7 @@ impl Family {
                 .map_err(|e| format!("`{}` does not parse: {e}", ins.text))?
                 .simplify(&self.domain);
             if &got != want {
-                return Err(format!(
-                    "`{}` parses to\n  {got}\nbut its template says\n  {want}",
-                    ins.text
-                ));
+                return Err(format!("`{}` parses to\n  {got}\nbut its template says\n  {want}", ins.text));
             }
         }
         Ok(set.len())

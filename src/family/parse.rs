@@ -2,9 +2,7 @@
 
 use super::{Family, FileSource, Piece, Slot, SlotType, SlotValue, Template};
 use crate::lang::Lexicon;
-use crate::program::text::{
-    pest_error_parts, pipeline_from_pair, ProgramGrammar, ProgramParseError, ProgramRule,
-};
+use crate::program::text::{pest_error_parts, pipeline_from_pair, ProgramGrammar, ProgramParseError, ProgramRule};
 use crate::program::Domain;
 use crate::scene::{AttrValue, Attribute, Relation, Shape};
 use miette::{NamedSource, SourceSpan};
@@ -42,11 +40,7 @@ impl FamilyError {
     fn at(file: &FileSource, span: (usize, usize), message: String, label: &str) -> FamilyError {
         let before = &file.text[..span.0.min(file.text.len())];
         let line = before.matches('\n').count() + 1;
-        let column = before.chars().count()
-            - before
-                .rfind('\n')
-                .map_or(0, |p| before[..=p].chars().count())
-            + 1;
+        let column = before.chars().count() - before.rfind('\n').map_or(0, |p| before[..=p].chars().count()) + 1;
         FamilyError {
             message,
             file: file.name.clone(),
@@ -59,10 +53,7 @@ impl FamilyError {
     }
 
     pub(crate) fn io(path: &std::path::Path, e: std::io::Error) -> FamilyError {
-        let f = FileSource {
-            name: path.display().to_string(),
-            text: String::new(),
-        };
+        let f = FileSource { name: path.display().to_string(), text: String::new() };
         FamilyError::at(&f, (0, 0), format!("cannot read the family file: {e}"), "")
     }
 
@@ -114,10 +105,7 @@ pub(super) fn parse_family(
     text: &str,
     bases: &dyn Fn(&str) -> Option<Family>,
 ) -> Result<Family, FamilyError> {
-    let file = Arc::new(FileSource {
-        name: name.to_string(),
-        text: text.to_string(),
-    });
+    let file = Arc::new(FileSource { name: name.to_string(), text: text.to_string() });
     let mut pairs = FamilyGrammar::parse(Rule::family_file, text).map_err(|e| {
         let (sp, m) = pest_error_parts(&e, rule_name);
         FamilyError::at(&file, sp, m, "here")
@@ -158,9 +146,7 @@ pub(super) fn parse_family(
 }
 
 fn string_body(p: Pair<'_, Rule>) -> String {
-    p.into_inner()
-        .next()
-        .map_or(String::new(), |b| b.as_str().to_string())
+    p.into_inner().next().map_or(String::new(), |b| b.as_str().to_string())
 }
 
 impl Builder<'_> {
@@ -171,20 +157,14 @@ impl Builder<'_> {
     fn item(&mut self, p: Pair<'_, Rule>) -> Result<(), FamilyError> {
         let sp = span(&p);
         let rule = p.as_rule();
-        let mut it = p
-            .into_inner()
-            .filter(|q| !format!("{:?}", q.as_rule()).starts_with("kw_"))
-            .peekable();
+        let mut it = p.into_inner().filter(|q| !format!("{:?}", q.as_rule()).starts_with("kw_")).peekable();
         match rule {
             Rule::use_decl => {
                 let n = it.next().expect("grammar: name");
                 let base = (self.bases)(n.as_str()).ok_or_else(|| {
                     self.err(
                         span(&n),
-                        format!(
-                            "unknown family `{}` (shipped: clevr, clevr_standard, clevr_diverse)",
-                            n.as_str()
-                        ),
+                        format!("unknown family `{}` (shipped: clevr, clevr_standard, clevr_diverse)", n.as_str()),
                     )
                 })?;
                 self.family.lexicon.extend(&base.lexicon);
@@ -215,10 +195,8 @@ impl Builder<'_> {
             }
             Rule::phrase_decl => {
                 let r = it.next().expect("grammar: relation");
-                let rel: Relation = r
-                    .as_str()
-                    .parse()
-                    .map_err(|e: crate::scene::UnknownValue| self.err(span(&r), e.to_string()))?;
+                let rel: Relation =
+                    r.as_str().parse().map_err(|e: crate::scene::UnknownValue| self.err(span(&r), e.to_string()))?;
                 let forms: Vec<String> = it.map(string_body).collect();
                 self.family.phrases.insert(rel, forms);
             }
@@ -228,37 +206,27 @@ impl Builder<'_> {
                 let ty = match t.as_str() {
                     "relation" => SlotType::Relation,
                     a => SlotType::Attr(a.parse().map_err(|_| {
-                        self.err(span(&t), format!("unknown slot type `{a}` (expected size, color, material, shape or relation)"))
+                        self.err(
+                            span(&t),
+                            format!("unknown slot type `{a}` (expected size, color, material, shape or relation)"),
+                        )
                     })?),
                 };
                 let values: Vec<SlotValue> = if it.peek().is_some() {
-                    it.map(|v| self.value_of(ty, &v))
-                        .collect::<Result<_, _>>()?
+                    it.map(|v| self.value_of(ty, &v)).collect::<Result<_, _>>()?
                 } else {
                     match ty {
-                        SlotType::Relation => Relation::ALL
-                            .iter()
-                            .map(|&r| SlotValue::Relation(r))
-                            .collect(),
+                        SlotType::Relation => Relation::ALL.iter().map(|&r| SlotValue::Relation(r)).collect(),
                         SlotType::Attr(a) => (0..a.cardinality())
-                            .map(|i| {
-                                SlotValue::Attr(AttrValue::from_parts(a, i).expect("in range"))
-                            })
+                            .map(|i| SlotValue::Attr(AttrValue::from_parts(a, i).expect("in range")))
                             .collect(),
                     }
                 };
                 if self.slot_index.contains_key(n.as_str()) {
-                    return Err(
-                        self.err(span(&n), format!("slot `{}` is declared twice", n.as_str()))
-                    );
+                    return Err(self.err(span(&n), format!("slot `{}` is declared twice", n.as_str())));
                 }
-                self.slot_index
-                    .insert(n.as_str().to_string(), self.family.slots.len());
-                self.family.slots.push(Slot {
-                    name: n.as_str().to_string(),
-                    ty,
-                    values,
-                });
+                self.slot_index.insert(n.as_str().to_string(), self.family.slots.len());
+                self.family.slots.push(Slot { name: n.as_str().to_string(), ty, values });
             }
             Rule::template_block => self.template(it)?,
             Rule::split_decl => {
@@ -289,10 +257,7 @@ impl Builder<'_> {
         let v = it.next().expect("grammar: value");
         let ty = match k.as_str() {
             "relation" => SlotType::Relation,
-            a => SlotType::Attr(
-                a.parse()
-                    .map_err(|e: crate::scene::UnknownValue| self.err(span(&k), e.to_string()))?,
-            ),
+            a => SlotType::Attr(a.parse().map_err(|e: crate::scene::UnknownValue| self.err(span(&k), e.to_string()))?),
         };
         self.value_of(ty, &v)
     }
@@ -305,22 +270,19 @@ impl Builder<'_> {
         let bad = |this: &Self, e: String| this.err(span(&value), e);
         match kind.as_str() {
             "noun" => {
-                let shape =
-                    match value.as_str() {
-                        "thing" => None,
-                        s => Some(s.parse::<Shape>().map_err(|e| {
-                            bad(self, format!("{e}; a noun names a shape or `thing`"))
-                        })?),
-                    };
+                let shape = match value.as_str() {
+                    "thing" => None,
+                    s => Some(
+                        s.parse::<Shape>().map_err(|e| bad(self, format!("{e}; a noun names a shape or `thing`")))?,
+                    ),
+                };
                 for w in words {
                     self.family.lexicon.add_noun(shape, w, None);
                 }
             }
             "shape" => {
-                let s: Shape = value
-                    .as_str()
-                    .parse()
-                    .map_err(|e: crate::scene::UnknownValue| bad(self, e.to_string()))?;
+                let s: Shape =
+                    value.as_str().parse().map_err(|e: crate::scene::UnknownValue| bad(self, e.to_string()))?;
                 for w in words {
                     self.family.lexicon.add_noun(Some(s), w, None);
                 }
@@ -344,10 +306,8 @@ impl Builder<'_> {
                 }
             }
             "relation" => {
-                let r: Relation = value
-                    .as_str()
-                    .parse()
-                    .map_err(|e: crate::scene::UnknownValue| bad(self, e.to_string()))?;
+                let r: Relation =
+                    value.as_str().parse().map_err(|e: crate::scene::UnknownValue| bad(self, e.to_string()))?;
                 for w in words {
                     self.family.lexicon.add_relation(r, w);
                 }
@@ -356,8 +316,7 @@ impl Builder<'_> {
                 let a: Attribute = k.parse().map_err(|_| {
                     self.err(span(&kind), format!("unknown lexicon kind `{k}` (expected size, color, material, shape, noun, plural or relation)"))
                 })?;
-                let v =
-                    AttrValue::parse_in(a, value.as_str()).map_err(|e| bad(self, e.to_string()))?;
+                let v = AttrValue::parse_in(a, value.as_str()).map_err(|e| bad(self, e.to_string()))?;
                 for w in words {
                     self.family.lexicon.add_value(v, w);
                 }
@@ -369,23 +328,16 @@ impl Builder<'_> {
     fn slot_ref(&self, p: &Pair<'_, Rule>) -> Result<usize, FamilyError> {
         self.slot_index.get(p.as_str()).copied().ok_or_else(|| {
             let names: Vec<&str> = self.slot_index.keys().map(String::as_str).collect();
-            let hint = crate::scene::nearest(p.as_str(), names)
-                .map_or(String::new(), |n| format!(" (did you mean `{n}`?)"));
+            let hint =
+                crate::scene::nearest(p.as_str(), names).map_or(String::new(), |n| format!(" (did you mean `{n}`?)"));
             self.err(
                 span(p),
-                format!(
-                    "unknown slot `{}`{hint}; declare it with `slot {}: <type>`",
-                    p.as_str(),
-                    p.as_str()
-                ),
+                format!("unknown slot `{}`{hint}; declare it with `slot {}: <type>`", p.as_str(), p.as_str()),
             )
         })
     }
 
-    fn template<'a>(
-        &mut self,
-        mut it: impl Iterator<Item = Pair<'a, Rule>>,
-    ) -> Result<(), FamilyError> {
+    fn template<'a>(&mut self, mut it: impl Iterator<Item = Pair<'a, Rule>>) -> Result<(), FamilyError> {
         let name = it.next().expect("grammar: template name");
         let mut t = Template {
             name: name.as_str().to_string(),
@@ -394,10 +346,7 @@ impl Builder<'_> {
             ground: vec![],
             texts: vec![],
             program_text: String::new(),
-            program: crate::program::text::PipelineAst {
-                stages: vec![],
-                span: (0, 0),
-            },
+            program: crate::program::text::PipelineAst { stages: vec![], span: (0, 0) },
             program_src: Arc::from(""),
             program_at: (0, self.file.clone()),
         };
@@ -407,10 +356,8 @@ impl Builder<'_> {
             let s = stmt.into_inner().next().expect("grammar: template_stmt");
             let sp = span(&s);
             let rule = s.as_rule();
-            let parts: Vec<Pair<'_, Rule>> = s
-                .into_inner()
-                .filter(|q| !format!("{:?}", q.as_rule()).starts_with("kw_"))
-                .collect();
+            let parts: Vec<Pair<'_, Rule>> =
+                s.into_inner().filter(|q| !format!("{:?}", q.as_rule()).starts_with("kw_")).collect();
             match rule {
                 Rule::where_stmt => {
                     for c in parts {
@@ -422,11 +369,7 @@ impl Builder<'_> {
                         if self.family.slots[x].ty != self.family.slots[y].ty {
                             return Err(self.err(
                                 span(&op),
-                                format!(
-                                    "`{}` and `{}` have different types",
-                                    a.as_str(),
-                                    b2.as_str()
-                                ),
+                                format!("`{}` and `{}` have different types", a.as_str(), b2.as_str()),
                             ));
                         }
                         used.insert(x);
@@ -442,10 +385,7 @@ impl Builder<'_> {
                             if self.family.slots[k].ty == SlotType::Relation {
                                 return Err(self.err(
                                     span(&s2),
-                                    format!(
-                                        "`{}` is a relation; only attribute slots ground objects",
-                                        s2.as_str()
-                                    ),
+                                    format!("`{}` is a relation; only attribute slots ground objects", s2.as_str()),
                                 ));
                             }
                             used.insert(k);
@@ -465,11 +405,10 @@ impl Builder<'_> {
                     let pipe = parts.into_iter().next().expect("grammar: pipeline");
                     let (a, b2) = span(&pipe);
                     let text = &self.src[a..b2];
-                    let mut pp =
-                        ProgramGrammar::parse(ProgramRule::pipeline, text).map_err(|e| {
-                            let ((x, y), m) = pest_error_parts(&e, crate::program::text::rule_name);
-                            self.err((a + x, a + y), m)
-                        })?;
+                    let mut pp = ProgramGrammar::parse(ProgramRule::pipeline, text).map_err(|e| {
+                        let ((x, y), m) = pest_error_parts(&e, crate::program::text::rule_name);
+                        self.err((a + x, a + y), m)
+                    })?;
                     t.program = pipeline_from_pair(pp.next().expect("grammar: pipeline"));
                     t.program_src = Arc::from(text);
                     t.program_text = text.split_whitespace().collect::<Vec<_>>().join(" ");
@@ -479,13 +418,11 @@ impl Builder<'_> {
                             let bare = v.trim_start_matches('<').trim_end_matches('>');
                             if let Some(&k) = self.slot_index.get(bare) {
                                 used.insert(k);
-                            } else if v.starts_with('<')
-                                || bare.chars().next().is_some_and(|c| c.is_ascii_uppercase())
+                            } else if v.starts_with('<') || bare.chars().next().is_some_and(|c| c.is_ascii_uppercase())
                             {
-                                return Err(self.err(
-                                    (a + vsp.0, a + vsp.1),
-                                    format!("unknown slot `{bare}` in the program"),
-                                ));
+                                return Err(
+                                    self.err((a + vsp.0, a + vsp.1), format!("unknown slot `{bare}` in the program"))
+                                );
                             }
                         }
                     }
@@ -495,16 +432,10 @@ impl Builder<'_> {
             }
         }
         if !have_program {
-            return Err(self.err(
-                span(&name),
-                format!("template `{}` has no `program`", name.as_str()),
-            ));
+            return Err(self.err(span(&name), format!("template `{}` has no `program`", name.as_str())));
         }
         if t.texts.is_empty() {
-            return Err(self.err(
-                span(&name),
-                format!("template `{}` has no `text`", name.as_str()),
-            ));
+            return Err(self.err(span(&name), format!("template `{}` has no `text`", name.as_str())));
         }
         t.slots = used.into_iter().collect();
         // Check the program with the first binding, so type errors surface at load time.
@@ -512,13 +443,8 @@ impl Builder<'_> {
         if let Some(b0) = fam.bindings(&t).into_iter().next() {
             fam.meaning(&t, &b0)?;
         } else {
-            return Err(self.err(
-                span(&name),
-                format!(
-                    "template `{}`: no slot binding satisfies its constraints",
-                    name.as_str()
-                ),
-            ));
+            return Err(self
+                .err(span(&name), format!("template `{}`: no slot binding satisfies its constraints", name.as_str())));
         }
         self.family.templates.push(t);
         Ok(())
@@ -559,10 +485,7 @@ impl Builder<'_> {
                 let plural = it.next().is_some();
                 let k = self.slot_index.get(id.as_str()).copied().ok_or_else(|| {
                     let (a, b) = span(&id);
-                    self.err(
-                        (off + a, off + b),
-                        format!("unknown slot `{}` in the text", id.as_str()),
-                    )
+                    self.err((off + a, off + b), format!("unknown slot `{}` in the text", id.as_str()))
                 })?;
                 used.insert(k);
                 Piece::Slot(k, plural)

@@ -22,9 +22,7 @@ impl std::str::FromStr for SplitKind {
         match s {
             "standard" => Ok(SplitKind::Standard),
             "systematic" => Ok(SplitKind::Systematic),
-            _ => Err(format!(
-                "unknown split `{s}` (expected standard or systematic)"
-            )),
+            _ => Err(format!("unknown split `{s}` (expected standard or systematic)")),
         }
     }
 }
@@ -40,13 +38,8 @@ pub struct Split {
 
 /// Whether `word` occurs among the first half of the words of `text`.
 pub fn in_first_half(text: &str, word: &str) -> bool {
-    let words: Vec<&str> = text
-        .split(|c: char| !c.is_alphanumeric())
-        .filter(|w| !w.is_empty())
-        .collect();
-    words[..words.len() / 2]
-        .iter()
-        .any(|w| w.eq_ignore_ascii_case(word))
+    let words: Vec<&str> = text.split(|c: char| !c.is_alphanumeric()).filter(|w| !w.is_empty()).collect();
+    words[..words.len() / 2].iter().any(|w| w.eq_ignore_ascii_case(word))
 }
 
 impl Split {
@@ -61,9 +54,7 @@ impl Split {
                 let k = (n * 7).div_ceil(10);
                 (idx[..k].to_vec(), idx[k..].to_vec())
             }
-            SplitKind::Systematic => {
-                (0..n).partition(|&i| !in_first_half(&set.instructions()[i].text, heldout))
-            }
+            SplitKind::Systematic => (0..n).partition(|&i| !in_first_half(&set.instructions()[i].text, heldout)),
         };
         train.sort_unstable();
         test.sort_unstable();

@@ -23,10 +23,7 @@ pub struct Word<'a> {
 
 impl<'a> Word<'a> {
     fn from_pair(p: Pair<'a, Rule>) -> Word<'a> {
-        Word {
-            text: p.as_str(),
-            span: span(&p),
-        }
+        Word { text: p.as_str(), span: span(&p) }
     }
 }
 
@@ -128,11 +125,7 @@ pub struct RelPhrase<'a> {
 }
 
 fn attribute(p: &Pair<'_, Rule>) -> Attribute {
-    let inner = p
-        .clone()
-        .into_inner()
-        .next()
-        .expect("grammar: attribute_name");
+    let inner = p.clone().into_inner().next().expect("grammar: attribute_name");
     match inner.as_rule() {
         Rule::k_size => Attribute::Size,
         Rule::k_color => Attribute::Color,
@@ -148,38 +141,81 @@ fn structural<'a>(p: Pair<'a, Rule>) -> impl Iterator<Item = Pair<'a, Rule>> {
 }
 
 fn is_keyword(r: Rule) -> bool {
-    format!("{r:?}").starts_with("k_")
+    use Rule::*;
+    matches!(
+        r,
+        k_a | k_an
+            | k_the
+            | k_any
+            | k_another
+            | k_other
+            | k_anything
+            | k_else
+            | k_there
+            | k_is
+            | k_are
+            | k_it
+            | k_its
+            | k_that
+            | k_of
+            | k_to
+            | k_on
+            | k_in
+            | k_side
+            | k_and
+            | k_or
+            | k_either
+            | k_both
+            | k_same
+            | k_as
+            | k_than
+            | k_more
+            | k_fewer
+            | k_less
+            | k_greater
+            | k_number
+            | k_equal
+            | k_how
+            | k_many
+            | k_big
+            | k_what
+            | k_does
+            | k_do
+            | k_have
+            | k_has
+            | k_made
+            | k_size
+            | k_color
+            | k_material
+            | k_shape
+            | k_push
+            | k_move
+            | k_put
+            | k_place
+            | k_get
+    )
 }
 
 impl<'a> Sentence<'a> {
     /// From an `instruction` pair.
     pub(crate) fn from_pair(p: Pair<'a, Rule>) -> Sentence<'a> {
         let sentence = p.into_inner().next().expect("grammar: sentence");
-        let first = sentence
-            .into_inner()
-            .next()
-            .expect("grammar: question or goals");
+        let first = sentence.into_inner().next().expect("grammar: question or goals");
         match first.as_rule() {
             Rule::question => {
                 let mut intro = None;
                 let mut body = None;
                 for q in first.into_inner() {
                     match q.as_rule() {
-                        Rule::intro => {
-                            intro = Some(Np::from_pair(structural(q).next().expect("grammar: np")))
-                        }
+                        Rule::intro => intro = Some(Np::from_pair(structural(q).next().expect("grammar: np"))),
                         Rule::separator => {}
                         Rule::question_body => {
-                            body =
-                                Some(Question::from_pair(q.into_inner().next().expect("grammar")))
+                            body = Some(Question::from_pair(q.into_inner().next().expect("grammar")))
                         }
                         r => unreachable!("grammar: {r:?} in question"),
                     }
                 }
-                Sentence::Question {
-                    intro,
-                    body: body.expect("grammar: question_body"),
-                }
+                Sentence::Question { intro, body: body.expect("grammar: question_body") }
             }
             Rule::goals => Sentence::Goals(
                 first
@@ -199,11 +235,7 @@ impl<'a> Goal<'a> {
         let subject = Np::from_definite(it.next().expect("grammar: subject"));
         let relation = RelPhrase::from_pair(it.next().expect("grammar: relation"));
         let anchor = Anchor::from_pair(it.next().expect("grammar: anchor"));
-        Goal {
-            subject,
-            relation,
-            anchor,
-        }
+        Goal { subject, relation, anchor }
     }
 }
 
@@ -212,11 +244,7 @@ impl<'a> Question<'a> {
         let rule = p.as_rule();
         let raw: Vec<Pair<'a, Rule>> = p.into_inner().collect();
         let has = |r: Rule| raw.iter().any(|q| q.as_rule() == r);
-        let parts: Vec<Pair<'a, Rule>> = raw
-            .iter()
-            .filter(|q| !is_keyword(q.as_rule()))
-            .cloned()
-            .collect();
+        let parts: Vec<Pair<'a, Rule>> = raw.iter().filter(|q| !is_keyword(q.as_rule())).cloned().collect();
         match rule {
             Rule::exist_q => Question::Exist(Np::from_pair(parts[0].clone())),
             Rule::count_q => {
@@ -230,10 +258,7 @@ impl<'a> Question<'a> {
                 Question::Count(np, tail)
             }
             Rule::query_q => {
-                let attr = parts
-                    .iter()
-                    .find(|q| q.as_rule() == Rule::attribute_name)
-                    .map(attribute);
+                let attr = parts.iter().find(|q| q.as_rule() == Rule::attribute_name).map(attribute);
                 let attr = match attr {
                     Some(a) => a,
                     None if has(Rule::k_big) => Attribute::Size,
@@ -242,32 +267,21 @@ impl<'a> Question<'a> {
                 let anchor = match parts.iter().find(|q| q.as_rule() == Rule::anchor) {
                     Some(a) => Anchor::from_pair(a.clone()),
                     None => {
-                        let its = raw
-                            .iter()
-                            .find(|q| q.as_rule() == Rule::k_its)
-                            .expect("grammar: its");
+                        let its = raw.iter().find(|q| q.as_rule() == Rule::k_its).expect("grammar: its");
                         Anchor::It(span(its))
                     }
                 };
                 Question::Query(attr, anchor)
             }
             Rule::compare_attr => {
-                let attr = attribute(
-                    parts
-                        .iter()
-                        .find(|q| q.as_rule() == Rule::attribute_name)
-                        .expect("grammar"),
-                );
+                let attr = attribute(parts.iter().find(|q| q.as_rule() == Rule::attribute_name).expect("grammar"));
                 let mut anchors: Vec<Anchor<'a>> = parts
                     .iter()
                     .filter(|q| q.as_rule() == Rule::anchor)
                     .map(|q| Anchor::from_pair(q.clone()))
                     .collect();
                 if anchors.len() == 1 {
-                    let its = raw
-                        .iter()
-                        .find(|q| q.as_rule() == Rule::k_its)
-                        .expect("grammar: its");
+                    let its = raw.iter().find(|q| q.as_rule() == Rule::k_its).expect("grammar: its");
                     anchors.insert(0, Anchor::It(span(its)));
                 }
                 let b = anchors.pop().expect("grammar: two anchors");
@@ -275,11 +289,8 @@ impl<'a> Question<'a> {
                 Question::CompareAttr(attr, a, b)
             }
             Rule::compare_count => {
-                let nps: Vec<Np<'a>> = parts
-                    .iter()
-                    .filter(|q| q.as_rule() == Rule::np)
-                    .map(|q| Np::from_pair(q.clone()))
-                    .collect();
+                let nps: Vec<Np<'a>> =
+                    parts.iter().filter(|q| q.as_rule() == Rule::np).map(|q| Np::from_pair(q.clone())).collect();
                 let cmp = if has(Rule::equal_number) {
                     CountCmp::Equal
                 } else if let Some(m) = parts.iter().find(|q| q.as_rule() == Rule::more_or_fewer) {
@@ -290,10 +301,7 @@ impl<'a> Question<'a> {
                         CountCmp::Less
                     }
                 } else {
-                    let c = parts
-                        .iter()
-                        .find(|q| q.as_rule() == Rule::count_comparator)
-                        .expect("grammar: comparator");
+                    let c = parts.iter().find(|q| q.as_rule() == Rule::count_comparator).expect("grammar: comparator");
                     let ks: Vec<Rule> = c.clone().into_inner().map(|k| k.as_rule()).collect();
                     if ks.contains(&Rule::k_same) || ks.contains(&Rule::k_equal) {
                         CountCmp::Equal
@@ -312,11 +320,7 @@ impl<'a> Question<'a> {
                 let subject = Np::from_definite(parts[0].clone());
                 let relation = RelPhrase::from_pair(parts[1].clone());
                 let anchor = Anchor::from_pair(parts[2].clone());
-                Question::Relation(Goal {
-                    subject,
-                    relation,
-                    anchor,
-                })
+                Question::Relation(Goal { subject, relation, anchor })
             }
             r => unreachable!("grammar: {r:?} as question body"),
         }
@@ -341,13 +345,7 @@ impl<'a> Np<'a> {
     }
 
     fn from_pair(p: Pair<'a, Rule>) -> Np<'a> {
-        let mut np = Np {
-            span: span(&p),
-            words: vec![],
-            other: false,
-            anything: false,
-            post: None,
-        };
+        let mut np = Np { span: span(&p), words: vec![], other: false, anything: false, post: None };
         for q in p.into_inner() {
             match q.as_rule() {
                 Rule::anything_else => {
@@ -355,19 +353,14 @@ impl<'a> Np<'a> {
                     np.other = true;
                 }
                 Rule::determiner => {
-                    if q.into_inner()
-                        .next()
-                        .is_some_and(|k| k.as_rule() == Rule::k_another)
-                    {
+                    if q.into_inner().next().is_some_and(|k| k.as_rule() == Rule::k_another) {
                         np.other = true;
                     }
                 }
                 Rule::other => np.other = true,
                 Rule::np_words => np.words = q.into_inner().map(Word::from_pair).collect(),
                 Rule::post_modifier => {
-                    np.post = Some(Box::new(PostMod::from_pair(
-                        q.into_inner().next().expect("grammar"),
-                    )))
+                    np.post = Some(Box::new(PostMod::from_pair(q.into_inner().next().expect("grammar"))))
                 }
                 r => unreachable!("grammar: {r:?} in np"),
             }
@@ -381,23 +374,17 @@ impl<'a> PostMod<'a> {
         let rule = p.as_rule();
         let parts: Vec<Pair<'a, Rule>> = structural(p).collect();
         match rule {
-            Rule::relation_mod => PostMod::Relation(
-                RelPhrase::from_pair(parts[0].clone()),
-                Anchor::from_pair(parts[1].clone()),
-            ),
-            Rule::both_and => PostMod::Both(
+            Rule::relation_mod if parts.len() == 2 => {
+                PostMod::Relation(RelPhrase::from_pair(parts[0].clone()), Anchor::from_pair(parts[1].clone()))
+            }
+            Rule::relation_mod => PostMod::Both(
                 RelPhrase::from_pair(parts[0].clone()),
                 Anchor::from_pair(parts[1].clone()),
                 RelPhrase::from_pair(parts[2].clone()),
                 Anchor::from_pair(parts[3].clone()),
             ),
-            Rule::same_mod => {
-                PostMod::from_same_phrase(parts.into_iter().last().expect("grammar: same_phrase"))
-            }
-            Rule::either_or => PostMod::Either(
-                Np::from_pair(parts[0].clone()),
-                Np::from_pair(parts[1].clone()),
-            ),
+            Rule::same_mod => PostMod::from_same_phrase(parts.into_iter().last().expect("grammar: same_phrase")),
+            Rule::either_or => PostMod::Either(Np::from_pair(parts[0].clone()), Np::from_pair(parts[1].clone())),
             r => unreachable!("grammar: {r:?} as post-modifier"),
         }
     }
@@ -410,12 +397,7 @@ impl<'a> PostMod<'a> {
 
 impl<'a> RelPhrase<'a> {
     fn from_pair(p: Pair<'a, Rule>) -> RelPhrase<'a> {
-        let w = p
-            .into_inner()
-            .find(|q| q.as_rule() == Rule::relation_word)
-            .expect("grammar: relation_word");
-        RelPhrase {
-            word: Word::from_pair(w),
-        }
+        let w = p.into_inner().find(|q| q.as_rule() == Rule::relation_word).expect("grammar: relation_word");
+        RelPhrase { word: Word::from_pair(w) }
     }
 }

@@ -17,12 +17,7 @@ type Id = u16;
 
 impl<'l, 'a> Checker<'l, 'a> {
     pub(super) fn check(lex: &'l Lexicon, s: &'a Sentence<'a>) -> Result<Program, Vec<Problem>> {
-        let mut c = Checker {
-            lex,
-            nodes: Vec::new(),
-            problems: Vec::new(),
-            intro: None,
-        };
+        let mut c = Checker { lex, nodes: Vec::new(), problems: Vec::new(), intro: None };
         match s {
             Sentence::Question { intro, body } => {
                 c.intro = intro.as_ref();
@@ -57,10 +52,7 @@ impl<'l, 'a> Checker<'l, 'a> {
             }
             Question::Count(np, tail) => {
                 if let (Some(_), Some(t)) = (&np.post, tail) {
-                    self.problems.push(Problem::DoubleRestriction {
-                        span: np.span,
-                        second: post_span(t),
-                    });
+                    self.problems.push(Problem::DoubleRestriction { span: np.span, second: post_span(t) });
                 }
                 let s = self.np_set(np, tail.as_ref());
                 self.push(Op::Count, &[s])
@@ -199,19 +191,13 @@ impl<'l, 'a> Checker<'l, 'a> {
                 }),
                 Some(Sense::Value(v)) => {
                     if saw_noun {
-                        self.problems.push(Problem::AfterNoun {
-                            word: w.text.to_string(),
-                            span: w.span,
-                        });
+                        self.problems.push(Problem::AfterNoun { word: w.text.to_string(), span: w.span });
                     }
                     self.set_value(&mut values, v, w.span, w.text);
                 }
                 Some(Sense::Noun(shape)) => {
                     if k + 1 != n {
-                        self.problems.push(Problem::NounNotLast {
-                            word: w.text.to_string(),
-                            span: w.span,
-                        });
+                        self.problems.push(Problem::NounNotLast { word: w.text.to_string(), span: w.span });
                     }
                     saw_noun = true;
                     if let Some(s) = shape {
@@ -223,9 +209,7 @@ impl<'l, 'a> Checker<'l, 'a> {
         if !saw_noun && !np.words.is_empty() {
             let last = &np.words[n - 1];
             if self.lex.content(last.text).is_some() {
-                self.problems.push(Problem::MissingNoun {
-                    span: (np.words[0].span.0, last.span.1),
-                });
+                self.problems.push(Problem::MissingNoun { span: (np.words[0].span.0, last.span.1) });
             }
         }
         let mut id = base;
@@ -235,13 +219,7 @@ impl<'l, 'a> Checker<'l, 'a> {
         id
     }
 
-    fn set_value(
-        &mut self,
-        values: &mut [Option<(AttrValue, Span)>; 4],
-        v: AttrValue,
-        span: Span,
-        word: &str,
-    ) {
+    fn set_value(&mut self, values: &mut [Option<(AttrValue, Span)>; 4], v: AttrValue, span: Span, word: &str) {
         let slot = &mut values[v.attribute().index()];
         match slot {
             Some((old, old_span)) if *old != v => self.problems.push(Problem::TwoValues {

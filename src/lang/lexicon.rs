@@ -106,18 +106,12 @@ impl Lexicon {
 
     /// The known content word nearest to `word`, for "did you mean".
     pub fn suggest_content(&self, word: &str) -> Option<&str> {
-        crate::scene::nearest(
-            &word.to_ascii_lowercase(),
-            self.content.keys().map(String::as_str),
-        )
+        crate::scene::nearest(&word.to_ascii_lowercase(), self.content.keys().map(String::as_str))
     }
 
     /// The known relation word nearest to `word`.
     pub fn suggest_relation(&self, word: &str) -> Option<&str> {
-        crate::scene::nearest(
-            &word.to_ascii_lowercase(),
-            self.relations.keys().map(String::as_str),
-        )
+        crate::scene::nearest(&word.to_ascii_lowercase(), self.relations.keys().map(String::as_str))
     }
 
     /// Every word for value `v`, preferred first.

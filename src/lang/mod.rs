@@ -127,24 +127,14 @@ impl Problem {
             Problem::Syntax { expected, .. } => {
                 format!("this is not an instruction I can read: {expected}")
             }
-            Problem::UnknownWord {
-                word,
-                relation: true,
-                ..
-            } => {
+            Problem::UnknownWord { word, relation: true, .. } => {
                 format!("`{word}` is a relation, but here a noun phrase ends; write e.g. `{word} of the …`")
             }
-            Problem::UnknownWord {
-                word,
-                suggestion: Some(s),
-                ..
-            } => format!("unknown word `{word}` (did you mean `{s}`?)"),
+            Problem::UnknownWord { word, suggestion: Some(s), .. } => {
+                format!("unknown word `{word}` (did you mean `{s}`?)")
+            }
             Problem::UnknownWord { word, .. } => format!("unknown word `{word}`"),
-            Problem::NotARelation {
-                word,
-                suggestion: Some(s),
-                ..
-            } => {
+            Problem::NotARelation { word, suggestion: Some(s), .. } => {
                 format!("`{word}` is not a relation (did you mean `{s}`?)")
             }
             Problem::NotARelation { word, .. } => format!("`{word}` is not a relation"),
@@ -154,15 +144,11 @@ impl Problem {
             Problem::NounNotLast { word, .. } => {
                 format!("`{word}` is a noun, so it must end its noun phrase")
             }
-            Problem::MissingNoun { .. } => {
-                "this noun phrase has no noun (add `thing`, `sphere`, `cube`, …)".into()
+            Problem::MissingNoun { .. } => "this noun phrase has no noun (add `thing`, `sphere`, `cube`, …)".into(),
+            Problem::TwoValues { attribute, word, .. } => {
+                format!("two {attribute}s for one object: `{word}` is the second")
             }
-            Problem::TwoValues {
-                attribute, word, ..
-            } => format!("two {attribute}s for one object: `{word}` is the second"),
-            Problem::DanglingIt { .. } => {
-                "`it` refers to nothing: begin with \"There is a …;\"".into()
-            }
+            Problem::DanglingIt { .. } => "`it` refers to nothing: begin with \"There is a …;\"".into(),
             Problem::DoubleRestriction { .. } => "this noun phrase is restricted twice".into(),
         }
     }
@@ -235,9 +221,7 @@ impl miette::Diagnostic for InstructionError {
 /// Plain phrases for grammar rules in syntax errors.
 fn rule_phrase(r: &Rule) -> &'static str {
     match r {
-        Rule::sentence | Rule::question | Rule::question_body | Rule::goals | Rule::goal => {
-            "a question or a goal"
-        }
+        Rule::sentence | Rule::question | Rule::question_body | Rule::goals | Rule::goal => "a question or a goal",
         Rule::question_mark => "`?`",
         Rule::full_stop => "`.`",
         Rule::separator => "`;` or `,`",
@@ -245,9 +229,7 @@ fn rule_phrase(r: &Rule) -> &'static str {
         Rule::definite_np | Rule::k_the => "`the …`",
         Rule::anchor | Rule::k_it => "`it` or `the …`",
         Rule::relation_phrase | Rule::relation_word => "a relation (`left of`, `behind`, …)",
-        Rule::post_modifier | Rule::relation_mod | Rule::both_and | Rule::same_mod => {
-            "a relation or `the same … as`"
-        }
+        Rule::post_modifier | Rule::relation_mod | Rule::same_mod => "a relation or `the same … as`",
         Rule::attribute_name => "an attribute (size, color, material, shape)",
         Rule::count_tail => "`are there` or a predicate",
         Rule::either_or => "`either … or …`",
@@ -280,10 +262,8 @@ fn clevr_lexicon() -> &'static Lexicon {
 
 /// Parse an instruction, resolving words through `lexicon`.
 pub fn parse_with(text: &str, lexicon: &Lexicon) -> Result<Program, InstructionError> {
-    let fail = |problems: Vec<Problem>| InstructionError {
-        problems,
-        src: NamedSource::new("instruction", text.to_string()),
-    };
+    let fail =
+        |problems: Vec<Problem>| InstructionError { problems, src: NamedSource::new("instruction", text.to_string()) };
     let mut pairs = InstructionGrammar::parse(Rule::instruction, text).map_err(|e| {
         let (span, expected) = crate::program::text::pest_error_parts(&e, rule_phrase);
         let end = if span.1 > span.0 {
@@ -297,10 +277,7 @@ pub fn parse_with(text: &str, lexicon: &Lexicon) -> Result<Program, InstructionE
                     .unwrap_or(rest.len())
                     .max(rest.chars().next().map_or(0, char::len_utf8))
         };
-        fail(vec![Problem::Syntax {
-            expected,
-            span: (span.0, end),
-        }])
+        fail(vec![Problem::Syntax { expected, span: (span.0, end) }])
     })?;
     let top = pairs.next().expect("grammar: instruction");
     let sentence = ast::Sentence::from_pair(top);
@@ -319,7 +296,5 @@ pub fn parse_ast(text: &str) -> Result<ast::Sentence<'_>, InstructionError> {
             src: NamedSource::new("instruction", text.to_string()),
         }
     })?;
-    Ok(ast::Sentence::from_pair(
-        pairs.next().expect("grammar: instruction"),
-    ))
+    Ok(ast::Sentence::from_pair(pairs.next().expect("grammar: instruction")))
 }

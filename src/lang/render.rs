@@ -105,10 +105,7 @@ impl Ctx<'_> {
         Ok(match n.op {
             Op::Scene => None,
             Op::Relate(r) => Some(format!("{} {}", phrase(r), self.object(n.inputs[0])?)),
-            Op::Same(a) => Some(format!(
-                "that {be} the same {a} as {}",
-                self.object(n.inputs[0])?
-            )),
+            Op::Same(a) => Some(format!("that {be} the same {a} as {}", self.object(n.inputs[0])?)),
             Op::Intersect => {
                 let (x, y) = (self.node(n.inputs[0]), self.node(n.inputs[1]));
                 match (x.op, y.op) {
@@ -138,15 +135,10 @@ impl Ctx<'_> {
                 self.np(n.inputs[0], true)?,
                 self.np(n.inputs[1], true)?
             ),
-            Op::Same(a) => format!(
-                "How many {head} have the same {a} as {}?",
-                self.object(n.inputs[0])?
-            ),
+            Op::Same(a) => format!("How many {head} have the same {a} as {}?", self.object(n.inputs[0])?),
             _ => format!(
                 "How many {head} are {}?",
-                self.post(base, "are")?
-                    .expect("not scene")
-                    .trim_start_matches("that are ")
+                self.post(base, "are")?.expect("not scene").trim_start_matches("that are ")
             ),
         })
     }
@@ -167,12 +159,9 @@ impl Ctx<'_> {
         let (vals, base) = self.split_filters(n.inputs[0])?;
         let b = self.node(base);
         match b.op {
-            Op::Relate(r) => Ok(format!(
-                "the {} is {} {}",
-                Self::words(&vals, false),
-                phrase(r),
-                self.object(b.inputs[0])?
-            )),
+            Op::Relate(r) => {
+                Ok(format!("the {} is {} {}", Self::words(&vals, false), phrase(r), self.object(b.inputs[0])?))
+            }
             _ => no("a goal whose base is not a relation"),
         }
     }
@@ -196,27 +185,13 @@ impl Ctx<'_> {
                 if x.op != Op::Query(at) || y.op != Op::Query(at) {
                     return no("an equality of values that are not queries");
                 }
-                format!(
-                    "Is {} the same {at} as {}?",
-                    self.object(x.inputs[0])?,
-                    self.object(y.inputs[0])?
-                )
+                format!("Is {} the same {at} as {}?", self.object(x.inputs[0])?, self.object(y.inputs[0])?)
             }
-            Op::EqualInteger => format!(
-                "Are there the same number of {} and {}?",
-                self.count_operand(a)?,
-                self.count_operand(b)?
-            ),
-            Op::LessThan => format!(
-                "Are there fewer {} than {}?",
-                self.count_operand(a)?,
-                self.count_operand(b)?
-            ),
-            Op::GreaterThan => format!(
-                "Are there more {} than {}?",
-                self.count_operand(a)?,
-                self.count_operand(b)?
-            ),
+            Op::EqualInteger => {
+                format!("Are there the same number of {} and {}?", self.count_operand(a)?, self.count_operand(b)?)
+            }
+            Op::LessThan => format!("Are there fewer {} than {}?", self.count_operand(a)?, self.count_operand(b)?),
+            Op::GreaterThan => format!("Are there more {} than {}?", self.count_operand(a)?, self.count_operand(b)?),
             Op::And => {
                 let mut goals = vec![];
                 let mut stack = vec![root];
@@ -235,9 +210,7 @@ impl Ctx<'_> {
                 }
                 let s = goals.join(" and ");
                 let mut c = s.chars();
-                c.next()
-                    .map(|f| f.to_uppercase().chain(c).collect())
-                    .unwrap_or_default()
+                c.next().map(|f| f.to_uppercase().chain(c).collect()).unwrap_or_default()
             }
             op => return no(format!("`{op}` at the top")),
         })

@@ -28,11 +28,7 @@ impl Program {
             .map(|n| JsonNode {
                 function: n.op.function_name(),
                 inputs: n.inputs().iter().map(|&i| i as usize).collect(),
-                value_inputs: n
-                    .op
-                    .value_input()
-                    .map(|v| vec![v.to_string()])
-                    .unwrap_or_default(),
+                value_inputs: n.op.value_input().map(|v| vec![v.to_string()]).unwrap_or_default(),
             })
             .collect();
         serde_json::to_value(nodes).expect("serialisable")
@@ -40,16 +36,14 @@ impl Program {
 
     /// Read a CLEVR JSON program (a list of nodes, or an object with a `program` field).
     pub fn from_clevr_json(text: &str) -> Result<Program, ClevrJsonError> {
-        let v: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| ClevrJsonError(e.to_string()))?;
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| ClevrJsonError(e.to_string()))?;
         let list = match v {
-            serde_json::Value::Object(mut o) => o
-                .remove("program")
-                .ok_or_else(|| ClevrJsonError("no `program` field".into()))?,
+            serde_json::Value::Object(mut o) => {
+                o.remove("program").ok_or_else(|| ClevrJsonError("no `program` field".into()))?
+            }
             v => v,
         };
-        let nodes: Vec<JsonNode> =
-            serde_json::from_value(list).map_err(|e| ClevrJsonError(e.to_string()))?;
+        let nodes: Vec<JsonNode> = serde_json::from_value(list).map_err(|e| ClevrJsonError(e.to_string()))?;
         let mut out = Vec::with_capacity(nodes.len());
         for (i, n) in nodes.iter().enumerate() {
             let op = Op::from_name(&n.function, n.value_inputs.first().map(String::as_str))
@@ -63,8 +57,8 @@ impl Program {
             }
             let mut inputs = [0u16; 2];
             for (k, &x) in n.inputs.iter().enumerate() {
-                inputs[k] = u16::try_from(x)
-                    .map_err(|_| ClevrJsonError(format!("node {i}: input {x} out of range")))?;
+                inputs[k] =
+                    u16::try_from(x).map_err(|_| ClevrJsonError(format!("node {i}: input {x} out of range")))?;
             }
             out.push(Node { op, inputs });
         }

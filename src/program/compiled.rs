@@ -98,9 +98,7 @@ impl Evaluation {
             Type::Object => Value::Object(r as usize),
             Type::Bool => Value::Bool(r == 1),
             Type::Int => Value::Int(r as u32),
-            Type::Value(a) => {
-                Value::Attr(AttrValue::from_parts(a, r as usize).expect("valid index"))
-            }
+            Type::Value(a) => Value::Attr(AttrValue::from_parts(a, r as usize).expect("valid index")),
         })
     }
 }
@@ -130,16 +128,8 @@ impl CompiledSet {
     pub fn add(&mut self, p: &Program) -> usize {
         let mut map: Vec<u32> = Vec::with_capacity(p.nodes().len());
         for n in p.nodes() {
-            let a = if n.op.arity() > 0 {
-                map[n.inputs[0] as usize]
-            } else {
-                0
-            };
-            let b = if n.op.arity() > 1 {
-                map[n.inputs[1] as usize]
-            } else {
-                0
-            };
+            let a = if n.op.arity() > 0 { map[n.inputs[0] as usize] } else { 0 };
+            let b = if n.op.arity() > 1 { map[n.inputs[1] as usize] } else { 0 };
             let code = match n.op {
                 Op::Scene => Code::Scene,
                 Op::Filter(v) => Code::Filter(value_slot(v) as u8),
@@ -160,9 +150,7 @@ impl CompiledSet {
             };
             // Commutative ops share regardless of input order.
             let (a, b) = match code {
-                Code::Union | Code::Intersect | Code::Equal | Code::And | Code::Or if b < a => {
-                    (b, a)
-                }
+                Code::Union | Code::Intersect | Code::Equal | Code::And | Code::Or if b < a => (b, a),
                 _ => (a, b),
             };
             let ins = Instr { code, a, b };
@@ -172,8 +160,7 @@ impl CompiledSet {
             });
             map.push(id);
         }
-        self.roots
-            .push(*map.last().expect("programs are never empty"));
+        self.roots.push(*map.last().expect("programs are never empty"));
         self.types.push(p.output_type());
         self.roots.len() - 1
     }
@@ -232,13 +219,7 @@ impl CompiledSet {
                         (g.values[attr_offset(attr) + v].0 as u64) & !(1u64 << a)
                     }
                 }
-                Code::Union
-                | Code::Intersect
-                | Code::Equal
-                | Code::Less
-                | Code::Greater
-                | Code::And
-                | Code::Or
+                Code::Union | Code::Intersect | Code::Equal | Code::Less | Code::Greater | Code::And | Code::Or
                     if a == NONE || b == NONE =>
                 {
                     NONE

@@ -98,10 +98,7 @@ fn eval_node(p: &Program, i: usize, g: &RelationGraph) -> Result<Value, EvalErro
             let s = set(0)?;
             let m: Vec<usize> = members(s).collect();
             if m.len() != 1 {
-                return Err(EvalError::NotUnique {
-                    node: i,
-                    matches: m.len(),
-                });
+                return Err(EvalError::NotUnique { node: i, matches: m.len() });
             }
             Value::Object(m[0])
         }
@@ -129,11 +126,8 @@ fn eval_node(p: &Program, i: usize, g: &RelationGraph) -> Result<Value, EvalErro
             let (a, b) = (set(0)?, set(1)?);
             let mut out = ObjSet::EMPTY;
             for j in 0..g.len() {
-                let keep = if n.op == Op::Union {
-                    a.contains(j) || b.contains(j)
-                } else {
-                    a.contains(j) && b.contains(j)
-                };
+                let keep =
+                    if n.op == Op::Union { a.contains(j) || b.contains(j) } else { a.contains(j) && b.contains(j) };
                 if keep {
                     out.insert(j);
                 }

@@ -139,9 +139,7 @@ impl Op {
             Op::Exist => (&[Objects], Bool),
             Op::Query(a) => (
                 match a {
-                    Attribute::Size | Attribute::Color | Attribute::Material | Attribute::Shape => {
-                        &[Object]
-                    }
+                    Attribute::Size | Attribute::Color | Attribute::Material | Attribute::Shape => &[Object],
                 },
                 Value(a),
             ),
@@ -149,9 +147,7 @@ impl Op {
                 match a {
                     Attribute::Size => &[Value(Attribute::Size), Value(Attribute::Size)],
                     Attribute::Color => &[Value(Attribute::Color), Value(Attribute::Color)],
-                    Attribute::Material => {
-                        &[Value(Attribute::Material), Value(Attribute::Material)]
-                    }
+                    Attribute::Material => &[Value(Attribute::Material), Value(Attribute::Material)],
                     Attribute::Shape => &[Value(Attribute::Shape), Value(Attribute::Shape)],
                 },
                 Bool,
@@ -209,13 +205,9 @@ impl Op {
             Some(a) => Err(format!("`{name}` takes no value, found `[{a}]`")),
         };
         if let Some(a) = name.strip_prefix("filter_") {
-            let attr: Attribute = a
-                .parse()
-                .map_err(|_| format!("unknown operation `{name}`"))?;
+            let attr: Attribute = a.parse().map_err(|_| format!("unknown operation `{name}`"))?;
             let v = need_arg(name, arg)?;
-            return AttrValue::parse_in(attr, v)
-                .map(Op::Filter)
-                .map_err(|e| e.to_string());
+            return AttrValue::parse_in(attr, v).map(Op::Filter).map_err(|e| e.to_string());
         }
         for (prefix, mk) in [
             ("same_", Op::Same as fn(Attribute) -> Op),
@@ -231,10 +223,9 @@ impl Op {
         match name {
             "scene" => no_arg(Op::Scene),
             "unique" => no_arg(Op::Unique),
-            "relate" => need_arg(name, arg)?
-                .parse()
-                .map(Op::Relate)
-                .map_err(|e: crate::scene::UnknownValue| e.to_string()),
+            "relate" => {
+                need_arg(name, arg)?.parse().map(Op::Relate).map_err(|e: crate::scene::UnknownValue| e.to_string())
+            }
             "union" => no_arg(Op::Union),
             "intersect" => no_arg(Op::Intersect),
             "count" => no_arg(Op::Count),
@@ -333,11 +324,7 @@ impl Program {
             for (k, (&inp, &want)) in n.inputs().iter().zip(ins).enumerate() {
                 let inp = inp as usize;
                 if inp >= i {
-                    return Err(ProgramError::BadInput {
-                        node: i,
-                        op: n.op,
-                        input: inp,
-                    });
+                    return Err(ProgramError::BadInput { node: i, op: n.op, input: inp });
                 }
                 if types[inp] != want {
                     return Err(ProgramError::TypeMismatch {
@@ -392,11 +379,7 @@ impl Program {
             }
         }
         if args.len() != op.arity() {
-            return Err(ProgramError::BadInput {
-                node: nodes.len(),
-                op,
-                input: args.len(),
-            });
+            return Err(ProgramError::BadInput { node: nodes.len(), op, input: args.len() });
         }
         nodes.push(Node { op, inputs });
         Program::from_nodes(nodes)
@@ -471,39 +454,19 @@ mod tests {
 
     #[test]
     fn type_errors_are_reported() {
-        let nodes = vec![
-            Node {
-                op: Op::Scene,
-                inputs: [0, 0],
-            },
-            Node {
-                op: Op::Relate(Relation::Left),
-                inputs: [0, 0],
-            },
-        ];
+        let nodes =
+            vec![Node { op: Op::Scene, inputs: [0, 0] }, Node { op: Op::Relate(Relation::Left), inputs: [0, 0] }];
         let e = Program::from_nodes(nodes).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "`relate[left]` expects an object as input 1, but gets a set of objects"
-        );
+        assert_eq!(e.to_string(), "`relate[left]` expects an object as input 1, but gets a set of objects");
     }
 
     #[test]
     fn canonical_post_order() {
         // a shared scene node is duplicated; node order is canonical
         let nodes = vec![
-            Node {
-                op: Op::Scene,
-                inputs: [0, 0],
-            },
-            Node {
-                op: Op::Filter(AttrValue::Color(Color::Red)),
-                inputs: [0, 0],
-            },
-            Node {
-                op: Op::Union,
-                inputs: [1, 0],
-            },
+            Node { op: Op::Scene, inputs: [0, 0] },
+            Node { op: Op::Filter(AttrValue::Color(Color::Red)), inputs: [0, 0] },
+            Node { op: Op::Union, inputs: [1, 0] },
         ];
         let p = Program::from_nodes(nodes).unwrap();
         assert_eq!(p.nodes().len(), 4);
@@ -512,12 +475,8 @@ mod tests {
 
     #[test]
     fn simplify_drops_domain_filters() {
-        let p: Program = "scene | filter_material[rubber] | filter_shape[sphere] | exist"
-            .parse()
-            .unwrap();
-        let d = Domain {
-            fixed: vec![AttrValue::Material(Material::Rubber)],
-        };
+        let p: Program = "scene | filter_material[rubber] | filter_shape[sphere] | exist".parse().unwrap();
+        let d = Domain { fixed: vec![AttrValue::Material(Material::Rubber)] };
         let q: Program = "scene | filter_shape[sphere] | exist".parse().unwrap();
         assert_eq!(p.simplify(&d), q);
         let _ = Shape::Sphere;

@@ -73,12 +73,7 @@ pub(crate) fn pipeline_from_pair(p: Pair<'_, Rule>) -> PipelineAst {
 fn stage_from_pair(p: Pair<'_, Rule>) -> StageAst {
     let mut it = p.into_inner();
     let name = it.next().expect("grammar: stage starts with op_name");
-    let mut st = StageAst {
-        name: name.as_str().to_string(),
-        name_span: span_of(&name),
-        value: None,
-        inputs: vec![],
-    };
+    let mut st = StageAst { name: name.as_str().to_string(), name_span: span_of(&name), value: None, inputs: vec![] };
     for q in it {
         match q.as_rule() {
             Rule::op_value => {
@@ -143,8 +138,7 @@ pub(crate) fn lower(
 ) -> Result<Program, ProgramParseError> {
     let mut nodes = Vec::new();
     lower_into(src, pipe, None, slot, &mut nodes)?;
-    Program::from_nodes(nodes)
-        .map_err(|e| ProgramParseError::new(src, pipe.span, e.to_string(), "in this program"))
+    Program::from_nodes(nodes).map_err(|e| ProgramParseError::new(src, pipe.span, e.to_string(), "in this program"))
 }
 
 fn lower_into(
@@ -172,11 +166,7 @@ fn lower_into(
             ins.push(lower_into(src, p, None, slot, nodes)?);
         }
         if ins.len() != op.arity() {
-            let msg = format!(
-                "`{op}` takes {} input(s), but gets {}",
-                op.arity(),
-                ins.len()
-            );
+            let msg = format!("`{op}` takes {} input(s), but gets {}", op.arity(), ins.len());
             return Err(ProgramParseError::new(src, st.name_span, msg, "here"));
         }
         let mut inputs = [0u16; 2];
@@ -185,18 +175,8 @@ fn lower_into(
         for (k, (&i, &w)) in ins.iter().zip(want).enumerate() {
             let got = nodes[i as usize].op.signature().1;
             if got != w {
-                let e = ProgramError::TypeMismatch {
-                    op,
-                    position: k + 1,
-                    expected: w,
-                    found: got,
-                };
-                return Err(ProgramParseError::new(
-                    src,
-                    st.name_span,
-                    e.to_string(),
-                    "here",
-                ));
+                let e = ProgramError::TypeMismatch { op, position: k + 1, expected: w, found: got };
+                return Err(ProgramParseError::new(src, st.name_span, e.to_string(), "here"));
             }
         }
         nodes.push(Node { op, inputs });
@@ -256,14 +236,8 @@ mod tests {
             let p: Program = s.parse().unwrap();
             assert_eq!(p.to_string(), s);
         }
-        let piped: Program =
-            "scene | filter_color[red] | union(scene | filter_shape[cube]) | count"
-                .parse()
-                .unwrap();
-        assert_eq!(
-            piped.to_string(),
-            "union(scene | filter_color[red], scene | filter_shape[cube]) | count"
-        );
+        let piped: Program = "scene | filter_color[red] | union(scene | filter_shape[cube]) | count".parse().unwrap();
+        assert_eq!(piped.to_string(), "union(scene | filter_color[red], scene | filter_shape[cube]) | count");
     }
 
     #[test]

@@ -33,10 +33,7 @@ fn suggestion_suffix(s: &Option<&'static str>) -> String {
 }
 
 /// The known value nearest to `word` (normalised Levenshtein), if close enough.
-pub(crate) fn nearest<'a>(
-    word: &str,
-    candidates: impl IntoIterator<Item = &'a str>,
-) -> Option<&'a str> {
+pub(crate) fn nearest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
     let mut best: Option<(f64, &str)> = None;
     for c in candidates {
         let d = strsim::normalized_levenshtein(word, c);
@@ -272,9 +269,9 @@ impl AttrValue {
 
     /// Every value of every attribute.
     pub fn all() -> impl Iterator<Item = AttrValue> {
-        Attribute::ALL.iter().flat_map(|&a| {
-            (0..a.cardinality()).map(move |i| AttrValue::from_parts(a, i).expect("in range"))
-        })
+        Attribute::ALL
+            .iter()
+            .flat_map(|&a| (0..a.cardinality()).map(move |i| AttrValue::from_parts(a, i).expect("in range")))
     }
 }
 
@@ -310,10 +307,7 @@ mod tests {
     fn round_trip_names() {
         for v in AttrValue::all() {
             assert_eq!(AttrValue::parse_in(v.attribute(), v.name()).unwrap(), v);
-            assert_eq!(
-                AttrValue::from_parts(v.attribute(), v.value_index()),
-                Some(v)
-            );
+            assert_eq!(AttrValue::from_parts(v.attribute(), v.value_index()), Some(v));
         }
         assert_eq!(AttrValue::all().count(), 8 + 3 + 2 + 2);
     }

@@ -104,10 +104,7 @@ pub enum RelationRule {
 impl Default for RelationRule {
     /// The CLEVR-Robot rule with the reference thresholds.
     fn default() -> Self {
-        RelationRule::Cone {
-            min_cos: 0.6,
-            max_dist: 0.7,
-        }
+        RelationRule::Cone { min_cos: 0.6, max_dist: 0.7 }
     }
 }
 
@@ -165,10 +162,7 @@ impl RelationGraph {
     /// the scene takes precedence over the rule.
     pub fn new(scene: &Scene, rule: &RelationRule) -> RelationGraph {
         let n = scene.objects.len();
-        assert!(
-            n <= MAX_OBJECTS,
-            "a scene holds at most {MAX_OBJECTS} objects"
-        );
+        assert!(n <= MAX_OBJECTS, "a scene holds at most {MAX_OBJECTS} objects");
         let mut g = RelationGraph {
             n,
             values: [ObjSet::EMPTY; VALUE_SLOTS],
@@ -311,11 +305,7 @@ mod tests {
 
     #[test]
     fn clevr_rule_uses_margin() {
-        let s = Scene::new(vec![
-            ball(Color::Red, 0.0, 0.0),
-            ball(Color::Blue, -1.0, -1.0),
-        ])
-        .unwrap();
+        let s = Scene::new(vec![ball(Color::Red, 0.0, 0.0), ball(Color::Blue, -1.0, -1.0)]).unwrap();
         let g = RelationGraph::new(&s, &RelationRule::clevr());
         // (−1,−1)·left = 0.656+0.754 > 0.2
         assert!(g.related(Relation::Left, 0).contains(1));

@@ -66,11 +66,7 @@ struct RawObject {
 
 /// Byte offset of a 1-based (line, column) in `text`.
 fn offset_of(text: &str, line: usize, col: usize) -> usize {
-    let start: usize = text
-        .split_inclusive('\n')
-        .take(line.saturating_sub(1))
-        .map(str::len)
-        .sum();
+    let start: usize = text.split_inclusive('\n').take(line.saturating_sub(1)).map(str::len).sum();
     (start + col.saturating_sub(1)).min(text.len())
 }
 
@@ -97,13 +93,7 @@ fn token_span(text: &str, off: usize) -> SourceSpan {
     while end < b.len() && (b[end].is_ascii_alphanumeric() || b"+-.".contains(&b[end])) {
         end += 1;
     }
-    (
-        start,
-        (end - start)
-            .max(1)
-            .min(b.len().saturating_sub(start).max(0)),
-    )
-        .into()
+    (start, (end - start).max(1).min(b.len().saturating_sub(start).max(0))).into()
 }
 
 impl Scene {
@@ -119,22 +109,10 @@ impl Scene {
             let off = offset_of(text, e.line(), e.column());
             let msg = e.to_string();
             // serde_json appends " at line L column C"; the label shows that.
-            let message = msg
-                .rsplit_once(" at line ")
-                .map_or(msg.as_str(), |p| p.0)
-                .to_string();
+            let message = msg.rsplit_once(" at line ").map_or(msg.as_str(), |p| p.0).to_string();
             let help = (message.starts_with("expected value") || message.contains("out of range"))
-                .then(|| {
-                    "coordinates must be finite JSON numbers (JSON has no NaN or Infinity)"
-                        .to_string()
-                });
-            SceneError {
-                label: "here".into(),
-                span: Some(token_span(text, off)),
-                src: src(),
-                message,
-                help,
-            }
+                .then(|| "coordinates must be finite JSON numbers (JSON has no NaN or Infinity)".to_string());
+            SceneError { label: "here".into(), span: Some(token_span(text, off)), src: src(), message, help }
         })?;
         let mut objects = Vec::with_capacity(raw.objects.len());
         for o in raw.objects {
@@ -167,10 +145,7 @@ impl Scene {
                 for (k, l) in lists.iter_mut().enumerate() {
                     if l.is_empty() && n > 0 {
                         return Err(SceneError {
-                            message: format!(
-                                "`relationships` has no entry for `{}`",
-                                Relation::ALL[k]
-                            ),
+                            message: format!("`relationships` has no entry for `{}`", Relation::ALL[k]),
                             src: src(),
                             span: text.find("\"relationships\"").map(|a| (a, 15).into()),
                             label: "here".into(),
@@ -184,16 +159,9 @@ impl Scene {
         let directions = raw.directions.map(|d| {
             let get = |k: &str, def: Vector3<f64>| d.get(k).map_or(def, |v| Vector3::from(*v));
             let def = Directions::default();
-            Directions {
-                left: get("left", def.left),
-                behind: get("behind", def.behind),
-            }
+            Directions { left: get("left", def.left), behind: get("behind", def.behind) }
         });
-        let scene = Scene {
-            objects,
-            relationships,
-            directions,
-        };
+        let scene = Scene { objects, relationships, directions };
         scene.validate().map_err(|mut e| {
             e.src = src();
             e
@@ -224,10 +192,8 @@ impl Scene {
             .collect();
         let mut v = serde_json::json!({ "objects": objects });
         if let Some(r) = &self.relationships {
-            let m: BTreeMap<&str, &Vec<Vec<usize>>> = Relation::ALL
-                .iter()
-                .map(|r2| (r2.name(), &r.lists[r2.index()]))
-                .collect();
+            let m: BTreeMap<&str, &Vec<Vec<usize>>> =
+                Relation::ALL.iter().map(|r2| (r2.name(), &r.lists[r2.index()])).collect();
             v["relationships"] = serde_json::to_value(m).expect("serialisable");
         }
         v.to_string()

@@ -16,6 +16,7 @@
 //! ```
 
 mod attr;
+pub mod generate;
 pub(crate) mod graph;
 mod json;
 
@@ -59,13 +60,7 @@ impl Object {
 
     /// A large rubber object, the kind of every CLEVR-Robot object.
     pub fn large_rubber(color: Color, shape: Shape, position: Point3<f64>) -> Object {
-        Object {
-            color,
-            shape,
-            size: Size::Large,
-            material: Material::Rubber,
-            position,
-        }
+        Object { color, shape, size: Size::Large, material: Material::Rubber, position }
     }
 }
 
@@ -115,11 +110,7 @@ impl Scene {
     /// A scene of these objects. Fails when there are more than
     /// [`MAX_OBJECTS`] objects or a coordinate is not finite.
     pub fn new(objects: Vec<Object>) -> Result<Scene, SceneError> {
-        let scene = Scene {
-            objects,
-            relationships: None,
-            directions: None,
-        };
+        let scene = Scene { objects, relationships: None, directions: None };
         scene.validate()?;
         Ok(scene)
     }
@@ -144,9 +135,7 @@ impl Scene {
         }
         for (i, o) in self.objects.iter().enumerate() {
             if let Some(c) = o.position.iter().find(|c| !c.is_finite()) {
-                return Err(SceneError::plain(format!(
-                    "object {i}: coordinate {c} is not finite"
-                )));
+                return Err(SceneError::plain(format!("object {i}: coordinate {c} is not finite")));
             }
         }
         if let Some(r) = &self.relationships {

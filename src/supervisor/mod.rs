@@ -33,15 +33,11 @@ pub struct MeaningSet {
 impl MeaningSet {
     /// An empty set for `n` meanings.
     pub fn new(n: usize) -> MeaningSet {
-        MeaningSet {
-            words: vec![0; n.div_ceil(64)],
-        }
+        MeaningSet { words: vec![0; n.div_ceil(64)] }
     }
     /// Whether meaning `i` is in the set.
     pub fn contains(&self, i: usize) -> bool {
-        self.words
-            .get(i / 64)
-            .is_some_and(|w| w >> (i % 64) & 1 == 1)
+        self.words.get(i / 64).is_some_and(|w| w >> (i % 64) & 1 == 1)
     }
     /// Number of members.
     pub fn len(&self) -> usize {
@@ -141,17 +137,31 @@ impl Supervisor {
         }
     }
 
-    /// Ω(s): every instruction that applies to `scene` (its grounding names
-    /// distinct objects of the scene), with its truth value, in set order.
+    /// Ω(s) over meanings: every meaning that applies to `scene` (its
+    /// grounding names distinct objects of the scene) with its truth value,
+    /// in set order. Each meaning stands for all its surface forms
+    /// ([`InstructionSet::text_of`] gives the canonical one).
     pub fn describe(&mut self, scene: &Scene) -> Vec<(usize, bool)> {
         let g = self.graph(scene);
-        self.evaluate(&g);
-        let n = self.set.meanings().len();
-        let mut applies = MeaningSet::new(n);
-        for (i, m) in self.set.meanings().iter().enumerate() {
-            if m.applies(scene) {
-                applies.words[i / 64] |= 1 << (i % 64);
-            }
+        self.compiled.run(&g, &mut self.ev);
+        self.truth.words.copy_from_slice(self.ev.truth_words());
+        let truth = &self.truth;
+        self.set
+            .meanings()
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| m.applies(scene))
+            .map(|(i, _)| (i, truth.contains(i)))
+            .collect()
+    }
+
+    /// Ω(s) over every surface form: `(instruction index, truth)` for each
+    /// instruction whose meaning applies.
+    pub fn describe_texts(&mut self, scene: &Scene) -> Vec<(usize, bool)> {
+        let meanings = self.describe(scene);
+        let mut applies = MeaningSet::new(self.set.meanings().len());
+        for &(m, _) in &meanings {
+            applies.words[m / 64] |= 1 << (m % 64);
         }
         self.set
             .instructions()

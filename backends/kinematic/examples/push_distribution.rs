@@ -18,17 +18,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn main() {
-    let n: usize = std::env::args()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(20_000);
+    let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(20_000);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let region = ResetRegion::default();
     let radii = [0.13; 5];
     let mut xy: Vec<Point2<f64>> = Vec::new();
-    let scene: Vec<BodySpec> = (0..5)
-        .map(|i| BodySpec::standard_sphere(Point2::new(-0.54 + 0.27 * i as f64, 0.2)))
-        .collect();
+    let scene: Vec<BodySpec> =
+        (0..5).map(|i| BodySpec::standard_sphere(Point2::new(-0.54 + 0.27 * i as f64, 0.2))).collect();
     let mut backend = KinematicBackend::default();
     backend.load(&TableSpec::default(), &scene).unwrap();
     let mut positions: Vec<Point3<f64>> = Vec::with_capacity(5);

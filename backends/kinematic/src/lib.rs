@@ -43,10 +43,7 @@
 //! ```
 #![warn(missing_docs)]
 
-use hal_physics::{
-    validate_positions, validate_scene, Backend, BodySpec, PhysicsError, Push, PusherSpec,
-    TableSpec,
-};
+use hal_physics::{validate_positions, validate_scene, Backend, BodySpec, PhysicsError, Push, PusherSpec, TableSpec};
 use nalgebra::{Point3, Vector2, Vector3};
 
 /// Parameters of the kinematic push model.
@@ -64,11 +61,7 @@ pub struct KinematicConfig {
 
 impl Default for KinematicConfig {
     fn default() -> Self {
-        KinematicConfig {
-            pusher: PusherSpec::default(),
-            pusher_speed: 0.55,
-            max_transfers: 16,
-        }
+        KinematicConfig { pusher: PusherSpec::default(), pusher_speed: 0.55, max_transfers: 16 }
     }
 }
 
@@ -93,13 +86,7 @@ const EPS: f64 = 1e-12;
 /// touches a disc of combined radius `reach` centred at `c`, if it is
 /// approaching `c` and the entry is within `max`. Starting inside counts as 0.
 #[inline]
-fn sweep_hit(
-    from: Vector2<f64>,
-    u: Vector2<f64>,
-    c: Vector2<f64>,
-    reach: f64,
-    max: f64,
-) -> Option<f64> {
+fn sweep_hit(from: Vector2<f64>, u: Vector2<f64>, c: Vector2<f64>, reach: f64, max: f64) -> Option<f64> {
     let w = c - from;
     let b = w.dot(&u);
     if b <= 0.0 {
@@ -117,10 +104,7 @@ fn sweep_hit(
 impl KinematicBackend {
     /// A backend with the given parameters and no bodies.
     pub fn new(config: KinematicConfig) -> Self {
-        KinematicBackend {
-            config,
-            ..Default::default()
-        }
+        KinematicBackend { config, ..Default::default() }
     }
 
     /// The parameters.
@@ -216,11 +200,9 @@ impl Backend for KinematicBackend {
         self.bodies.clear();
         self.bodies.extend_from_slice(bodies);
         self.radius.clear();
-        self.radius
-            .extend(bodies.iter().map(|b| b.shape.bounding_radius()));
+        self.radius.extend(bodies.iter().map(|b| b.shape.bounding_radius()));
         self.clearance.clear();
-        self.clearance
-            .extend(bodies.iter().map(|b| b.shape.wall_clearance()));
+        self.clearance.extend(bodies.iter().map(|b| b.shape.wall_clearance()));
         self.positions.clear();
         self.positions.extend(bodies.iter().map(|b| b.position));
         self.velocities.clear();

@@ -25,8 +25,7 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 
 use crate::{
-    standard_push, Backend, BodyShape, BodySpec, Direction, Push, ResetRegion, TableSpec,
-    STANDARD_PUSH_DURATION,
+    standard_push, Backend, BodyShape, BodySpec, Direction, Push, ResetRegion, TableSpec, STANDARD_PUSH_DURATION,
 };
 
 /// Tolerances and sizes of the suite.
@@ -44,12 +43,7 @@ pub struct Suite {
 
 impl Default for Suite {
     fn default() -> Self {
-        Suite {
-            motion_tolerance: 1e-3,
-            wall_tolerance: 0.01,
-            min_push_displacement: 0.02,
-            cases: 32,
-        }
+        Suite { motion_tolerance: 1e-3, wall_tolerance: 0.01, min_push_displacement: 0.02, cases: 32 }
     }
 }
 
@@ -77,10 +71,7 @@ pub fn diverse_shapes() -> [BodyShape; 5] {
     [
         BodyShape::Sphere { radius: 0.13 },
         BodyShape::Cube { half_extent: 0.1 },
-        BodyShape::Cylinder {
-            radius: 0.11,
-            half_height: 0.12,
-        },
+        BodyShape::Cylinder { radius: 0.11, half_height: 0.12 },
         BodyShape::Cube { half_extent: 0.09 },
         BodyShape::Sphere { radius: 0.1 },
     ]
@@ -90,23 +81,13 @@ pub fn diverse_shapes() -> [BodyShape; 5] {
 /// reference table (reference gap rule, region shrunk by the wall clearance).
 pub fn random_scene(shapes: &[BodyShape], seed: u64) -> Vec<BodySpec> {
     let table = TableSpec::default();
-    let c = shapes
-        .iter()
-        .map(BodyShape::wall_clearance)
-        .fold(0.0, f64::max);
-    let region = ResetRegion {
-        x: (table.x_min + c, table.x_max - c),
-        y: (table.y_min + c, table.y_max - c),
-        min_gap: 0.1,
-    };
+    let c = shapes.iter().map(BodyShape::wall_clearance).fold(0.0, f64::max);
+    let region =
+        ResetRegion { x: (table.x_min + c, table.x_max - c), y: (table.y_min + c, table.y_max - c), min_gap: 0.1 };
     let radii: Vec<f64> = shapes.iter().map(BodyShape::bounding_radius).collect();
     let mut xy = Vec::new();
     region.sample_into(&radii, splitmix_u01(seed), &mut xy);
-    shapes
-        .iter()
-        .zip(xy)
-        .map(|(&s, p)| BodySpec::resting(s, p))
-        .collect()
+    shapes.iter().zip(xy).map(|(&s, p)| BodySpec::resting(s, p)).collect()
 }
 
 /// Five standard spheres at random valid positions.
@@ -136,8 +117,7 @@ impl Suite {
         let mut b = make();
         let table = TableSpec::default();
         let scene = standard_scene(1);
-        b.load(&table, &scene)
-            .expect("valid standard scene rejected");
+        b.load(&table, &scene).expect("valid standard scene rejected");
         let name = b.name();
         assert_eq!(b.num_bodies(), 5, "{name}: num_bodies after load");
         for (i, (p, s)) in b.positions().iter().zip(&scene).enumerate() {
@@ -163,17 +143,10 @@ impl Suite {
         b.load(&table, &scene).unwrap();
         let name = b.name();
         for seed in 10..15 {
-            let target: Vec<Point3<f64>> =
-                standard_scene(seed).iter().map(|s| s.position).collect();
-            b.push(&standard_push(b.positions()[0], Direction::E))
-                .unwrap();
-            b.set_positions(&target)
-                .unwrap_or_else(|e| panic!("{name}: valid set_positions rejected: {e}"));
-            assert_eq!(
-                b.positions(),
-                &target[..],
-                "{name}: set_positions read-back"
-            );
+            let target: Vec<Point3<f64>> = standard_scene(seed).iter().map(|s| s.position).collect();
+            b.push(&standard_push(b.positions()[0], Direction::E)).unwrap();
+            b.set_positions(&target).unwrap_or_else(|e| panic!("{name}: valid set_positions rejected: {e}"));
+            assert_eq!(b.positions(), &target[..], "{name}: set_positions read-back");
             assert!(
                 b.velocities().iter().all(|v| v.norm() == 0.0),
                 "{name}: velocities after set_positions must be zero"
@@ -207,63 +180,27 @@ impl Suite {
         let mut s = good.clone();
         s[4].position.z = 0.0;
         bad_scenes.push(("sunk into the table", table, s));
-        let empty = TableSpec {
-            x_min: 1.0,
-            x_max: -1.0,
-            ..table
-        };
+        let empty = TableSpec { x_min: 1.0, x_max: -1.0, ..table };
         bad_scenes.push(("empty table", empty, good.clone()));
         for (what, t, s) in &bad_scenes {
-            assert!(
-                b.load(t, s).is_err(),
-                "{name}: load accepted a scene with {what}"
-            );
-            assert_eq!(
-                b.num_bodies(),
-                5,
-                "{name}: failed load ({what}) changed the scene"
-            );
+            assert!(b.load(t, s).is_err(), "{name}: load accepted a scene with {what}");
+            assert_eq!(b.num_bodies(), 5, "{name}: failed load ({what}) changed the scene");
         }
         let before: Vec<Point3<f64>> = b.positions().to_vec();
         let mut p = before.clone();
         p.pop();
-        assert!(
-            b.set_positions(&p).is_err(),
-            "{name}: set_positions accepted 4 of 5"
-        );
+        assert!(b.set_positions(&p).is_err(), "{name}: set_positions accepted 4 of 5");
         let mut p = before.clone();
         p[1].x = f64::INFINITY;
-        assert!(
-            b.set_positions(&p).is_err(),
-            "{name}: set_positions accepted inf"
-        );
+        assert!(b.set_positions(&p).is_err(), "{name}: set_positions accepted inf");
         let mut p = before.clone();
         p[1] = p[0];
-        assert!(
-            b.set_positions(&p).is_err(),
-            "{name}: set_positions accepted overlap"
-        );
-        let bad_push = Push {
-            duration: f64::NAN,
-            ..Push::default()
-        };
-        assert!(
-            b.push(&bad_push).is_err(),
-            "{name}: push accepted NaN duration"
-        );
-        let bad_push = Push {
-            duration: -1.0,
-            ..Push::default()
-        };
-        assert!(
-            b.push(&bad_push).is_err(),
-            "{name}: push accepted a negative duration"
-        );
-        assert_eq!(
-            b.positions(),
-            &before[..],
-            "{name}: rejected calls moved bodies"
-        );
+        assert!(b.set_positions(&p).is_err(), "{name}: set_positions accepted overlap");
+        let bad_push = Push { duration: f64::NAN, ..Push::default() };
+        assert!(b.push(&bad_push).is_err(), "{name}: push accepted NaN duration");
+        let bad_push = Push { duration: -1.0, ..Push::default() };
+        assert!(b.push(&bad_push).is_err(), "{name}: push accepted a negative duration");
+        assert_eq!(b.positions(), &before[..], "{name}: rejected calls moved bodies");
     }
 
     /// A push that starts far from all objects and heads away moves nothing.
@@ -279,16 +216,8 @@ impl Suite {
                 direction: Vector2::new(0.0, -1.0),
                 duration: STANDARD_PUSH_DURATION,
             },
-            Push {
-                start: Point2::new(1.0, 0.2),
-                direction: Vector2::new(0.8, 0.8),
-                duration: STANDARD_PUSH_DURATION,
-            },
-            Push {
-                start: Point2::new(-1.0, 0.2),
-                direction: Vector2::new(-1.0, 0.0),
-                duration: 2.0,
-            },
+            Push { start: Point2::new(1.0, 0.2), direction: Vector2::new(0.8, 0.8), duration: STANDARD_PUSH_DURATION },
+            Push { start: Point2::new(-1.0, 0.2), direction: Vector2::new(-1.0, 0.0), duration: 2.0 },
         ];
         for push in &pushes {
             b.push(push).unwrap();
@@ -308,10 +237,7 @@ impl Suite {
         let shapes = [
             BodyShape::Sphere { radius: 0.13 },
             BodyShape::Cube { half_extent: 0.1 },
-            BodyShape::Cylinder {
-                radius: 0.11,
-                half_height: 0.12,
-            },
+            BodyShape::Cylinder { radius: 0.11, half_height: 0.12 },
         ];
         for shape in shapes {
             let body = BodySpec::resting(shape, Point2::new(0.0, 0.2));
@@ -323,10 +249,7 @@ impl Suite {
                 let delta = b.positions()[0] - body.position;
                 let planar = Vector2::new(delta.x, delta.y);
                 let moved = planar.norm();
-                assert!(
-                    moved >= self.min_push_displacement,
-                    "{name}: {shape:?} pushed {dir} moved only {moved} m"
-                );
+                assert!(moved >= self.min_push_displacement, "{name}: {shape:?} pushed {dir} moved only {moved} m");
                 let cos = planar.dot(&dir.vector()) / (moved * dir.vector().norm());
                 assert!(
                     cos > std::f64::consts::FRAC_1_SQRT_2,
@@ -340,10 +263,7 @@ impl Suite {
     /// Two fresh instances given the same calls agree bit for bit.
     pub fn check_determinism<B: Backend>(&self, make: impl Fn() -> B) {
         let table = TableSpec::default();
-        for (seed, shapes) in [
-            (6, [BodyShape::Sphere { radius: 0.13 }; 5]),
-            (7, diverse_shapes()),
-        ] {
+        for (seed, shapes) in [(6, [BodyShape::Sphere { radius: 0.13 }; 5]), (7, diverse_shapes())] {
             let scene = random_scene(&shapes, seed);
             let mut a = make();
             let mut b = make();
@@ -358,9 +278,7 @@ impl Suite {
                 a.push(&push).unwrap();
                 b.push(&push).unwrap();
                 let bits = |x: &[Point3<f64>]| -> Vec<[u64; 3]> {
-                    x.iter()
-                        .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
-                        .collect()
+                    x.iter().map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).collect()
                 };
                 assert_eq!(
                     bits(a.positions()),
@@ -376,27 +294,11 @@ impl Suite {
     /// finite, on the table and inside the walls.
     pub fn check_stays_on_table<B: Backend>(&self, make: impl Fn() -> B) {
         let table = TableSpec::default();
-        let push_strategy = (
-            0usize..5,
-            0usize..8,
-            proptest::option::of((0u8..10, 0u8..10)),
-        );
-        let strategy = (
-            any::<u64>(),
-            any::<bool>(),
-            proptest::collection::vec(push_strategy, 1..10),
-        );
-        let mut runner = TestRunner::new(Config {
-            cases: self.cases,
-            failure_persistence: None,
-            ..Config::default()
-        });
+        let push_strategy = (0usize..5, 0usize..8, proptest::option::of((0u8..10, 0u8..10)));
+        let strategy = (any::<u64>(), any::<bool>(), proptest::collection::vec(push_strategy, 1..10));
+        let mut runner = TestRunner::new(Config { cases: self.cases, failure_persistence: None, ..Config::default() });
         let result = runner.run(&strategy, |(seed, diverse, pushes)| {
-            let shapes = if diverse {
-                diverse_shapes()
-            } else {
-                [BodyShape::Sphere { radius: 0.13 }; 5]
-            };
+            let shapes = if diverse { diverse_shapes() } else { [BodyShape::Sphere { radius: 0.13 }; 5] };
             let scene = random_scene(&shapes, seed);
             let mut b = make();
             b.load(&table, &scene).unwrap();

@@ -118,9 +118,7 @@ impl fmt::Display for Direction {
 
 /// Error returned when a string names no [`Direction`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error(
-    "unknown direction {0:?}: expected one of E, N, W, S, NE, NW, SE, SW (or east, north-east, …)"
-)]
+#[error("unknown direction {0:?}: expected one of E, N, W, S, NE, NW, SE, SW (or east, north-east, …)")]
 pub struct ParseDirectionError(pub String);
 
 impl FromStr for Direction {
@@ -129,12 +127,8 @@ impl FromStr for Direction {
     /// Accepts the abbreviations (`"NE"`, case-insensitive) and the full names
     /// (`"east"`, `"north-east"`, `"northeast"`, `"north_east"`).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let norm: String = s
-            .trim()
-            .chars()
-            .filter(|c| !matches!(c, '-' | '_' | ' '))
-            .flat_map(char::to_lowercase)
-            .collect();
+        let norm: String =
+            s.trim().chars().filter(|c| !matches!(c, '-' | '_' | ' ')).flat_map(char::to_lowercase).collect();
         Ok(match norm.as_str() {
             "e" | "east" => Direction::E,
             "n" | "north" => Direction::N,
@@ -164,9 +158,5 @@ impl FromStr for Direction {
 pub fn standard_push(object_center: Point3<f64>, direction: impl Into<Vector2<f64>>) -> Push {
     let d = direction.into();
     let c = Point2::new(object_center.x, object_center.y);
-    Push {
-        start: c - STANDARD_PUSH_OFFSET * d,
-        direction: d,
-        duration: STANDARD_PUSH_DURATION,
-    }
+    Push { start: c - STANDARD_PUSH_OFFSET * d, direction: d, duration: STANDARD_PUSH_DURATION }
 }

@@ -36,13 +36,11 @@ mod spec;
 pub mod conformance;
 
 pub use backend::Backend;
-pub use direction::{
-    standard_push, Direction, ParseDirectionError, STANDARD_PUSH_DURATION, STANDARD_PUSH_OFFSET,
-};
+pub use direction::{standard_push, Direction, ParseDirectionError, STANDARD_PUSH_DURATION, STANDARD_PUSH_OFFSET};
 pub use error::PhysicsError;
 pub use spec::{
-    validate_positions, validate_scene, BodyShape, BodySpec, Push, PusherSpec, ResetRegion,
-    TableSpec, RESTING_TOLERANCE, STANDARD_SPHERE_RADIUS,
+    validate_positions, validate_scene, BodyShape, BodySpec, Push, PusherSpec, ResetRegion, TableSpec,
+    RESTING_TOLERANCE, STANDARD_SPHERE_RADIUS,
 };
 
 pub use nalgebra;

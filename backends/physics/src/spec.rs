@@ -114,13 +114,7 @@ impl BodySpec {
 
     /// An upright cylinder resting at `xy`.
     pub fn cylinder(radius: f64, half_height: f64, xy: Point2<f64>) -> Self {
-        Self::resting(
-            BodyShape::Cylinder {
-                radius,
-                half_height,
-            },
-            xy,
-        )
+        Self::resting(BodyShape::Cylinder { radius, half_height }, xy)
     }
 
     /// A standard-setting sphere (radius 0.13) resting at `xy`.
@@ -146,12 +140,7 @@ pub struct TableSpec {
 impl Default for TableSpec {
     /// The reference table: x in [−0.6, 0.6], y in [−0.3, 0.7].
     fn default() -> Self {
-        TableSpec {
-            x_min: -0.6,
-            x_max: 0.6,
-            y_min: -0.3,
-            y_max: 0.7,
-        }
+        TableSpec { x_min: -0.6, x_max: 0.6, y_min: -0.3, y_max: 0.7 }
     }
 }
 
@@ -159,8 +148,7 @@ impl TableSpec {
     /// Checks that the bounds are finite and the rectangle is not empty.
     pub fn validate(&self) -> Result<(), PhysicsError> {
         let v = [self.x_min, self.x_max, self.y_min, self.y_max];
-        if v.iter().any(|x| !x.is_finite()) || self.x_min >= self.x_max || self.y_min >= self.y_max
-        {
+        if v.iter().any(|x| !x.is_finite()) || self.x_min >= self.x_max || self.y_min >= self.y_max {
             return Err(PhysicsError::BadTable(format!(
                 "need finite x_min < x_max and y_min < y_max, got x in [{}, {}], y in [{}, {}]",
                 self.x_min, self.x_max, self.y_min, self.y_max
@@ -201,11 +189,7 @@ pub struct Push {
 impl Default for Push {
     /// A push from the table origin towards E (+x) for the reference 0.4 s.
     fn default() -> Self {
-        Push {
-            start: Point2::origin(),
-            direction: Vector2::new(1.0, 0.0),
-            duration: crate::STANDARD_PUSH_DURATION,
-        }
+        Push { start: Point2::origin(), direction: Vector2::new(1.0, 0.0), duration: crate::STANDARD_PUSH_DURATION }
     }
 }
 
@@ -221,19 +205,11 @@ impl Push {
         ];
         for (field, value) in fields {
             if !value.is_finite() {
-                return Err(PhysicsError::BadPush {
-                    field,
-                    requirement: "must be finite",
-                    value,
-                });
+                return Err(PhysicsError::BadPush { field, requirement: "must be finite", value });
             }
         }
         if self.duration < 0.0 {
-            return Err(PhysicsError::BadPush {
-                field: "duration",
-                requirement: "must be >= 0",
-                value: self.duration,
-            });
+            return Err(PhysicsError::BadPush { field: "duration", requirement: "must be >= 0", value: self.duration });
         }
         Ok(())
     }
@@ -252,12 +228,7 @@ fn check_positive(body: usize, field: &'static str, value: f64) -> Result<(), Ph
     if value > 0.0 {
         Ok(())
     } else {
-        Err(PhysicsError::OutOfRange {
-            body,
-            field,
-            requirement: "> 0",
-            value,
-        })
+        Err(PhysicsError::OutOfRange { body, field, requirement: "> 0", value })
     }
 }
 
@@ -269,10 +240,7 @@ pub fn validate_scene(table: &TableSpec, bodies: &[BodySpec]) -> Result<(), Phys
         match b.shape {
             BodyShape::Sphere { radius } => check_positive(i, "radius", radius)?,
             BodyShape::Cube { half_extent } => check_positive(i, "half_extent", half_extent)?,
-            BodyShape::Cylinder {
-                radius,
-                half_height,
-            } => {
+            BodyShape::Cylinder { radius, half_height } => {
                 check_positive(i, "radius", radius)?;
                 check_positive(i, "half_height", half_height)?;
             }
@@ -305,10 +273,7 @@ pub fn validate_positions(
     positions: impl ExactSizeIterator<Item = Point3<f64>> + Clone,
 ) -> Result<(), PhysicsError> {
     if positions.len() != bodies.len() {
-        return Err(PhysicsError::WrongCount {
-            expected: bodies.len(),
-            got: positions.len(),
-        });
+        return Err(PhysicsError::WrongCount { expected: bodies.len(), got: positions.len() });
     }
     for (i, (b, p)) in bodies.iter().zip(positions.clone()).enumerate() {
         check_finite(i, "position.x", p.x)?;
@@ -327,11 +292,7 @@ pub fn validate_positions(
         }
         let expected = b.shape.resting_height();
         if (p.z - expected).abs() > RESTING_TOLERANCE {
-            return Err(PhysicsError::NotResting {
-                body: i,
-                z: p.z,
-                expected,
-            });
+            return Err(PhysicsError::NotResting { body: i, z: p.z, expected });
         }
     }
     for (i, (bi, pi)) in bodies.iter().zip(positions.clone()).enumerate() {
@@ -339,12 +300,7 @@ pub fn validate_positions(
             let distance = ((pi.x - pj.x).powi(2) + (pi.y - pj.y).powi(2)).sqrt();
             let min_distance = bi.shape.bounding_radius() + bj.shape.bounding_radius();
             if distance < min_distance {
-                return Err(PhysicsError::Overlap {
-                    a: i,
-                    b: j,
-                    distance,
-                    min_distance,
-                });
+                return Err(PhysicsError::Overlap { a: i, b: j, distance, min_distance });
             }
         }
     }
@@ -365,11 +321,7 @@ pub struct ResetRegion {
 
 impl Default for ResetRegion {
     fn default() -> Self {
-        ResetRegion {
-            x: (-0.5, 0.5),
-            y: (-0.3, 0.5),
-            min_gap: 0.1,
-        }
+        ResetRegion { x: (-0.5, 0.5), y: (-0.3, 0.5), min_gap: 0.1 }
     }
 }
 
@@ -379,25 +331,15 @@ impl ResetRegion {
     /// crate needs no random-number dependency. Each body is resampled until it
     /// keeps the gap to the bodies placed before it; after 1000 failures the
     /// whole scene is restarted. Writes into `out` (cleared first).
-    pub fn sample_into(
-        &self,
-        radii: &[f64],
-        mut u01: impl FnMut() -> f64,
-        out: &mut Vec<Point2<f64>>,
-    ) {
+    pub fn sample_into(&self, radii: &[f64], mut u01: impl FnMut() -> f64, out: &mut Vec<Point2<f64>>) {
         'scene: loop {
             out.clear();
             for &r in radii {
                 let mut tries = 0;
                 loop {
-                    let p = Point2::new(
-                        self.x.0 + (self.x.1 - self.x.0) * u01(),
-                        self.y.0 + (self.y.1 - self.y.0) * u01(),
-                    );
-                    let ok = out
-                        .iter()
-                        .zip(radii)
-                        .all(|(q, &rq)| (p - q).norm() >= r + rq + self.min_gap);
+                    let p =
+                        Point2::new(self.x.0 + (self.x.1 - self.x.0) * u01(), self.y.0 + (self.y.1 - self.y.0) * u01());
+                    let ok = out.iter().zip(radii).all(|(q, &rq)| (p - q).norm() >= r + rq + self.min_gap);
                     if ok {
                         out.push(p);
                         break;

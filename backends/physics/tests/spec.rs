@@ -1,8 +1,6 @@
 //! Directions, the standard push and spec validation.
 
-use hal_physics::{
-    standard_push, validate_scene, BodySpec, Direction, PhysicsError, ResetRegion, TableSpec,
-};
+use hal_physics::{standard_push, validate_scene, BodySpec, Direction, PhysicsError, ResetRegion, TableSpec};
 use nalgebra::{Point2, Vector2};
 
 #[test]
@@ -32,10 +30,8 @@ fn standard_push_starts_behind_the_object() {
 #[test]
 fn errors_name_the_body_and_value() {
     let t = TableSpec::default();
-    let mut b = vec![
-        BodySpec::standard_sphere(Point2::new(0.0, 0.0)),
-        BodySpec::standard_sphere(Point2::new(0.3, 0.0)),
-    ];
+    let mut b =
+        vec![BodySpec::standard_sphere(Point2::new(0.0, 0.0)), BodySpec::standard_sphere(Point2::new(0.3, 0.0))];
     assert_eq!(validate_scene(&t, &b), Ok(()));
     b[1].position.x = 0.1;
     let e = validate_scene(&t, &b).unwrap_err();
@@ -53,9 +49,7 @@ fn errors_name_the_body_and_value() {
 fn reset_region_keeps_the_gap() {
     let mut state = 1u64;
     let mut u01 = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
     let mut out = Vec::new();

@@ -6,16 +6,10 @@ use hal_rapier::RapierBackend;
 use nalgebra::{Point2, Point3};
 
 fn scene() -> Vec<BodySpec> {
-    [
-        (-0.3, 0.0),
-        (0.0, 0.1),
-        (0.3, 0.0),
-        (-0.15, 0.45),
-        (0.25, 0.45),
-    ]
-    .iter()
-    .map(|&(x, y)| BodySpec::standard_sphere(Point2::new(x, y)))
-    .collect()
+    [(-0.3, 0.0), (0.0, 0.1), (0.3, 0.0), (-0.15, 0.45), (0.25, 0.45)]
+        .iter()
+        .map(|&(x, y)| BodySpec::standard_sphere(Point2::new(x, y)))
+        .collect()
 }
 
 fn bench(c: &mut Criterion) {
@@ -26,8 +20,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("rapier/push (reset + standard push, 5 spheres)", |bench| {
         bench.iter(|| {
             b.set_positions(&start).unwrap();
-            b.push(black_box(&standard_push(start[1], Direction::E)))
-                .unwrap();
+            b.push(black_box(&standard_push(start[1], Direction::E))).unwrap();
             black_box(b.positions()[1])
         })
     });

@@ -42,8 +42,7 @@
 
 use ::nalgebra::{Point3, Vector3};
 use hal_physics::{
-    validate_positions, validate_scene, Backend, BodyShape, BodySpec, PhysicsError, Push,
-    PusherSpec, TableSpec,
+    validate_positions, validate_scene, Backend, BodyShape, BodySpec, PhysicsError, Push, PusherSpec, TableSpec,
 };
 use rapier3d::prelude::*;
 
@@ -196,8 +195,7 @@ impl RapierBackend {
             );
         }
         self.handles.clear();
-        let body_groups =
-            InteractionGroups::new(BODIES, BODIES | STATIC | PUSHER, InteractionTestMode::And);
+        let body_groups = InteractionGroups::new(BODIES, BODIES | STATIC | PUSHER, InteractionTestMode::And);
         for b in &self.bodies {
             let rb = RigidBodyBuilder::dynamic()
                 .translation(to_glam(&b.position))
@@ -210,19 +208,17 @@ impl RapierBackend {
                     let e = half_extent as f32;
                     ColliderBuilder::cuboid(e, e, e)
                 }
-                BodyShape::Cylinder {
-                    radius,
-                    half_height,
-                } => ColliderBuilder::cylinder(half_height as f32, radius as f32)
-                    .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
+                BodyShape::Cylinder { radius, half_height } => ColliderBuilder::cylinder(
+                    half_height as f32,
+                    radius as f32,
+                )
+                .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
             }
             .mass(b.mass as f32)
             .friction(b.friction as f32)
             .restitution(0.0)
             .collision_groups(body_groups);
-            world
-                .colliders
-                .insert_with_parent(collider, h, &mut world.bodies);
+            world.colliders.insert_with_parent(collider, h, &mut world.bodies);
             self.handles.push(h);
         }
         let pusher = world.bodies.insert(
@@ -237,11 +233,7 @@ impl RapierBackend {
                 .mass(c.pusher_mass as f32)
                 .friction(0.0)
                 .restitution(0.0)
-                .collision_groups(InteractionGroups::new(
-                    PUSHER,
-                    BODIES,
-                    InteractionTestMode::And,
-                )),
+                .collision_groups(InteractionGroups::new(PUSHER, BODIES, InteractionTestMode::And)),
             pusher,
             &mut world.bodies,
         );
@@ -266,9 +258,7 @@ impl RapierBackend {
 
     fn at_rest(&self) -> bool {
         let limit = self.config.rest_speed as f32;
-        self.handles
-            .iter()
-            .all(|h| self.world.bodies[*h].linvel().length() < limit)
+        self.handles.iter().all(|h| self.world.bodies[*h].linvel().length() < limit)
     }
 }
 
@@ -286,8 +276,7 @@ impl Backend for RapierBackend {
         self.positions.clear();
         self.positions.extend(bodies.iter().map(|b| b.position));
         self.last.clear();
-        self.last
-            .extend(bodies.iter().map(|b| to_glam(&b.position)));
+        self.last.extend(bodies.iter().map(|b| to_glam(&b.position)));
         self.velocities.clear();
         self.velocities.resize(bodies.len(), Vector3::zeros());
         Ok(())

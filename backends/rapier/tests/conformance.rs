@@ -11,19 +11,12 @@ fn shared_conformance_suite() {
 
 #[test]
 fn pushed_ball_hits_and_moves_a_neighbour() {
-    let balls = [
-        BodySpec::standard_sphere(Point2::new(-0.2, 0.2)),
-        BodySpec::standard_sphere(Point2::new(0.07, 0.2)),
-    ];
+    let balls = [BodySpec::standard_sphere(Point2::new(-0.2, 0.2)), BodySpec::standard_sphere(Point2::new(0.07, 0.2))];
     let mut b = RapierBackend::default();
     b.load(&TableSpec::default(), &balls).unwrap();
-    b.push(&standard_push(balls[0].position, Direction::E))
-        .unwrap();
+    b.push(&standard_push(balls[0].position, Direction::E)).unwrap();
     let p = b.positions();
-    assert!(
-        p[1].x > balls[1].position.x + 0.02,
-        "neighbour not moved: {p:?}"
-    );
+    assert!(p[1].x > balls[1].position.x + 0.02, "neighbour not moved: {p:?}");
 }
 
 #[test]
@@ -37,14 +30,8 @@ fn walls_stop_bodies_but_not_the_pusher() {
         b.push(&standard_push(p, Direction::E)).unwrap();
     }
     let p = b.positions()[0];
-    assert!(
-        p.x <= table.x_max - 0.13 + 0.005,
-        "ball went through the wall: {p:?}"
-    );
-    assert!(
-        p.x >= table.x_max - 0.13 - 0.02,
-        "ball did not reach the wall: {p:?}"
-    );
+    assert!(p.x <= table.x_max - 0.13 + 0.005, "ball went through the wall: {p:?}");
+    assert!(p.x >= table.x_max - 0.13 - 0.02, "ball did not reach the wall: {p:?}");
     // A push that starts outside the walls still reaches a ball near them.
     let mut b = RapierBackend::default();
     let ball = BodySpec::standard_sphere(Point2::new(-0.45, 0.2));
@@ -52,11 +39,7 @@ fn walls_stop_bodies_but_not_the_pusher() {
     let mut push = standard_push(ball.position, Direction::E);
     push.start.x = -0.7;
     b.push(&push).unwrap();
-    assert!(
-        b.positions()[0].x > ball.position.x + 0.02,
-        "{:?}",
-        b.positions()[0]
-    );
+    assert!(b.positions()[0].x > ball.position.x + 0.02, "{:?}", b.positions()[0]);
 }
 
 #[test]
