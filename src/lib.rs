@@ -19,6 +19,9 @@
 //! assert!(goal.holds(&graph));
 //! ```
 #![warn(missing_docs)]
+// Diagnostics carry their source text and labels; they are built on cold
+// paths only, so their size is not worth a Box at every call site.
+#![allow(clippy::result_large_err)]
 
 pub mod bench;
 pub mod family;

@@ -1,5 +1,7 @@
 //! The `hal` command line: parse, check, describe, answer, families, benchmarks.
 
+#![allow(clippy::result_large_err)]
+
 use clap::{Parser, Subcommand, ValueEnum};
 use hal::family::{Family, InstructionSet, Split, SplitKind};
 use hal::lang::{self, Lexicon};

@@ -28,6 +28,7 @@ impl<'a> Word<'a> {
 }
 
 /// A whole instruction.
+#[allow(clippy::large_enum_variant)] // built once per parse, never stored in bulk
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Sentence<'a> {
     /// a question, with its optional introduction ("There is a red ball;")

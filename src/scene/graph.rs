@@ -198,7 +198,7 @@ impl RelationGraph {
                         }
                         let d = scene.objects[j].position - pi;
                         let dist = d.norm();
-                        if !(dist < max_dist) || dist == 0.0 {
+                        if dist >= max_dist || dist.is_nan() || dist == 0.0 {
                             continue;
                         }
                         // cosines with the axes −x, +x, −y, +y

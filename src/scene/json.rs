@@ -93,7 +93,7 @@ fn token_span(text: &str, off: usize) -> SourceSpan {
     while end < b.len() && (b[end].is_ascii_alphanumeric() || b"+-.".contains(&b[end])) {
         end += 1;
     }
-    (start, (end - start).max(1).min(b.len().saturating_sub(start).max(0))).into()
+    (start, (end - start).max(1).min(b.len().saturating_sub(start))).into()
 }
 
 impl Scene {

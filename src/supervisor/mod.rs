@@ -183,9 +183,9 @@ impl Supervisor {
     pub fn step(&mut self, g: &RelationGraph) -> &MeaningSet {
         self.compiled.run(g, &mut self.ev);
         let now = self.ev.truth_words();
-        for k in 0..now.len() {
-            self.achieved.words[k] = now[k] & !self.prev.words[k];
-            self.prev.words[k] = now[k];
+        for ((a, p), &n) in self.achieved.words.iter_mut().zip(self.prev.words.iter_mut()).zip(now) {
+            *a = n & !*p;
+            *p = n;
         }
         self.truth.words.copy_from_slice(now);
         &self.achieved
