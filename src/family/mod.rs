@@ -182,17 +182,27 @@ pub struct Meaning {
 impl Meaning {
     /// Whether every grounding tuple names a distinct object of `scene`.
     pub fn applies(&self, scene: &Scene) -> bool {
-        fn go(ground: &[Vec<AttrValue>], scene: &Scene, used: u32) -> bool {
-            let Some((first, rest)) = ground.split_first() else {
-                return true;
-            };
-            scene
-                .objects
-                .iter()
-                .enumerate()
-                .any(|(i, o)| used >> i & 1 == 0 && first.iter().all(|v| o.has(*v)) && go(rest, scene, used | 1 << i))
+        self.applies_in(&crate::scene::RelationGraph::new(scene, &Default::default()))
+    }
+
+    /// [`Self::applies`] on a scene's relation graph (only its attribute sets are read).
+    pub fn applies_in(&self, g: &crate::scene::RelationGraph) -> bool {
+        let mut sets = [crate::scene::ObjSet::EMPTY; 8];
+        if self.ground.len() > sets.len() {
+            return false;
         }
-        go(&self.ground, scene, 0)
+        for (k, tuple) in self.ground.iter().enumerate() {
+            sets[k] = tuple.iter().fold(g.all(), |s, &v| s & g.with_value(v));
+            if sets[k].is_empty() {
+                return false;
+            }
+        }
+        // a system of distinct representatives, by search over bitsets
+        fn go(sets: &[crate::scene::ObjSet], used: u32) -> bool {
+            let Some((first, rest)) = sets.split_first() else { return true };
+            first.iter().any(|i| used >> i & 1 == 0 && go(rest, used | 1 << i))
+        }
+        go(&sets[..self.ground.len()], 0)
     }
 }
 

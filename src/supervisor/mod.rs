@@ -150,7 +150,7 @@ impl Supervisor {
             .meanings()
             .iter()
             .enumerate()
-            .filter(|(_, m)| m.applies(scene))
+            .filter(|(_, m)| m.applies_in(&g))
             .map(|(i, _)| (i, truth.contains(i)))
             .collect()
     }
