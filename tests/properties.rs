@@ -7,8 +7,7 @@ use hal::family::{Family, InstructionSet};
 use hal::lang;
 use hal::program::{CompiledSet, Op, Program, Value};
 use hal::scene::{
-    AttrValue, Attribute, Color, Material, Object, ObjSet, Relation, RelationGraph, RelationRule,
-    Scene, Shape, Size,
+    AttrValue, Attribute, Color, Material, ObjSet, Object, Relation, RelationGraph, RelationRule, Scene, Shape, Size,
 };
 use hal::supervisor::Supervisor;
 use nalgebra::{Point3, Vector3};
@@ -50,20 +49,10 @@ fn scene() -> impl Strategy<Value = Scene> {
 /// Scenes of the standard setting's kind: large rubber spheres in the five
 /// standard colours (repetitions allowed, so `unique` can fail too).
 fn standard_scene() -> impl Strategy<Value = Scene> {
-    const COLORS: &[Color] = &[
-        Color::Red,
-        Color::Blue,
-        Color::Green,
-        Color::Purple,
-        Color::Cyan,
-    ];
+    const COLORS: &[Color] = &[Color::Red, Color::Blue, Color::Green, Color::Purple, Color::Cyan];
     prop::collection::vec(
         (prop::sample::select(COLORS), -154i32..=154, -77i32..=179).prop_map(|(c, x, y)| {
-            Object::large_rubber(
-                c,
-                Shape::Sphere,
-                Point3::new(x as f64 / GRID, y as f64 / GRID, 0.13),
-            )
+            Object::large_rubber(c, Shape::Sphere, Point3::new(x as f64 / GRID, y as f64 / GRID, 0.13))
         }),
         1..=5,
     )
@@ -135,10 +124,7 @@ fn attribute() -> impl Strategy<Value = Attribute> {
 
 /// A set of at most `hops` relation/same hops.
 fn set_spec(hops: u32) -> BoxedStrategy<SetSpec> {
-    let scene = filters().prop_map(|filters| SetSpec {
-        filters,
-        base: Base::Scene,
-    });
+    let scene = filters().prop_map(|filters| SetSpec { filters, base: Base::Scene });
     if hops == 0 {
         return scene.boxed();
     }
@@ -171,11 +157,7 @@ fn root_spec() -> impl Strategy<Value = Root> {
         set().prop_map(Root::Count),
         (attribute(), set()).prop_map(|(a, s)| Root::Query(a, s)),
         (attribute(), small(), small()).prop_map(|(a, x, y)| Root::Equal(a, x, y)),
-        (
-            prop::sample::select(vec![Op::EqualInteger, Op::LessThan, Op::GreaterThan]),
-            small(),
-            small()
-        )
+        (prop::sample::select(vec![Op::EqualInteger, Op::LessThan, Op::GreaterThan]), small(), small())
             .prop_map(|(op, x, y)| Root::CompareCount(op, x, y)),
         (filters(), small(), small()).prop_map(|(f, x, y)| Root::CountUnion(f, x, y)),
         prop::collection::vec((filters(), relation(), small()), 1..=3).prop_map(Root::And),
@@ -213,17 +195,10 @@ fn build_root(r: &Root) -> Program {
         Root::Exist(s) => ap(Op::Exist, &[&build_set(s)]),
         Root::Count(s) => ap(Op::Count, &[&build_set(s)]),
         Root::Query(a, s) => ap(Op::Query(*a), &[&unique(s)]),
-        Root::Equal(a, x, y) => ap(
-            Op::Equal(*a),
-            &[&ap(Op::Query(*a), &[&unique(x)]), &ap(Op::Query(*a), &[&unique(y)])],
-        ),
-        Root::CompareCount(op, x, y) => ap(
-            *op,
-            &[
-                &ap(Op::Count, &[&build_set(x)]),
-                &ap(Op::Count, &[&build_set(y)]),
-            ],
-        ),
+        Root::Equal(a, x, y) => {
+            ap(Op::Equal(*a), &[&ap(Op::Query(*a), &[&unique(x)]), &ap(Op::Query(*a), &[&unique(y)])])
+        }
+        Root::CompareCount(op, x, y) => ap(*op, &[&ap(Op::Count, &[&build_set(x)]), &ap(Op::Count, &[&build_set(y)])]),
         Root::CountUnion(f, x, y) => {
             let u = ap(Op::Union, &[&build_set(x), &build_set(y)]);
             ap(Op::Count, &[&build_filters(u, f)])
@@ -242,24 +217,16 @@ fn build_root(r: &Root) -> Program {
     }
 }
 
-/// Whether the rendered noun phrase of `s` ends in a relation modifier
-/// ("… left of the cube"), possibly inside a same-attribute one.
-fn ends_in_relation(s: &SetSpec) -> bool {
-    match &s.base {
-        Base::Scene => false,
-        Base::Relate(..) | Base::Intersect(..) => true,
-        Base::Same(_, x) => ends_in_relation(x),
-    }
-}
-
-/// Whether a set spec holds an intersection whose *first* anchor ends in a
-/// relation modifier (see `bug_intersect_nested_anchor`).
+/// Whether a set spec holds an intersection whose *first* anchor has its own
+/// modifier: "both left of the cube behind the sphere and right of …" is
+/// ambiguous (the inner anchor takes the `and`), so `render` refuses those
+/// (see `render_refuses_or_round_trips`).
 fn has_nested_first_anchor(s: &SetSpec) -> bool {
     match &s.base {
         Base::Scene => false,
         Base::Relate(_, x) | Base::Same(_, x) => has_nested_first_anchor(x),
         Base::Intersect(_, x, _, y) => {
-            ends_in_relation(x) || has_nested_first_anchor(x) || has_nested_first_anchor(y)
+            !matches!(x.base, Base::Scene) || has_nested_first_anchor(x) || has_nested_first_anchor(y)
         }
     }
 }
@@ -268,19 +235,21 @@ fn root_has_nested_first_anchor(r: &Root) -> bool {
     let h = has_nested_first_anchor;
     match r {
         Root::Exist(s) | Root::Count(s) | Root::Query(_, s) => h(s),
-        Root::Equal(_, x, y) | Root::CompareCount(_, x, y) | Root::CountUnion(_, x, y) => {
-            h(x) || h(y)
-        }
+        Root::Equal(_, x, y) | Root::CompareCount(_, x, y) | Root::CountUnion(_, x, y) => h(x) || h(y),
         Root::And(gs) => gs.iter().any(|g| h(&g.2)),
     }
 }
 
+/// Programs that `render` must express (and `parse` read back).
 fn canonical_program() -> impl Strategy<Value = Program> {
     root_spec()
-        .prop_filter("see bug_intersect_nested_anchor", |r| {
-            !root_has_nested_first_anchor(r)
-        })
+        .prop_filter("render refuses nested first anchors", |r| !root_has_nested_first_anchor(r))
         .prop_map(|r| build_root(&r))
+}
+
+/// The same shapes, nested first anchors of intersections included.
+fn canonical_shaped_program() -> impl Strategy<Value = Program> {
+    root_spec().prop_map(|r| build_root(&r))
 }
 
 // ───────────────────── general well-typed programs ─────────────────────
@@ -321,15 +290,8 @@ fn any_bool(depth: u32) -> BoxedStrategy<Program> {
             let qy = ap(Op::Query(a), &[&ap(Op::Unique, &[&y])]);
             ap(Op::Equal(a), &[&qx, &qy])
         }),
-        (
-            prop::sample::select(vec![Op::EqualInteger, Op::LessThan, Op::GreaterThan]),
-            any_set(2),
-            any_set(2)
-        )
-            .prop_map(move |(op, x, y)| ap(
-                op,
-                &[&ap(Op::Count, &[&x]), &ap(Op::Count, &[&y])]
-            )),
+        (prop::sample::select(vec![Op::EqualInteger, Op::LessThan, Op::GreaterThan]), any_set(2), any_set(2))
+            .prop_map(move |(op, x, y)| ap(op, &[&ap(Op::Count, &[&x]), &ap(Op::Count, &[&y])])),
     ]
     .boxed();
     if depth == 0 {
@@ -374,10 +336,7 @@ fn family_set(name: &str) -> &'static (&'static Family, InstructionSet) {
 }
 
 fn cfg(cases: u32) -> ProptestConfig {
-    ProptestConfig {
-        cases,
-        ..ProptestConfig::default()
-    }
+    ProptestConfig { cases, ..ProptestConfig::default() }
 }
 
 // ───────────────────────────── properties ─────────────────────────────
@@ -392,6 +351,17 @@ proptest! {
         let back = lang::parse(&text)
             .map_err(|e| TestCaseError::fail(format!("`{text}` does not parse: {e}")))?;
         prop_assert_eq!(back, p, "text: {}", text);
+    }
+
+    /// `render` never writes a sentence that reads back as another program:
+    /// it refuses, or the sentence round-trips.
+    #[test]
+    fn render_refuses_or_round_trips(p in canonical_shaped_program()) {
+        if let Ok(text) = lang::render(&p) {
+            let back = lang::parse(&text)
+                .map_err(|e| TestCaseError::fail(format!("`{text}` does not parse: {e}")))?;
+            prop_assert_eq!(back, p, "text: {}", text);
+        }
     }
 
     /// The pipeline text form round-trips too.
@@ -586,34 +556,31 @@ fn supervisor_step_is_the_achieved_set() {
             prop_assert_eq!(got, want);
             // and the truth after the step is Ψ(s1, ·)
             let truth: Vec<usize> = sup.truth().iter().collect();
-            let want_truth: Vec<usize> = set
-                .meanings()
-                .iter()
-                .enumerate()
-                .filter(|(_, m)| m.program.holds(&g1))
-                .map(|(i, _)| i)
-                .collect();
+            let want_truth: Vec<usize> =
+                set.meanings().iter().enumerate().filter(|(_, m)| m.program.holds(&g1)).map(|(i, _)| i).collect();
             prop_assert_eq!(truth, want_truth);
             Ok(())
         })
         .unwrap();
 }
 
-/// Known bug: an intersection whose first anchor has its own relation
-/// modifier does not survive render → parse. `render` writes
+/// Found by `render_refuses_or_round_trips`: `render` used to write
 /// "Are there any things that are both left of the cube behind the sphere and
-/// right of the cylinder?"; the grammar gives "cube" the post-modifier
-/// "behind the sphere and right of the cylinder" (a `both_and`: the inner noun
-/// phrase takes the `and` first), and the outer "that are both left of …" is
-/// then read as a plain relation (the "both" is silently dropped), so the
-/// sentence parses, without error, to a different program.
+/// right of the cylinder?" for the first program below; the grammar gives
+/// "cube" the modifier "behind the sphere and right of the cylinder" (the
+/// inner noun phrase takes the `and`), so the sentence parsed, without error,
+/// to a different program. `render` must refuse it (or say it unambiguously).
 #[test]
-#[ignore = "bug: render of intersect(relate(unique(X R Y)), …) is ambiguous; parse attaches the `and` to the inner anchor"]
-fn bug_intersect_nested_anchor() {
-    let p: Program = "intersect(scene | filter_shape[sphere] | unique | relate[behind] | filter_shape[cube] | unique | relate[left], \
-                      scene | filter_shape[cylinder] | unique | relate[right]) | exist"
-        .parse()
-        .unwrap();
-    let text = lang::render(&p).unwrap();
-    assert_eq!(lang::parse(&text).unwrap(), p, "text: {text}");
+fn intersect_with_modified_first_anchor_is_not_misrendered() {
+    for text in [
+        "intersect(scene | filter_shape[sphere] | unique | relate[behind] | filter_shape[cube] | unique | relate[left], \
+         scene | filter_shape[cylinder] | unique | relate[right]) | exist",
+        "intersect(scene | filter_shape[sphere] | unique | same_color | filter_shape[cube] | unique | relate[left], \
+         scene | filter_shape[cylinder] | unique | relate[right]) | count",
+    ] {
+        let p: Program = text.parse().unwrap();
+        if let Ok(sentence) = lang::render(&p) {
+            assert_eq!(lang::parse(&sentence).unwrap(), p, "sentence: {sentence}");
+        }
+    }
 }

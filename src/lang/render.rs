@@ -87,6 +87,12 @@ impl Ctx<'_> {
         Ok(format!("the {}", self.np(n.inputs[0], false)?))
     }
 
+    /// Whether the object node `i` is `unique` of a set with a post-modifier.
+    fn anchor_is_modified(&self, i: u16) -> bool {
+        let n = self.node(i);
+        n.op == Op::Unique && self.split_filters(n.inputs[0]).is_ok_and(|(_, base)| self.node(base).op != Op::Scene)
+    }
+
     /// A noun phrase for a set node, with its post-modifier.
     fn np(&self, i: u16, plural: bool) -> R<String> {
         let (vals, base) = self.split_filters(i)?;
@@ -109,6 +115,11 @@ impl Ctx<'_> {
             Op::Intersect => {
                 let (x, y) = (self.node(n.inputs[0]), self.node(n.inputs[1]));
                 match (x.op, y.op) {
+                    // "both R1 the X R3 the Z and R2 the Y" would attach "and R2 the Y"
+                    // to the inner anchor: no sentence says it unambiguously.
+                    (Op::Relate(_), Op::Relate(_)) if self.anchor_is_modified(x.inputs[0]) => {
+                        return no("an intersection whose first anchor has its own restriction")
+                    }
                     (Op::Relate(r1), Op::Relate(r2)) => Some(format!(
                         "that {be} both {} {} and {} {}",
                         phrase(r1),

@@ -64,14 +64,23 @@ struct RawObject {
     position: [f64; 3],
 }
 
-/// Byte offset of a 1-based (line, column) in `text`.
+/// Byte offset of a 1-based (line, column) in `text`, on a char boundary.
 fn offset_of(text: &str, line: usize, col: usize) -> usize {
     let start: usize = text.split_inclusive('\n').take(line.saturating_sub(1)).map(str::len).sum();
-    (start + col.saturating_sub(1)).min(text.len())
+    floor_boundary(text, start + col.saturating_sub(1))
+}
+
+fn floor_boundary(text: &str, mut i: usize) -> usize {
+    i = i.min(text.len());
+    while !text.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
 }
 
 /// The span of the JSON token that ends at (or starts at) `off`.
 fn token_span(text: &str, off: usize) -> SourceSpan {
+    let off = floor_boundary(text, off);
     let b = text.as_bytes();
     if off < b.len() && b[off] == b'"' && off > 0 {
         // serde points at the closing quote of a string value
@@ -81,7 +90,7 @@ fn token_span(text: &str, off: usize) -> SourceSpan {
     }
     if off > 0 && off <= b.len() && b[off - 1] == b'"' {
         // a string that just ended: back up to its opening quote
-        if let Some(open) = text[..off - 1].rfind('"') {
+        if let Some(open) = text[..floor_boundary(text, off - 1)].rfind('"') {
             return (open, off - open).into();
         }
     }
