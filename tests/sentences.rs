@@ -445,7 +445,6 @@ fn case_and_spelling_variants() {
 /// actual: "this is not an instruction I can read: expected `made`, `the …`,
 /// a noun phrase or a relation or `the same … as`".
 #[test]
-#[ignore = "bug: \"Is the X made of the same material as the Y?\" does not parse (the anchor takes the same_mod)"]
 fn bug_is_x_made_of_the_same_material_as_y() {
     let got = lang::parse("Is the red sphere made of the same material as the cylinder?").unwrap();
     let want: Program = "equal_material(scene | filter_color[red] | filter_shape[sphere] | unique | query_material, \

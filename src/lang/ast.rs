@@ -278,8 +278,13 @@ impl<'a> Question<'a> {
                 let attr = attribute(parts.iter().find(|q| q.as_rule() == Rule::attribute_name).expect("grammar"));
                 let mut anchors: Vec<Anchor<'a>> = parts
                     .iter()
-                    .filter(|q| q.as_rule() == Rule::anchor)
-                    .map(|q| Anchor::from_pair(q.clone()))
+                    .filter_map(|q| match q.as_rule() {
+                        Rule::anchor => Some(Anchor::from_pair(q.clone())),
+                        // "Is the X made of the same material as …": a subject, so that
+                        // "made of the same …" is not taken as X's restriction
+                        Rule::subject => Some(Anchor::The(Box::new(Np::from_definite(q.clone())))),
+                        _ => None,
+                    })
                     .collect();
                 if anchors.len() == 1 {
                     let its = raw.iter().find(|q| q.as_rule() == Rule::k_its).expect("grammar: its");
