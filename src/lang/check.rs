@@ -4,7 +4,7 @@
 use super::ast::{Anchor, CountCmp, Goal, Np, PostMod, Question, RelPhrase, Sentence, Span};
 use super::{Lexicon, Problem, Sense};
 use crate::program::{Node, Op, Program};
-use crate::scene::{AttrValue, Attribute, Relation};
+use crate::scene::{AttrValue, Relation};
 
 pub(super) struct Checker<'l, 'a> {
     lex: &'l Lexicon,
@@ -243,6 +243,3 @@ fn post_span(pm: &PostMod<'_>) -> Span {
         PostMod::Either(a, _) => a.span,
     }
 }
-
-// silence an unused-import lint when Attribute is only used in patterns
-const _: Option<Attribute> = None;

@@ -21,7 +21,7 @@
 //! assert!(ev.holds(a) && !ev.holds(b));
 //! ```
 
-use super::{EvalError, Op, Program, Type, Value};
+use super::{Op, Program, Type, Value};
 use crate::scene::graph::{attr_offset, value_slot};
 use crate::scene::{AttrValue, Attribute, ObjSet, RelationGraph};
 use std::collections::HashMap;
@@ -60,7 +60,7 @@ struct Instr {
 #[derive(Debug, Clone, Default)]
 pub struct CompiledSet {
     code: Vec<Instr>,
-    /// the `unique` node each instruction came from, for error messages
+    /// instruction → its index, for sharing
     dedup: HashMap<Instr, u32>,
     roots: Vec<u32>,
     types: Vec<Type>,
@@ -258,11 +258,5 @@ impl Program {
         let mut ev = s.evaluation();
         s.run(g, &mut ev);
         ev.value(id)
-    }
-}
-
-impl From<EvalError> for Option<Value> {
-    fn from(_: EvalError) -> Self {
-        None
     }
 }
