@@ -24,8 +24,10 @@
 #![allow(clippy::result_large_err)]
 
 pub mod bench;
+pub mod env;
 pub mod family;
 pub mod lang;
 pub mod program;
 pub mod scene;
 pub mod supervisor;
+pub mod world;

@@ -19,11 +19,13 @@ mod attr;
 pub mod generate;
 pub(crate) mod graph;
 mod json;
+mod sizes;
 
 pub(crate) use attr::nearest;
 pub use attr::{AttrValue, Attribute, Color, Material, Relation, Shape, Size, UnknownValue};
 pub use graph::{ObjSet, RelationGraph, RelationRule, MAX_OBJECTS};
 pub use json::SceneError;
+pub use sizes::ShapeSizes;
 
 use nalgebra::{Point3, Vector3};
 

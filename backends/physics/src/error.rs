@@ -65,10 +65,10 @@ pub enum PhysicsError {
         /// Expected centre height (m).
         expected: f64,
     },
-    /// Two bodies' bounding discs overlap.
+    /// Two bodies' footprints overlap.
     #[error(
         "bodies {a} and {b} overlap: centre distance {distance} < {min_distance} \
-         (sum of their bounding radii)"
+         (where their footprints would touch)"
     )]
     Overlap {
         /// Index of the first body.

@@ -40,7 +40,7 @@ pub use direction::{standard_push, Direction, ParseDirectionError, STANDARD_PUSH
 pub use error::PhysicsError;
 pub use spec::{
     validate_positions, validate_scene, BodyShape, BodySpec, Push, PusherSpec, ResetRegion, TableSpec,
-    RESTING_TOLERANCE, STANDARD_SPHERE_RADIUS,
+    CONTACT_TOLERANCE, RESTING_TOLERANCE, STANDARD_SPHERE_RADIUS,
 };
 
 pub use nalgebra;

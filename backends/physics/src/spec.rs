@@ -12,6 +12,42 @@ use crate::PhysicsError;
 /// Radius of the five spheres of the standard setting (m).
 pub const STANDARD_SPHERE_RADIUS: f64 = 0.13;
 
+/// Penetration (m) tolerated between two bodies' footprints when validating
+/// positions: contact solvers leave bodies overlapping by a fraction of a
+/// millimetre, and rounding puts touching bodies a hair inside each other.
+pub const CONTACT_TOLERANCE: f64 = 5e-3;
+
+/// If the footprints of shapes `a` (at the origin) and `b` (at `(dx, dy)`)
+/// overlap by more than [`CONTACT_TOLERANCE`], the smallest allowed centre
+/// distance along that line (m). Cubes are axis-aligned squares.
+fn footprint_overlap(a: &BodyShape, b: &BodyShape, dx: f64, dy: f64) -> Option<f64> {
+    let half = |s: &BodyShape| match *s {
+        BodyShape::Cube { half_extent } => Some(half_extent),
+        _ => None,
+    };
+    let d = (dx * dx + dy * dy).sqrt();
+    match (half(a), half(b)) {
+        (None, None) => {
+            let min = a.bounding_radius() + b.bounding_radius();
+            (d < min - CONTACT_TOLERANCE).then_some(min)
+        }
+        (Some(h1), Some(h2)) => {
+            let reach = h1 + h2 - CONTACT_TOLERANCE;
+            let m = dx.abs().max(dy.abs());
+            // the centre distance at which the squares would touch along this line
+            (m < reach).then(|| if m > 0.0 { d * (h1 + h2) / m } else { h1 + h2 })
+        }
+        (Some(h), None) | (None, Some(h)) => {
+            let r = if half(a).is_some() { b.bounding_radius() } else { a.bounding_radius() };
+            // distance from the disc centre to the square
+            let ex = (dx.abs() - h).max(0.0);
+            let ey = (dy.abs() - h).max(0.0);
+            let gap = (ex * ex + ey * ey).sqrt();
+            (gap < r - CONTACT_TOLERANCE).then_some(d + (r - gap))
+        }
+    }
+}
+
 /// Tolerance (m) on a body's centre height when validating a spec.
 pub const RESTING_TOLERANCE: f64 = 1e-3;
 
@@ -261,8 +297,11 @@ pub fn validate_scene(table: &TableSpec, bodies: &[BodySpec]) -> Result<(), Phys
 
 /// Validates positions for `bodies` (their shapes; their own positions are
 /// ignored): one per body, finite, centre inside the table rectangle, centre
-/// height within [`RESTING_TOLERANCE`] of the resting height, and bounding
-/// discs ([`BodyShape::bounding_radius`]) not overlapping.
+/// height within [`RESTING_TOLERANCE`] of the resting height, and footprints
+/// not overlapping by more than [`CONTACT_TOLERANCE`]. Footprints are exact
+/// for axis-aligned cubes (squares), spheres and cylinders (discs), so any
+/// state a push leaves behind — bodies in contact, cubes face to face — can be
+/// set again (planners try a push and take it back with `set_positions`).
 ///
 /// A body whose centre is on the table but whose footprint crosses a wall is
 /// accepted: the reference reset region lets sphere centres reach the wall
@@ -297,9 +336,9 @@ pub fn validate_positions(
     }
     for (i, (bi, pi)) in bodies.iter().zip(positions.clone()).enumerate() {
         for (j, (bj, pj)) in bodies.iter().zip(positions.clone()).enumerate().skip(i + 1) {
-            let distance = ((pi.x - pj.x).powi(2) + (pi.y - pj.y).powi(2)).sqrt();
-            let min_distance = bi.shape.bounding_radius() + bj.shape.bounding_radius();
-            if distance < min_distance {
+            let (dx, dy) = (pj.x - pi.x, pj.y - pi.y);
+            let distance = (dx * dx + dy * dy).sqrt();
+            if let Some(min_distance) = footprint_overlap(&bi.shape, &bj.shape, dx, dy) {
                 return Err(PhysicsError::Overlap { a: i, b: j, distance, min_distance });
             }
         }
@@ -352,5 +391,28 @@ impl ResetRegion {
             }
             return;
         }
+    }
+}
+
+#[cfg(test)]
+mod footprint_tests {
+    use super::*;
+
+    const BALL: BodyShape = BodyShape::Sphere { radius: 0.13 };
+    const CUBE: BodyShape = BodyShape::Cube { half_extent: 0.11 };
+
+    #[test]
+    fn touching_and_overlapping_footprints() {
+        // balls: touching (within tolerance) is fine, 1 cm inside is not
+        assert_eq!(footprint_overlap(&BALL, &BALL, 0.26 - 1e-4, 0.0), None);
+        assert_eq!(footprint_overlap(&BALL, &BALL, 0.25, 0.0), Some(0.26));
+        // cubes face to face are closer than their bounding discs, and fine
+        assert_eq!(footprint_overlap(&CUBE, &CUBE, 0.22, 0.05), None);
+        assert!(footprint_overlap(&CUBE, &CUBE, 0.2, 0.05).is_some());
+        // a ball at a cube's corner diagonal may come closer than along an axis
+        let d = 0.11 + 0.13 / std::f64::consts::SQRT_2;
+        assert_eq!(footprint_overlap(&CUBE, &BALL, d, d), None);
+        assert!(footprint_overlap(&BALL, &CUBE, 0.2, 0.0).is_some());
+        assert_eq!(footprint_overlap(&BALL, &CUBE, 0.24, 0.0), None);
     }
 }

@@ -1,0 +1,442 @@
+//! Gym-shaped environments over a [`World`] (DESIGN §5.7).
+//!
+//! [`LowLevelEnv`] is the instruction-following task of the paper's §4.2 and
+//! Appendix D.1: the agent sees the state and an instruction `g`, pushes, and
+//! is rewarded by the language supervisor.
+//!
+//! - **Goals**: a meaning drawn uniformly among the goal pool's meanings that
+//!   apply to the scene (Ω) and are *not yet satisfied*; a new one is drawn
+//!   when the goal is achieved or after `steps_per_goal` (10) steps on it
+//!   (paper Appendix D: "a 10 step time limit on each instruction"). A user
+//!   can fix the goal from text ([`LowLevelEnv::set_goal_text`]); a fixed goal
+//!   is kept until the next reset.
+//! - **Reward**: Ψ(s_{t+1}, g) by default; [`RewardKind::Xor`] is the paper's
+//!   variant Ψ(s_{t+1}, g) ∧ ¬Ψ(s_t, g) "to ensure that a_t is inducing the
+//!   reward" (§4.2); plus `movement_bonus` when some object moved more than
+//!   `movement_threshold` (the image setting's 0.25, Appendix F).
+//! - **Episodes** last `max_steps` (100) steps and end `truncated`, never
+//!   `terminated`: the task has no terminal state, and truncation must be
+//!   bootstrapped by learners.
+//! - **Info** carries what hindsight relabeling needs (Algorithm 1): the
+//!   achieved set V_t = {g : Ψ(s_t, g) = 0 ∧ Ψ(s_{t+1}, g) = 1} as meaning
+//!   indices, the objects that moved more than `movement_threshold` (unary
+//!   statements, named by [`crate::world::object_name`]), and every object's
+//!   displacement.
+//!
+//! The state observation is order-invariant: one row per object of
+//! [`FEATURES`] numbers — x, y, a one-hot colour (the 8 CLEVR colours) and a
+//! one-hot shape (3) — the object-based representation of Appendix E.
+//!
+//! ```
+//! use hal::env::{LowLevelConfig, LowLevelEnv};
+//! use hal::family::Family;
+//! use hal::supervisor::Supervisor;
+//! use hal::world::{World, WorldConfig};
+//! use hal_kinematic::{KinematicBackend, KinematicConfig};
+//! let world = World::new(KinematicBackend::new(KinematicConfig::default()), WorldConfig::default()).unwrap();
+//! let set = Family::shipped("clevr_standard").unwrap().instructions().unwrap();
+//! let mut env = LowLevelEnv::new(world, Supervisor::new(set, Default::default()), LowLevelConfig::default());
+//! let (obs, _info) = env.reset(1);
+//! assert_eq!((obs.k, obs.f), (5, hal::env::FEATURES));
+//! let step = env.step(3).unwrap();
+//! assert!(step.reward == 0.0 || step.reward == 1.0);
+//! ```
+
+pub mod oracle;
+
+use crate::lang;
+use crate::program::Program;
+use crate::scene::{Color, RelationGraph, Scene, Shape};
+use crate::supervisor::{MeaningSet, Supervisor};
+use crate::world::{PushOutcome, World, WorldError};
+use hal_physics::Backend;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Numbers per object in the state observation: x, y, 8 colours, 3 shapes.
+pub const FEATURES: usize = 2 + 8 + 3;
+
+/// How the low-level reward is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RewardKind {
+    /// Ψ(s_{t+1}, g)
+    #[default]
+    Psi,
+    /// Ψ(s_{t+1}, g) ∧ ¬Ψ(s_t, g)
+    Xor,
+}
+
+/// Parameters of the low-level environment (defaults: the paper's Appendix D).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LowLevelConfig {
+    /// steps per episode; the last step is `truncated` (paper: 100)
+    pub max_steps: u32,
+    /// steps on one instruction before a new one is drawn (paper: 10)
+    pub steps_per_goal: u32,
+    /// reward function
+    pub reward: RewardKind,
+    /// reward added when some object moved more than `movement_threshold` (image setting: 0.25)
+    pub movement_bonus: f32,
+    /// displacement (m) above which an object counts as moved (0.05)
+    pub movement_threshold: f64,
+    /// meanings goals are drawn from (e.g. a training split); `None`: all
+    pub goal_pool: Option<Vec<usize>>,
+}
+
+impl Default for LowLevelConfig {
+    fn default() -> Self {
+        LowLevelConfig {
+            max_steps: 100,
+            steps_per_goal: 10,
+            reward: RewardKind::Psi,
+            movement_bonus: 0.0,
+            movement_threshold: 0.05,
+            goal_pool: None,
+        }
+    }
+}
+
+/// An observation: the order-invariant object state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    /// `k` rows of `f` numbers, row-major (see [`FEATURES`])
+    pub state: Vec<f32>,
+    /// number of objects
+    pub k: usize,
+    /// numbers per object
+    pub f: usize,
+}
+
+impl Observation {
+    /// The object state of `scene`.
+    pub fn of(scene: &Scene) -> Observation {
+        let mut o = Observation { state: Vec::new(), k: 0, f: FEATURES };
+        o.fill(scene);
+        o
+    }
+
+    fn fill(&mut self, scene: &Scene) {
+        self.k = scene.len();
+        self.state.clear();
+        self.state.resize(self.k * FEATURES, 0.0);
+        for (row, obj) in self.state.chunks_exact_mut(FEATURES).zip(&scene.objects) {
+            row[0] = obj.position.x as f32;
+            row[1] = obj.position.y as f32;
+            row[2 + Color::ALL.iter().position(|&c| c == obj.color).expect("a colour")] = 1.0;
+            row[10 + Shape::ALL.iter().position(|&s| s == obj.shape).expect("a shape")] = 1.0;
+        }
+    }
+
+    /// The flat position vector (x₀, y₀, x₁, y₁, …).
+    pub fn flat(&self) -> Vec<f32> {
+        self.state.chunks_exact(self.f).flat_map(|r| [r[0], r[1]]).collect()
+    }
+}
+
+/// What a step or reset reports besides the observation.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Info {
+    /// the goal meaning this transition was rewarded for (`None` for a fixed
+    /// goal outside the instruction set)
+    pub goal: Option<usize>,
+    /// whether Ψ(s_{t+1}, g) = 1
+    pub goal_achieved: bool,
+    /// V_t: meanings that turned true in this step
+    pub achieved: Vec<usize>,
+    /// objects that moved more than the threshold (unary statements)
+    pub unary: Vec<usize>,
+    /// planar displacement (m) of every object
+    pub displacement: Vec<f64>,
+    /// goals achieved so far in this episode
+    pub goals_reached: u32,
+    /// steps taken in this episode
+    pub t: u32,
+}
+
+/// One environment step, gym-shaped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// observation after the action
+    pub obs: Observation,
+    /// reward of the transition
+    pub reward: f32,
+    /// always false: the task has no terminal state
+    pub terminated: bool,
+    /// true on the last step of the episode
+    pub truncated: bool,
+    /// relabeling information
+    pub info: Info,
+}
+
+/// A goal: one of the set's meanings, or a program given by the user.
+#[derive(Debug, Clone, PartialEq)]
+enum Goal {
+    Meaning(usize),
+    Fixed { meaning: Option<usize>, program: Program, text: String },
+}
+
+/// Errors of the environments.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+pub enum EnvError {
+    /// the world refused the action
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    World(#[from] WorldError),
+    /// the goal text does not parse
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Instruction(#[from] lang::InstructionError),
+    /// a goal that is not a Boolean statement
+    #[error("the goal `{0}` is a question whose answer is not yes/no; a goal must be a statement")]
+    #[diagnostic(code(hal::env::goal_type))]
+    NotAStatement(String),
+    /// the goal pool holds no meaning applicable to the scene
+    #[error("no goal of the pool applies to this scene ({pool} meanings in the pool)")]
+    #[diagnostic(code(hal::env::no_goal))]
+    NoGoal {
+        /// size of the pool
+        pool: usize,
+    },
+    /// stepping after the episode ended
+    #[error("the episode is over (step {0}); call reset")]
+    #[diagnostic(code(hal::env::over))]
+    EpisodeOver(u32),
+}
+
+/// The low-level instruction-following environment. See the module docs.
+pub struct LowLevelEnv<B: Backend> {
+    world: World<B>,
+    sup: Supervisor,
+    config: LowLevelConfig,
+    rng: ChaCha8Rng,
+    pool: Vec<usize>,
+    applicable: Vec<usize>,
+    scratch: Vec<usize>,
+    goal: Goal,
+    steps_on_goal: u32,
+    t: u32,
+    reached: u32,
+    obs: Observation,
+    graph: RelationGraph,
+}
+
+impl<B: Backend> LowLevelEnv<B> {
+    /// An environment over `world`, supervised by `sup` (whose instruction set
+    /// is the goal space), reset with seed 0.
+    pub fn new(world: World<B>, sup: Supervisor, config: LowLevelConfig) -> LowLevelEnv<B> {
+        let n = sup.instructions().meanings().len();
+        let pool = match &config.goal_pool {
+            Some(p) => p.iter().copied().filter(|&m| m < n).collect(),
+            None => (0..n).collect(),
+        };
+        let graph = sup.graph(world.scene());
+        let mut env = LowLevelEnv {
+            world,
+            sup,
+            config,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            pool,
+            applicable: Vec::new(),
+            scratch: Vec::new(),
+            goal: Goal::Meaning(0),
+            steps_on_goal: 0,
+            t: 0,
+            reached: 0,
+            obs: Observation { state: Vec::new(), k: 0, f: FEATURES },
+            graph,
+        };
+        env.reset(0);
+        env
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World<B> {
+        &self.world
+    }
+
+    /// The supervisor.
+    pub fn supervisor(&self) -> &Supervisor {
+        &self.sup
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LowLevelConfig {
+        &self.config
+    }
+
+    /// Number of actions.
+    pub fn num_actions(&self) -> usize {
+        self.world.num_actions()
+    }
+
+    /// The current goal's meaning (`None` for a fixed goal outside the set).
+    pub fn goal(&self) -> Option<usize> {
+        match &self.goal {
+            Goal::Meaning(m) => Some(*m),
+            Goal::Fixed { meaning, .. } => *meaning,
+        }
+    }
+
+    /// The current goal's text (the canonical text of its meaning).
+    pub fn goal_text(&self) -> &str {
+        match &self.goal {
+            Goal::Meaning(m) => self.sup.instructions().text_of(*m),
+            Goal::Fixed { text, .. } => text,
+        }
+    }
+
+    /// The current goal's program.
+    pub fn goal_program(&self) -> &Program {
+        match &self.goal {
+            Goal::Meaning(m) => &self.sup.instructions().meanings()[*m].program,
+            Goal::Fixed { program, .. } => program,
+        }
+    }
+
+    /// The current observation.
+    pub fn observation(&self) -> &Observation {
+        &self.obs
+    }
+
+    /// The current relation graph.
+    pub fn graph(&self) -> &RelationGraph {
+        &self.graph
+    }
+
+    /// Meanings applicable to the current scene within the goal pool.
+    pub fn applicable_goals(&self) -> &[usize] {
+        &self.applicable
+    }
+
+    /// A new episode: the world is reset with `seed`, and goals are drawn from
+    /// a generator derived from the same seed.
+    pub fn reset(&mut self, seed: u64) -> (Observation, Info) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
+        // resetting a configured world cannot fail: the reset rule produces valid scenes
+        self.world.reset(seed).expect("a valid world resets");
+        self.start()
+    }
+
+    /// A new episode on a given scene (e.g. read from JSON); goals drawn with `seed`.
+    pub fn reset_to(&mut self, scene: &Scene, seed: u64) -> Result<(Observation, Info), EnvError> {
+        self.rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
+        self.world.set_scene(scene)?;
+        Ok(self.start())
+    }
+
+    fn start(&mut self) -> (Observation, Info) {
+        self.graph = self.sup.graph(self.world.scene());
+        self.sup.reset(&self.graph);
+        let meanings = self.sup.instructions().meanings();
+        self.applicable.clear();
+        self.applicable.extend(self.pool.iter().copied().filter(|&m| meanings[m].applies_in(&self.graph)));
+        self.t = 0;
+        self.reached = 0;
+        self.draw_goal();
+        self.obs.fill(self.world.scene());
+        let info = Info { goal: self.goal(), displacement: vec![0.0; self.world.scene().len()], ..Info::default() };
+        (self.obs.clone(), info)
+    }
+
+    /// Draws a goal among the applicable meanings not satisfied now (any
+    /// applicable one when all are satisfied; meaning 0 when none applies).
+    fn draw_goal(&mut self) {
+        self.steps_on_goal = 0;
+        let truth = self.sup.truth();
+        self.scratch.clear();
+        self.scratch.extend(self.applicable.iter().copied().filter(|&m| !truth.contains(m)));
+        let from = if self.scratch.is_empty() { &self.applicable } else { &self.scratch };
+        let m = if from.is_empty() {
+            self.pool.first().copied().unwrap_or(0)
+        } else {
+            from[self.rng.random_range(0..from.len())]
+        };
+        self.goal = Goal::Meaning(m);
+    }
+
+    /// Fixes the goal to `m` (a meaning index) until the next reset.
+    pub fn set_goal(&mut self, m: usize) {
+        let program = self.sup.instructions().meanings()[m].program.clone();
+        let text = self.sup.instructions().text_of(m).to_string();
+        self.goal = Goal::Fixed { meaning: Some(m), program, text };
+        self.steps_on_goal = 0;
+    }
+
+    /// Fixes the goal from text until the next reset. The text may be any
+    /// statement the grammar accepts; when it means one of the set's meanings
+    /// that meaning is reported in [`Info::goal`].
+    pub fn set_goal_text(&mut self, text: &str) -> Result<(), EnvError> {
+        let set = self.sup.instructions();
+        let meaning = set.find(text).map(|i| set.instructions()[i].meaning);
+        let program = match meaning {
+            Some(m) => set.meanings()[m].program.clone(),
+            None => lang::parse(text)?,
+        };
+        if program.output_type() != crate::program::Type::Bool {
+            return Err(EnvError::NotAStatement(text.to_string()));
+        }
+        let meaning = meaning.or_else(|| set.find_meaning(&program));
+        self.goal = Goal::Fixed { meaning, program, text: text.to_string() };
+        self.steps_on_goal = 0;
+        Ok(())
+    }
+
+    fn goal_holds(&self, truth: &MeaningSet) -> bool {
+        match &self.goal {
+            Goal::Meaning(m) | Goal::Fixed { meaning: Some(m), .. } => truth.contains(*m),
+            Goal::Fixed { program, .. } => program.holds(&self.graph),
+        }
+    }
+
+    /// The action `oracle` chooses for the current goal (`None` when the goal
+    /// is not a conjunction of relation goals). The state is left unchanged.
+    pub fn oracle_action(&mut self, oracle: &oracle::Oracle) -> Option<usize> {
+        let program = match &self.goal {
+            Goal::Meaning(m) => &self.sup.instructions().meanings()[*m].program,
+            Goal::Fixed { program, .. } => program,
+        };
+        oracle.choose(&mut self.world, program)
+    }
+
+    /// Takes action `action`.
+    pub fn step(&mut self, action: usize) -> Result<Step, EnvError> {
+        if self.t >= self.config.max_steps {
+            return Err(EnvError::EpisodeOver(self.t));
+        }
+        let before = self.goal_holds(self.sup.truth());
+        let PushOutcome { displacement, .. } = self.world.step(action)?;
+        self.graph = self.sup.graph(self.world.scene());
+        let achieved: Vec<usize> = self.sup.step(&self.graph).iter().collect();
+        let now = self.goal_holds(self.sup.truth());
+        let mut reward = match self.config.reward {
+            RewardKind::Psi => now as u8 as f32,
+            RewardKind::Xor => (now && !before) as u8 as f32,
+        };
+        let unary: Vec<usize> =
+            (0..displacement.len()).filter(|&i| displacement[i] > self.config.movement_threshold).collect();
+        if !unary.is_empty() {
+            reward += self.config.movement_bonus;
+        }
+        self.t += 1;
+        self.steps_on_goal += 1;
+        if now {
+            self.reached += 1;
+        }
+        let info = Info {
+            goal: self.goal(),
+            goal_achieved: now,
+            achieved,
+            unary,
+            displacement,
+            goals_reached: self.reached,
+            t: self.t,
+        };
+        if matches!(self.goal, Goal::Meaning(_)) && (now || self.steps_on_goal >= self.config.steps_per_goal) {
+            self.draw_goal();
+        }
+        self.obs.fill(self.world.scene());
+        Ok(Step { obs: self.obs.clone(), reward, terminated: false, truncated: self.t >= self.config.max_steps, info })
+    }
+}

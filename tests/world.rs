@@ -1,0 +1,232 @@
+//! The world and the low-level environment: seeded determinism, the reset
+//! rule, action spaces, goal sampling, V_t, and the scripted oracle (every
+//! sampled instruction is achievable) on both backends.
+
+use hal::env::oracle::Oracle;
+use hal::env::{LowLevelConfig, LowLevelEnv, RewardKind, FEATURES};
+use hal::family::Family;
+use hal::scene::RelationGraph;
+use hal::supervisor::Supervisor;
+use hal::world::{Action, ActionSpace, Setting, World, WorldConfig, WorldError};
+use hal_kinematic::{KinematicBackend, KinematicConfig};
+use hal_physics::{Backend, Direction};
+use hal_rapier::RapierBackend;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashSet;
+
+fn kinematic() -> KinematicBackend {
+    KinematicBackend::new(KinematicConfig::default())
+}
+
+fn env_on<B: Backend>(backend: B, setting: Setting, config: LowLevelConfig) -> LowLevelEnv<B> {
+    let family = match setting {
+        Setting::Standard => "clevr_standard",
+        Setting::Diverse => "clevr_diverse",
+    };
+    let world = World::new(backend, WorldConfig { setting, ..WorldConfig::default() }).unwrap();
+    let set = Family::shipped(family).unwrap().instructions().unwrap();
+    LowLevelEnv::new(world, Supervisor::new(set, Default::default()), config)
+}
+
+/// A rollout's observations, rewards and goals as bits, for exact comparison.
+fn rollout<B: Backend>(env: &mut LowLevelEnv<B>, seed: u64, steps: usize) -> Vec<(Vec<u32>, u32, Option<usize>)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed + 1000);
+    let (obs, _) = env.reset(seed);
+    let mut out = vec![(obs.state.iter().map(|x| x.to_bits()).collect(), 0, env.goal())];
+    for _ in 0..steps {
+        let a = rng.random_range(0..env.num_actions());
+        let s = env.step(a).unwrap();
+        out.push((s.obs.state.iter().map(|x| x.to_bits()).collect(), s.reward.to_bits(), env.goal()));
+    }
+    out
+}
+
+#[test]
+fn same_seed_same_rollout_bit_for_bit_on_each_backend() {
+    for setting in [Setting::Standard, Setting::Diverse] {
+        let mut a = env_on(kinematic(), setting, LowLevelConfig::default());
+        let mut b = env_on(kinematic(), setting, LowLevelConfig::default());
+        assert_eq!(rollout(&mut a, 3, 60), rollout(&mut b, 3, 60));
+        // a world's past does not leak into the next episode
+        let first = rollout(&mut a, 5, 30);
+        rollout(&mut a, 6, 30);
+        assert_eq!(first, rollout(&mut a, 5, 30));
+        assert_ne!(first, rollout(&mut a, 6, 30));
+
+        let mut a = env_on(RapierBackend::default(), setting, LowLevelConfig::default());
+        let mut b = env_on(RapierBackend::default(), setting, LowLevelConfig::default());
+        let first = rollout(&mut a, 3, 15);
+        assert_eq!(first, rollout(&mut b, 3, 15));
+        rollout(&mut a, 4, 5);
+        assert_eq!(first, rollout(&mut a, 3, 15));
+    }
+}
+
+#[test]
+fn reset_follows_the_reference_rule() {
+    for setting in [Setting::Standard, Setting::Diverse] {
+        let mut w = World::new(kinematic(), WorldConfig { setting, ..WorldConfig::default() }).unwrap();
+        let mut kinds = HashSet::new();
+        for seed in 0..200 {
+            let scene = w.reset(seed).unwrap().clone();
+            assert_eq!(scene.len(), 5);
+            let pairs: HashSet<_> = scene.objects.iter().map(|o| (o.color, o.shape)).collect();
+            assert_eq!(pairs.len(), 5, "distinct objects");
+            kinds.extend(pairs);
+            for (i, o) in scene.objects.iter().enumerate() {
+                assert!((-0.47..=0.47).contains(&o.position.x) && (-0.17..=0.5).contains(&o.position.y));
+                for p in &scene.objects[i + 1..] {
+                    let r = |s| w.config().sizes.bounding_radius(s);
+                    let d = ((o.position.x - p.position.x).powi(2) + (o.position.y - p.position.y).powi(2)).sqrt();
+                    assert!(d >= r(o.shape) + r(p.shape) + 0.1 - 1e-12);
+                }
+            }
+        }
+        let expected = if setting == Setting::Standard { 5 } else { 15 };
+        assert_eq!(kinds.len(), expected, "{setting}: every colour × shape appears");
+    }
+    let err = World::new(kinematic(), WorldConfig { num_objects: 9, ..WorldConfig::default() }).unwrap_err();
+    assert!(err.to_string().contains("1 to 8 objects, not 9"), "{err}");
+}
+
+#[test]
+fn action_spaces_decode_and_reject_out_of_range() {
+    let mut w = World::new(kinematic(), WorldConfig::default()).unwrap();
+    assert_eq!(w.num_actions(), 40);
+    assert_eq!(w.action(19).unwrap(), Action::Object { object: 2, direction: Direction::from_index(3).unwrap() });
+    assert!(matches!(w.step(40), Err(WorldError::Action { index: 40, count: 40 })));
+    let mut g = World::new(kinematic(), WorldConfig { actions: ActionSpace::Grid, ..WorldConfig::default() }).unwrap();
+    assert_eq!(g.num_actions(), 800);
+    assert_eq!(g.action(357).unwrap(), Action::Grid { direction: Direction::from_index(3).unwrap(), i: 5, j: 7 });
+    let p = g.push_of(g.action(357).unwrap());
+    assert!((p.start.x - 0.0).abs() < 1e-12 && (p.start.y - 0.49).abs() < 1e-12);
+    // a grid push far from every object moves nothing
+    let before = g.positions();
+    let out = g.step(0).unwrap(); // east from (−0.7, −0.35)
+    assert!(out.object.is_none());
+    if out.displacement.iter().all(|&d| d == 0.0) {
+        assert_eq!(before, g.positions());
+    }
+    assert!(w.step(39).is_ok());
+}
+
+#[test]
+fn goals_are_unsatisfied_when_drawn_and_change_after_ten_steps() {
+    let mut env = env_on(kinematic(), Setting::Standard, LowLevelConfig::default());
+    for seed in 0..20 {
+        env.reset(seed);
+        let mut on_goal = 0;
+        let mut last = env.goal();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for t in 1..=100 {
+            let g = env.goal().unwrap();
+            assert!(!env.supervisor().truth().contains(g), "a drawn goal is not yet satisfied");
+            let s = env.step(rng.random_range(0..40)).unwrap();
+            assert_eq!(s.info.goal, Some(g));
+            assert_eq!(s.reward, s.info.goal_achieved as u8 as f32);
+            assert!(!s.terminated);
+            assert_eq!(s.truncated, t == 100);
+            on_goal += 1;
+            if s.info.goal_achieved || on_goal == 10 {
+                on_goal = 0;
+            } else {
+                assert_eq!(env.goal(), last, "the goal is kept for up to 10 steps");
+            }
+            last = env.goal();
+        }
+        assert!(env.step(0).is_err(), "stepping after truncation is an error");
+    }
+}
+
+#[test]
+fn info_carries_the_achieved_set_and_moved_objects() {
+    let mut env = env_on(kinematic(), Setting::Diverse, LowLevelConfig::default());
+    env.reset(11);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut seen_achieved = 0;
+    for _ in 0..100 {
+        let before = env.supervisor().truth().clone();
+        let s = env.step(rng.random_range(0..40)).unwrap();
+        let g = RelationGraph::new(env.world().scene(), &Default::default());
+        let expected: Vec<usize> = (0..env.supervisor().instructions().meanings().len())
+            .filter(|&m| !before.contains(m) && env.supervisor().instructions().meanings()[m].program.holds(&g))
+            .collect();
+        assert_eq!(s.info.achieved, expected);
+        seen_achieved += expected.len();
+        let moved: Vec<usize> = (0..5).filter(|&i| s.info.displacement[i] > 0.05).collect();
+        assert_eq!(s.info.unary, moved);
+        assert_eq!(s.obs.f, FEATURES);
+    }
+    assert!(seen_achieved > 0);
+}
+
+#[test]
+fn xor_reward_and_movement_bonus() {
+    let config = LowLevelConfig { reward: RewardKind::Xor, movement_bonus: 0.25, ..LowLevelConfig::default() };
+    let mut env = env_on(kinematic(), Setting::Standard, config);
+    env.reset(4);
+    env.set_goal_text("There is a red ball; are there any blue balls left of it?").unwrap();
+    let goal = env.goal().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..100 {
+        let was = env.supervisor().truth().contains(goal);
+        let s = env.step(rng.random_range(0..40)).unwrap();
+        let now = s.info.goal_achieved;
+        let bonus = if s.info.unary.is_empty() { 0.0 } else { 0.25 };
+        assert_eq!(s.reward, (now && !was) as u8 as f32 + bonus);
+        assert_eq!(env.goal(), Some(goal), "a fixed goal stays");
+    }
+    assert!(env.set_goal_text("How many balls are there?").is_err());
+    let e = env.set_goal_text("Is there a crimsn ball?").unwrap_err();
+    assert!(e.to_string().contains("crimsn"), "{e}");
+}
+
+/// Fraction of sampled goals the oracle achieves within 10 pushes.
+fn oracle_success<B: Backend>(env: &mut LowLevelEnv<B>, episodes: u64, goals_per_episode: usize) -> (usize, usize) {
+    let oracle = Oracle::new(Default::default());
+    let (mut ok, mut total) = (0, 0);
+    let mut failures = Vec::new();
+    for seed in 0..episodes {
+        env.reset(seed);
+        for _ in 0..goals_per_episode {
+            let g = env.goal().unwrap();
+            env.set_goal(g);
+            total += 1;
+            let mut reached = false;
+            for _ in 0..10 {
+                let a = env.oracle_action(&oracle).expect("one-hop goals are understood");
+                if env.step(a).unwrap().info.goal_achieved {
+                    reached = true;
+                    break;
+                }
+            }
+            if reached {
+                ok += 1;
+            } else {
+                failures.push(env.goal_text().to_string());
+            }
+            // continue from this state with a freshly sampled goal
+            let t = env.world().scene().clone();
+            env.reset_to(&t, seed * 100 + total as u64).unwrap();
+        }
+    }
+    eprintln!("oracle: {ok}/{total}; failed: {failures:?}");
+    (ok, total)
+}
+
+#[test]
+fn oracle_achieves_sampled_goals_on_kinematic() {
+    for setting in [Setting::Standard, Setting::Diverse] {
+        let mut env = env_on(kinematic(), setting, LowLevelConfig::default());
+        let (ok, total) = oracle_success(&mut env, 40, 5);
+        assert!(ok * 100 >= total * 95, "{setting}: {ok}/{total}");
+    }
+}
+
+#[test]
+fn oracle_achieves_sampled_goals_on_rapier() {
+    let mut env = env_on(RapierBackend::default(), Setting::Standard, LowLevelConfig::default());
+    let (ok, total) = oracle_success(&mut env, 10, 4);
+    assert!(ok * 100 >= total * 95, "{ok}/{total}");
+}
