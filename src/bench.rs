@@ -159,3 +159,81 @@ const CLEVR_SAMPLE: &[&str] = &[
     "Do the large metal sphere and the cyan thing have the same shape?",
     "Is the number of tiny rubber things greater than the number of blocks?",
 ];
+
+/// Measure the world and the low-level environment on both backends;
+/// `seconds` of measuring per figure.
+pub fn world(seconds: f64) -> Report {
+    use crate::env::{LowLevelConfig, LowLevelEnv};
+    use crate::world::{World, WorldConfig};
+    use hal_kinematic::{KinematicBackend, KinematicConfig};
+    use hal_rapier::RapierBackend;
+    use rand::Rng;
+
+    fn env<B: hal_physics::Backend>(backend: B) -> LowLevelEnv<B> {
+        let world = World::new(backend, WorldConfig::default()).expect("the default world");
+        let set = Family::shipped("clevr_standard").expect("ships").instructions().expect("valid");
+        LowLevelEnv::new(world, Supervisor::new(set, RelationRule::default()), LowLevelConfig::default())
+    }
+    fn stepping<B: hal_physics::Backend>(env: &mut LowLevelEnv<B>, seconds: f64) -> Duration {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut episode = 0;
+        measure(seconds, |_| {
+            // episodes of 100 steps: the step after the last one fails, and we reset
+            let a = rng.random_range(0..env.num_actions());
+            match env.step(a) {
+                Ok(s) => {
+                    black_box(s.reward);
+                }
+                Err(_) => {
+                    episode += 1;
+                    env.reset(episode);
+                }
+            }
+        })
+    }
+    let mut kin = env(KinematicBackend::new(KinematicConfig::default()));
+    let mut rap = env(RapierBackend::default());
+    let mut figures = vec![];
+    figures.push(Figure {
+        name: "push step with supervisor, kinematic (env.step: push, Ψ, V_t, obs; resets amortised)",
+        per_op: stepping(&mut kin, seconds),
+        target: "≥ 200,000 / s",
+        reference: "13–14 ms (72–77 / s)",
+    });
+    figures.push(Figure {
+        name: "push step with supervisor, rapier",
+        per_op: stepping(&mut rap, seconds),
+        target: "≥ 2,000 / s",
+        reference: "13–14 ms (72–77 / s)",
+    });
+    let mut w = World::new(RapierBackend::default(), WorldConfig::default()).expect("the default world");
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    figures.push(Figure {
+        name: "push step, physics only, rapier",
+        per_op: measure(seconds, |i| {
+            if i % 100 == 0 {
+                w.reset(i as u64).expect("reset");
+            }
+            black_box(w.step(rng.random_range(0..40)).expect("valid action").displacement[0]);
+        }),
+        target: "—",
+        reference: "1.1 ms",
+    });
+    figures.push(Figure {
+        name: "reset (world, supervisor, goal), kinematic",
+        per_op: measure(seconds, |i| {
+            black_box(kin.reset(i as u64).0.state[0]);
+        }),
+        target: "≤ 50 µs",
+        reference: "65–73 ms",
+    });
+    figures.push(Figure {
+        name: "reset (world, supervisor, goal), rapier",
+        per_op: measure(seconds, |i| {
+            black_box(rap.reset(i as u64).0.state[0]);
+        }),
+        target: "≤ 1 ms",
+        reference: "65–73 ms",
+    });
+    Report { figures }
+}

@@ -28,6 +28,7 @@ pub mod env;
 pub mod family;
 pub mod lang;
 pub mod program;
+pub mod rollout;
 pub mod scene;
 pub mod supervisor;
 pub mod world;

@@ -2,6 +2,8 @@
 
 #![allow(clippy::result_large_err)]
 
+mod cli;
+
 use clap::{Parser, Subcommand, ValueEnum};
 use hal::family::{Family, InstructionSet, Split, SplitKind};
 use hal::lang::{self, Lexicon};
@@ -132,11 +134,17 @@ enum Command {
         #[command(subcommand)]
         command: FamilyCommand,
     },
-    /// Print the speed figures of the language layer next to the reference's.
+    /// Run a scripted policy (random or the oracle) in the low-level
+    /// environment and print goals per episode.
+    Rollout(cli::rollout::RolloutArgs),
+    /// Measure the speed figures (language, world) and print them beside the reference's.
     Bench {
         /// measuring time per figure, in seconds
         #[arg(long, default_value_t = 1.0)]
         seconds: f64,
+        /// which figures
+        #[arg(long, value_enum, default_value = "all")]
+        suite: BenchSuite,
     },
 }
 
@@ -294,7 +302,8 @@ fn main() -> Result<()> {
             }
         }
         Command::Family { command } => family_command(command, &mut out)?,
-        Command::Bench { seconds } => bench(seconds, &mut out)?,
+        Command::Rollout(args) => cli::rollout::run(&args, &mut out)?,
+        Command::Bench { seconds, suite } => bench(seconds, suite, &mut out)?,
     }
     out.flush().into_diagnostic()
 }
@@ -397,7 +406,24 @@ fn family_command(c: FamilyCommand, out: &mut impl Write) -> Result<()> {
     Ok(())
 }
 
-fn bench(seconds: f64, out: &mut impl Write) -> Result<()> {
-    let r = hal::bench::language(seconds);
-    write!(out, "{}", r.table()).into_diagnostic()
+fn bench(seconds: f64, suite: BenchSuite, out: &mut impl Write) -> Result<()> {
+    let mut figures = Vec::new();
+    if matches!(suite, BenchSuite::All | BenchSuite::Language) {
+        figures.extend(hal::bench::language(seconds).figures);
+    }
+    if matches!(suite, BenchSuite::All | BenchSuite::World) {
+        figures.extend(hal::bench::world(seconds).figures);
+    }
+    write!(out, "{}", hal::bench::Report { figures }.table()).into_diagnostic()
+}
+
+/// Which figures `hal bench` measures.
+#[derive(Clone, Copy, ValueEnum)]
+enum BenchSuite {
+    /// every figure
+    All,
+    /// parsing, Ψ, Ω, supervisor
+    Language,
+    /// environment steps and resets on both backends
+    World,
 }

@@ -230,3 +230,28 @@ fn oracle_achieves_sampled_goals_on_rapier() {
     let (ok, total) = oracle_success(&mut env, 10, 4);
     assert!(ok * 100 >= total * 95, "{ok}/{total}");
 }
+
+#[test]
+fn rollouts_are_seeded_and_the_oracle_beats_random() {
+    use hal::rollout::{self, Event, Policy};
+    let mut env = env_on(kinematic(), Setting::Standard, LowLevelConfig::default());
+    let mut trace = |policy| {
+        let mut actions = Vec::new();
+        let s = rollout::run(&mut env, policy, 3, 42, None, |e: &Event<'_>| {
+            if let Event::Step { action, step, .. } = e {
+                actions.push((*action, step.reward.to_bits()));
+            }
+            Ok::<(), hal::env::EnvError>(())
+        })
+        .unwrap();
+        (s, actions)
+    };
+    let (a, ta) = trace(Policy::Random);
+    let (b, tb) = trace(Policy::Random);
+    assert_eq!((a.clone(), ta), (b, tb));
+    assert_eq!(a.iter().map(|s| s.steps).sum::<u32>(), 300);
+    let (o, _) = trace(Policy::Oracle);
+    let (mean_o, _) = rollout::goals_mean_std(&o);
+    let (mean_r, _) = rollout::goals_mean_std(&a);
+    assert!(mean_o > 20.0 && mean_o > 5.0 * mean_r, "oracle {mean_o} vs random {mean_r}");
+}

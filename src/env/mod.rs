@@ -149,6 +149,10 @@ pub struct Info {
     pub unary: Vec<usize>,
     /// planar displacement (m) of every object
     pub displacement: Vec<f64>,
+    /// the push executed (`None` after a reset)
+    pub push: Option<hal_physics::Push>,
+    /// the object the action aimed at (object actions only)
+    pub object: Option<usize>,
     /// goals achieved so far in this episode
     pub goals_reached: u32,
     /// steps taken in this episode
@@ -406,7 +410,7 @@ impl<B: Backend> LowLevelEnv<B> {
             return Err(EnvError::EpisodeOver(self.t));
         }
         let before = self.goal_holds(self.sup.truth());
-        let PushOutcome { displacement, .. } = self.world.step(action)?;
+        let PushOutcome { displacement, push, object } = self.world.step(action)?;
         self.graph = self.sup.graph(self.world.scene());
         let achieved: Vec<usize> = self.sup.step(&self.graph).iter().collect();
         let now = self.goal_holds(self.sup.truth());
@@ -430,6 +434,8 @@ impl<B: Backend> LowLevelEnv<B> {
             achieved,
             unary,
             displacement,
+            push: Some(push),
+            object,
             goals_reached: self.reached,
             t: self.t,
         };

@@ -1,0 +1,3 @@
+//! Subcommands of the `hal` binary that drive worlds and environments.
+
+pub mod rollout;

@@ -1,0 +1,155 @@
+//! Rollouts of a fixed policy in the low-level environment: what
+//! `hal rollout` runs and records.
+//!
+//! A rollout is a sequence of seeded episodes (episode `e` is reset with
+//! seed `seed + e`); the policy's own randomness comes from a `ChaCha8Rng`
+//! seeded with `seed`, so one seed gives one rollout, bit for bit, on one
+//! backend. Each event is handed to an observer (a recorder, a printer).
+
+use crate::env::oracle::Oracle;
+use crate::env::{EnvError, LowLevelEnv, Observation, Step};
+use crate::scene::Scene;
+use hal_physics::Backend;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt;
+use std::str::FromStr;
+
+/// A scripted policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Policy {
+    /// uniform random actions
+    Random,
+    /// the scripted oracle ([`Oracle`]), random when it does not understand the goal
+    #[default]
+    Oracle,
+}
+
+impl fmt::Display for Policy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Policy::Random => "random",
+            Policy::Oracle => "oracle",
+        })
+    }
+}
+
+impl FromStr for Policy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "random" => Ok(Policy::Random),
+            "oracle" => Ok(Policy::Oracle),
+            _ => Err(format!("unknown policy `{s}` (expected `random` or `oracle`)")),
+        }
+    }
+}
+
+/// One thing that happened in a rollout.
+#[derive(Debug)]
+pub enum Event<'a> {
+    /// an episode began
+    EpisodeStart {
+        /// episode number, from 0
+        episode: u64,
+        /// the reset's seed
+        seed: u64,
+        /// the first observation
+        obs: &'a Observation,
+        /// the scene after the reset
+        scene: &'a Scene,
+        /// the first goal's text
+        goal: &'a str,
+    },
+    /// a step was taken
+    Step {
+        /// episode number
+        episode: u64,
+        /// the action taken
+        action: usize,
+        /// what the environment returned
+        step: &'a Step,
+        /// the scene after the step
+        scene: &'a Scene,
+        /// the text of the goal this step was rewarded for
+        goal: &'a str,
+        /// the canonical texts of the achieved set V_t
+        achieved: Vec<&'a str>,
+    },
+}
+
+/// The result of one episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeSummary {
+    /// episode number
+    pub episode: u64,
+    /// the reset's seed
+    pub seed: u64,
+    /// goals achieved in the episode
+    pub goals: u32,
+    /// sum of rewards
+    pub reward: f64,
+    /// steps taken
+    pub steps: u32,
+}
+
+/// Runs `episodes` episodes of `policy`, handing every event to `observe`;
+/// with `goal`, every episode pursues that statement instead of sampled goals.
+pub fn run<B: Backend, E>(
+    env: &mut LowLevelEnv<B>,
+    policy: Policy,
+    episodes: u64,
+    seed: u64,
+    goal: Option<&str>,
+    mut observe: impl FnMut(&Event<'_>) -> Result<(), E>,
+) -> Result<Vec<EpisodeSummary>, E>
+where
+    E: From<EnvError>,
+{
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let oracle = Oracle::new(*env.supervisor().rule());
+    let mut out = Vec::new();
+    for episode in 0..episodes {
+        let s = seed.wrapping_add(episode);
+        let (obs, _) = env.reset(s);
+        if let Some(g) = goal {
+            env.set_goal_text(g)?;
+        }
+        observe(&Event::EpisodeStart {
+            episode,
+            seed: s,
+            obs: &obs,
+            scene: env.world().scene(),
+            goal: env.goal_text(),
+        })?;
+        let mut summary = EpisodeSummary { episode, seed: s, goals: 0, reward: 0.0, steps: 0 };
+        loop {
+            let action = match policy {
+                Policy::Oracle => env.oracle_action(&oracle),
+                Policy::Random => None,
+            }
+            .unwrap_or_else(|| rng.random_range(0..env.num_actions()));
+            let goal = env.goal_text().to_string();
+            let step = env.step(action)?;
+            summary.steps += 1;
+            summary.reward += f64::from(step.reward);
+            summary.goals = step.info.goals_reached;
+            let set = env.supervisor().instructions();
+            let achieved = step.info.achieved.iter().map(|&m| set.text_of(m)).collect();
+            observe(&Event::Step { episode, action, step: &step, scene: env.world().scene(), goal: &goal, achieved })?;
+            if step.truncated || step.terminated {
+                break;
+            }
+        }
+        out.push(summary);
+    }
+    Ok(out)
+}
+
+/// Mean and (population) standard deviation of the goals per episode.
+pub fn goals_mean_std(summaries: &[EpisodeSummary]) -> (f64, f64) {
+    let n = summaries.len().max(1) as f64;
+    let mean = summaries.iter().map(|s| f64::from(s.goals)).sum::<f64>() / n;
+    let var = summaries.iter().map(|s| (f64::from(s.goals) - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
