@@ -27,5 +27,6 @@ pub mod bench;
 pub mod family;
 pub mod lang;
 pub mod program;
+pub mod render;
 pub mod scene;
 pub mod supervisor;

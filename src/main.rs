@@ -132,12 +132,55 @@ enum Command {
         #[command(subcommand)]
         command: FamilyCommand,
     },
+    /// Render a scene to a PNG (the image observation's renderer).
+    Render {
+        /// seed of the generated scene (ChaCha8Rng)
+        #[arg(long, default_value_t = 0, conflicts_with = "scene")]
+        seed: u64,
+        /// which reset rule generates the scene
+        #[arg(long, value_enum, default_value = "standard", conflicts_with = "scene")]
+        setting: RenderSetting,
+        /// render this scene JSON file instead of a generated one
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// the reference perspective view or the top-down view
+        #[arg(long, value_enum, default_value = "perspective")]
+        camera: RenderCamera,
+        /// width and height in pixels
+        #[arg(long, default_value_t = 64)]
+        size: usize,
+        /// rays per pixel along each axis (antialiasing)
+        #[arg(long, default_value_t = 2)]
+        supersample: usize,
+        /// draw the pusher at X,Y (resting on the table)
+        #[arg(long, value_delimiter = ',', allow_negative_numbers = true, value_name = "X,Y")]
+        pusher: Option<Vec<f64>>,
+        /// the PNG to write
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Print the speed figures of the language layer next to the reference's.
     Bench {
         /// measuring time per figure, in seconds
         #[arg(long, default_value_t = 1.0)]
         seconds: f64,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum RenderSetting {
+    /// five rubber spheres in the five colours
+    Standard,
+    /// five distinct (colour, shape) pairs
+    Diverse,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum RenderCamera {
+    /// the reference MuJoCo camera (azimuth 90°, elevation −45°)
+    Perspective,
+    /// orthographic, straight down at the area inside the walls
+    Top,
 }
 
 #[derive(Subcommand)]
@@ -294,6 +337,10 @@ fn main() -> Result<()> {
             }
         }
         Command::Family { command } => family_command(command, &mut out)?,
+        Command::Render { seed, setting, scene, camera, size, supersample, pusher, output } => {
+            render_command(seed, setting, scene, camera, size, supersample, pusher, &output)?;
+            writeln!(out, "wrote {}", output.display()).into_diagnostic()?;
+        }
         Command::Bench { seconds } => bench(seconds, &mut out)?,
     }
     out.flush().into_diagnostic()
@@ -400,4 +447,43 @@ fn family_command(c: FamilyCommand, out: &mut impl Write) -> Result<()> {
 fn bench(seconds: f64, out: &mut impl Write) -> Result<()> {
     let r = hal::bench::language(seconds);
     write!(out, "{}", r.table()).into_diagnostic()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_command(
+    seed: u64,
+    setting: RenderSetting,
+    scene: Option<PathBuf>,
+    camera: RenderCamera,
+    size: usize,
+    supersample: usize,
+    pusher: Option<Vec<f64>>,
+    output: &Path,
+) -> Result<()> {
+    use hal::render::{Camera, Lighting, Renderer, ShapeSizes, Table};
+    use rand::SeedableRng;
+    let scene = match scene {
+        Some(path) => read_scene(&path)?,
+        None => {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            match setting {
+                RenderSetting::Standard => hal::scene::generate::standard(&mut rng),
+                RenderSetting::Diverse => hal::scene::generate::diverse(&mut rng),
+            }
+        }
+    };
+    let camera = match camera {
+        RenderCamera::Perspective => Camera::reference(),
+        RenderCamera::Top => Camera::top_down(),
+    };
+    let sizes = ShapeSizes::default();
+    let pusher = match pusher.as_deref() {
+        None => None,
+        Some(&[x, y]) => Some(nalgebra::Point3::new(x, y, sizes.pusher_radius)),
+        Some(p) => return Err(miette!("--pusher takes two numbers X,Y, got {}", p.len())),
+    };
+    let mut r = Renderer::with_options(camera, size, size, supersample, sizes, Lighting::default(), Table::default())?;
+    let img = r.render(&scene.objects, pusher)?;
+    img.write_png(output)?;
+    Ok(())
 }

@@ -1,0 +1,772 @@
+//! A deterministic software renderer for the 64×64 image observations of the
+//! image setting (paper §5.1 and Appendix D "image-based observation"; DESIGN
+//! §3 "Observations"), and the PNG encoding behind `hal render`.
+//!
+//! # What it matches
+//!
+//! The reference renders its MuJoCo scene with a free camera (azimuth 90°,
+//! elevation −45°, distance 2.37, look-at (−0.12, 0.22, −0.235), MuJoCo's
+//! default fovy 45°) at 300 × 300 and resizes to 64 × 64. We reproduce that
+//! scene in our frame, where the table surface is z = 0:
+//!
+//! * **Height offset.** Fitting the table's silhouette in
+//!   `reference/clevr_robot_view_300.png` fixes the table up to a scale about
+//!   the camera centre (a larger, lower plane projects identically); the
+//!   spheres' apparent diameters (46, 43, 40, 42, 36 px for radius 0.13) pin
+//!   the scale, and put the table surface at MuJoCo z ≈ −0.30…−0.33 with a
+//!   visible plane of x ∈ [−1, 1], y ∈ [−0.5, 1.5]. That is exactly the
+//!   CLEVR-Robot scene file: a plane at `pos='0 0.5 -0.325' size='1 1'`, objects
+//!   at z = −0.325 + radius. So MuJoCo z = our z − 0.325, the look-at point is
+//!   our (−0.12, 0.22, 0.09), and the grey plane is drawn over
+//!   x ∈ [−1, 1], y ∈ [−0.5, 1.5] ([`Table::default`]); the walls at
+//!   x = ±0.6, y = −0.3 / 0.7 are invisible, as in the reference. The camera
+//!   sits on the −y side looking towards +y, so +x is image-right and +y is
+//!   the far side (top of the image).
+//! * **Lights.** MuJoCo's headlight (ambient 0.1, diffuse 0.4, directional
+//!   along the camera's forward axis, no shadows) plus the scene's light: a
+//!   spotlight at MuJoCo (0, 0, 3) pointing down, diffuse 0.5, MuJoCo's
+//!   default cutoff 45° and exponent 10, casting shadows ([`Lighting`]). With
+//!   the table's default grey 0.5 and MuJoCo's default material (specular 0.5,
+//!   shininess 0.5 → Phong exponent 64) this model reproduces the reference
+//!   table's brightness gradient to within 1–2 levels of 255 along the
+//!   image's centre column (73 at the far edge … 113 near the middle), its
+//!   shadow level (49 = 0.5 · (0.1 + 0.4 · cos 45°)) and, through the
+//!   specular term, the brighter strip at the near edge.
+//! * **Colours.** The CLEVR-Robot RGBA values (red 1 0.1 0.1, blue 0.2 0.5 1,
+//!   green 0.2 1 0, purple 0.8 0.2 1, cyan 0.2 1 1) and CLEVR v1.0's values for
+//!   the colours CLEVR-Robot does not use (gray, brown, yellow), see
+//!   [`albedo`]; rubber has no specular term, metal has MuJoCo's CLEVR-Robot
+//!   metal material (specular 1, shininess 1 → 128, emission 0.2). The pusher
+//!   is a white sphere of radius 0.05.
+//! * **Shadows.** Soft, analytic: a table point's shadow ray towards the spot
+//!   is tested against each object's silhouette with a smooth step of
+//!   ±[`Lighting::penumbra`] metres around its edge (exact distance to a
+//!   sphere; for cubes and cylinders the footprint at mid-height, which is
+//!   what a near-vertical light sees). Objects shadow the table, not each
+//!   other: the reset rule keeps them 0.1 apart and the light is nearly
+//!   overhead, so object-on-object shadows do not occur in these scenes.
+//!
+//! # How it is fast
+//!
+//! Everything that does not depend on the objects is computed once in
+//! [`Renderer::new`]: for every (super-)pixel the table point its ray hits and
+//! the table's shading split into the part the spotlight contributes and the
+//! rest. A frame then copies that background, darkens the table inside each
+//! object's projected shadow bounds, and ray casts each object only inside the
+//! screen rectangle its bounding box projects to, with a depth buffer.
+//! Antialiasing is supersampling (`k × k` rays per pixel, box filtered; the
+//! reference's 300 → 64 resize averages too); the default `k = 2` keeps a 64×64
+//! frame of five objects far below the 500 µs a 2,000 steps/s image
+//! environment can spend (`hal bench` prints the figure). After the first
+//! frame, rendering allocates nothing. Same input, same bits: there is no
+//! randomness and no threading.
+//!
+//! ```
+//! use hal::render::{Camera, Image, Renderer};
+//! use hal::scene::generate;
+//! use rand::SeedableRng;
+//! let scene = generate::standard(&mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
+//! let mut renderer = Renderer::new(Camera::reference(), 64, 64).unwrap();
+//! let mut image = Image::new(64, 64);
+//! renderer.render_into(&scene.objects, None, &mut image).unwrap();
+//! assert!(image.data().iter().all(|v| (0.0..=1.0).contains(v)));
+//! ```
+
+mod camera;
+mod image;
+
+pub use camera::{reference, Camera, Projection};
+pub use image::Image;
+
+use crate::scene::{Color, Material, Object, Shape, Size};
+use nalgebra::{Point3, Vector3};
+
+/// Everything that can go wrong when rendering or encoding.
+#[derive(Debug, Clone, PartialEq, thiserror::Error, miette::Diagnostic)]
+pub enum RenderError {
+    /// a camera parameter is out of range
+    #[error("invalid camera: {0}")]
+    #[diagnostic(code(hal::render::camera))]
+    Camera(String),
+    /// an image size or supersampling factor is out of range
+    #[error("invalid image size: {0}")]
+    #[diagnostic(code(hal::render::size))]
+    Size(String),
+    /// a coordinate of an object or the pusher is NaN or infinite
+    #[error("{what}: coordinate {value} is not finite")]
+    #[diagnostic(code(hal::render::position))]
+    NotFinite {
+        /// which body ("object 3", "the pusher")
+        what: String,
+        /// the offending value
+        value: f64,
+    },
+    /// pixel bytes of the wrong length
+    #[error("expected {expected} RGB bytes, got {got}")]
+    #[diagnostic(code(hal::render::pixels))]
+    Pixels {
+        /// width · height · 3
+        expected: usize,
+        /// what was given
+        got: usize,
+    },
+    /// a file could not be read or written
+    #[error("{path}: {message}")]
+    #[diagnostic(code(hal::render::io))]
+    Io {
+        /// the file
+        path: String,
+        /// the system's message
+        message: String,
+    },
+    /// PNG encoding failed
+    #[error("cannot encode PNG: {0}")]
+    #[diagnostic(code(hal::render::png))]
+    PngEncode(String),
+    /// PNG decoding failed
+    #[error("cannot decode PNG: {0}")]
+    #[diagnostic(code(hal::render::png))]
+    PngDecode(String),
+}
+
+/// The sizes of the bodies, metres. The world passes its own; the default is
+/// the brief's large-object geometry and the reference's pusher.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapeSizes {
+    /// sphere radius
+    pub sphere_radius: f64,
+    /// half the edge of an (axis-aligned) cube
+    pub cube_half_extent: f64,
+    /// radius of an upright cylinder
+    pub cylinder_radius: f64,
+    /// half the height of an upright cylinder
+    pub cylinder_half_height: f64,
+    /// radius of the pusher sphere
+    pub pusher_radius: f64,
+    /// factor applied to every size of a [`Size::Small`] object (CLEVR-Robot: 0.07 / 0.13)
+    pub small_scale: f64,
+}
+
+impl Default for ShapeSizes {
+    fn default() -> Self {
+        ShapeSizes {
+            sphere_radius: 0.13,
+            cube_half_extent: 0.11,
+            cylinder_radius: 0.13,
+            cylinder_half_height: 0.13,
+            pusher_radius: 0.05,
+            small_scale: 0.07 / 0.13,
+        }
+    }
+}
+
+/// The lights (MuJoCo's headlight and the CLEVR-Robot scene's spotlight) and
+/// the shadow softness. Intensities are per channel, in `[0, 1]` units of
+/// the albedo.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lighting {
+    /// ambient term (MuJoCo headlight ambient 0.1)
+    pub ambient: f32,
+    /// diffuse intensity of the headlight, a directional light along the camera's forward axis (0.4)
+    pub head_diffuse: f32,
+    /// specular intensity of the headlight (0.5)
+    pub head_specular: f32,
+    /// position of the spotlight, our frame, metres (MuJoCo (0, 0, 3) = our (0, 0, 3.325))
+    pub spot_position: Point3<f64>,
+    /// diffuse intensity of the spotlight (0.5)
+    pub spot_diffuse: f32,
+    /// specular intensity of the spotlight (MuJoCo default 0.3)
+    pub spot_specular: f32,
+    /// spot exponent: intensity ∝ cos(angle to the spot axis)^exponent (10)
+    pub spot_exponent: f32,
+    /// cutoff angle of the spot cone, degrees (45)
+    pub spot_cutoff_deg: f64,
+    /// half-width of the shadow's soft edge, metres
+    pub penumbra: f64,
+}
+
+impl Default for Lighting {
+    fn default() -> Self {
+        Lighting {
+            ambient: 0.1,
+            head_diffuse: 0.4,
+            head_specular: 0.5,
+            spot_position: Point3::new(0.0, 0.0, 3.0 - reference::TABLE_Z),
+            spot_diffuse: 0.5,
+            spot_specular: 0.3,
+            spot_exponent: 10.0,
+            spot_cutoff_deg: 45.0,
+            penumbra: 0.012,
+        }
+    }
+}
+
+/// The visible table: a grey rectangle in the plane z = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Table {
+    /// x extent, metres
+    pub x: [f64; 2],
+    /// y extent, metres
+    pub y: [f64; 2],
+    /// grey albedo (MuJoCo's default geom colour 0.5)
+    pub albedo: f32,
+    /// specular reflectance (MuJoCo's default material 0.5)
+    pub specular: f32,
+    /// Phong exponent (MuJoCo shininess 0.5 × 128)
+    pub shininess: f32,
+}
+
+impl Default for Table {
+    /// The CLEVR-Robot plane: centre (0, 0.5), half size 1 × 1.
+    fn default() -> Self {
+        Table { x: [-1.0, 1.0], y: [-0.5, 1.5], albedo: 0.5, specular: 0.5, shininess: 64.0 }
+    }
+}
+
+/// The albedo (linear RGB in `[0, 1]`) of an object colour: CLEVR-Robot's
+/// RGBA for its five colours, CLEVR v1.0's for gray, brown and yellow.
+pub fn albedo(c: Color) -> [f32; 3] {
+    match c {
+        Color::Red => [1.0, 0.1, 0.1],
+        Color::Blue => [0.2, 0.5, 1.0],
+        Color::Green => [0.2, 1.0, 0.0],
+        Color::Purple => [0.8, 0.2, 1.0],
+        Color::Cyan => [0.2, 1.0, 1.0],
+        Color::Gray => [87.0 / 255.0, 87.0 / 255.0, 87.0 / 255.0],
+        Color::Brown => [129.0 / 255.0, 74.0 / 255.0, 25.0 / 255.0],
+        Color::Yellow => [1.0, 238.0 / 255.0, 51.0 / 255.0],
+    }
+}
+
+/// The albedo of the pusher (white).
+pub const PUSHER_ALBEDO: [f32; 3] = [1.0, 1.0, 1.0];
+
+/// Surface response of a material: (specular, Phong exponent, emission).
+fn material(m: Material) -> (f32, f32, f32) {
+    match m {
+        // CLEVR-Robot rubber: specular 0, shininess 0.1
+        Material::Rubber => (0.0, 12.8, 0.0),
+        // CLEVR-Robot metal: specular 1, shininess 1, emission 0.2
+        Material::Metal => (1.0, 128.0, 0.2),
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Kind {
+    Sphere { r: f64 },
+    Cube { h: f64 },
+    Cylinder { r: f64, hh: f64 },
+}
+
+/// One body of a frame, in render form.
+#[derive(Debug, Clone, Copy)]
+struct Prim {
+    kind: Kind,
+    c: Point3<f64>,
+    /// half extents of the axis-aligned bounding box
+    half: Vector3<f64>,
+    albedo: [f32; 3],
+    specular: f32,
+    shininess: f32,
+    emission: f32,
+}
+
+impl Prim {
+    fn new(kind: Kind, c: Point3<f64>, albedo: [f32; 3], (specular, shininess, emission): (f32, f32, f32)) -> Prim {
+        let half = match kind {
+            Kind::Sphere { r } => Vector3::new(r, r, r),
+            Kind::Cube { h } => Vector3::new(h, h, h),
+            Kind::Cylinder { r, hh } => Vector3::new(r, r, hh),
+        };
+        Prim { kind, c, half, albedo, specular, shininess, emission }
+    }
+
+    /// Nearest hit of the ray `o + t d` (`d` unit) with `t > 0`: (t, outward unit normal).
+    #[inline]
+    fn intersect(&self, o: Point3<f64>, d: Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        let oc = o - self.c;
+        match self.kind {
+            Kind::Sphere { r } => {
+                let b = oc.dot(&d);
+                let disc = b * b - (oc.norm_squared() - r * r);
+                if disc < 0.0 {
+                    return None;
+                }
+                let t = -b - disc.sqrt();
+                (t > 1e-9).then(|| (t, (oc + d * t) / r))
+            }
+            Kind::Cube { h } => {
+                let (mut t0, mut t1, mut axis) = (f64::NEG_INFINITY, f64::INFINITY, 0);
+                for k in 0..3 {
+                    if d[k].abs() < 1e-12 {
+                        if oc[k].abs() > h {
+                            return None;
+                        }
+                        continue;
+                    }
+                    let inv = 1.0 / d[k];
+                    let (mut a, mut b) = ((-h - oc[k]) * inv, (h - oc[k]) * inv);
+                    if a > b {
+                        std::mem::swap(&mut a, &mut b);
+                    }
+                    if a > t0 {
+                        t0 = a;
+                        axis = k;
+                    }
+                    t1 = t1.min(b);
+                }
+                if t0 > t1 || t0 <= 1e-9 {
+                    return None;
+                }
+                let mut n = Vector3::zeros();
+                n[axis] = -d[axis].signum();
+                Some((t0, n))
+            }
+            Kind::Cylinder { r, hh } => {
+                let mut best: Option<(f64, Vector3<f64>)> = None;
+                let a = d.x * d.x + d.y * d.y;
+                if a > 1e-12 {
+                    let b = oc.x * d.x + oc.y * d.y;
+                    let disc = b * b - a * (oc.x * oc.x + oc.y * oc.y - r * r);
+                    if disc >= 0.0 {
+                        let t = (-b - disc.sqrt()) / a;
+                        let z = oc.z + t * d.z;
+                        if t > 1e-9 && z.abs() <= hh {
+                            let p = oc + d * t;
+                            best = Some((t, Vector3::new(p.x / r, p.y / r, 0.0)));
+                        }
+                    }
+                }
+                if d.z.abs() > 1e-12 {
+                    // the cap facing the ray
+                    let cap = -d.z.signum() * hh;
+                    let t = (cap - oc.z) / d.z;
+                    let (x, y) = (oc.x + t * d.x, oc.y + t * d.y);
+                    if t > 1e-9 && x * x + y * y <= r * r && best.is_none_or(|(tb, _)| t < tb) {
+                        best = Some((t, Vector3::new(0.0, 0.0, cap.signum())));
+                    }
+                }
+                best
+            }
+        }
+    }
+
+    /// How much of the light this body blocks on the shadow ray from table
+    /// point `p` along unit `u` towards the light, in `[0, 1]`, with a soft
+    /// edge of half-width `w`.
+    #[inline]
+    fn occlusion(&self, p: Point3<f64>, u: Vector3<f64>, w: f64) -> f64 {
+        let v = self.c - p;
+        let signed = match self.kind {
+            Kind::Sphere { r } => {
+                let along = v.dot(&u);
+                if along <= 0.0 {
+                    return 0.0;
+                }
+                (v.norm_squared() - along * along).max(0.0).sqrt() - r
+            }
+            Kind::Cube { h } => {
+                let (q, _) = at_height(p, u, self.c.z);
+                let (dx, dy) = ((q.0 - self.c.x).abs() - h, (q.1 - self.c.y).abs() - h);
+                let outside = (dx.max(0.0).powi(2) + dy.max(0.0).powi(2)).sqrt();
+                outside + dx.max(dy).min(0.0)
+            }
+            Kind::Cylinder { r, .. } => {
+                let (q, _) = at_height(p, u, self.c.z);
+                ((q.0 - self.c.x).powi(2) + (q.1 - self.c.y).powi(2)).sqrt() - r
+            }
+        };
+        1.0 - smoothstep(-w, w, signed)
+    }
+}
+
+/// Where the ray `p + s u` crosses height `z`: ((x, y), s).
+#[inline]
+fn at_height(p: Point3<f64>, u: Vector3<f64>, z: f64) -> ((f64, f64), f64) {
+    let s = (z - p.z) / u.z;
+    ((p.x + s * u.x, p.y + s * u.y), s)
+}
+
+#[inline]
+fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// A renderer for one camera and image size. It owns its scratch buffers:
+/// after the first frame, [`Renderer::render_into`] allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Renderer {
+    camera: Camera,
+    width: usize,
+    height: usize,
+    ss: usize,
+    sizes: ShapeSizes,
+    lighting: Lighting,
+    table: Table,
+    cos_cutoff: f64,
+    // per super-pixel, fixed by the camera:
+    /// table point hit by the pixel's ray (NaN when the ray misses the table)
+    table_xy: Vec<[f64; 2]>,
+    /// grey table shading without the spotlight
+    table_base: Vec<f32>,
+    /// grey table shading the spotlight adds where lit
+    table_spot: Vec<f32>,
+    /// the empty scene's colours
+    background: Vec<[f32; 3]>,
+    // per frame:
+    color: Vec<[f32; 3]>,
+    lit: Vec<f32>,
+    depth: Vec<f64>,
+    prims: Vec<Prim>,
+}
+
+/// Largest accepted width or height, pixels.
+pub const MAX_SIDE: usize = 4096;
+
+impl Renderer {
+    /// A renderer of `width × height` images through `camera`, 2 × 2 supersampled.
+    pub fn new(camera: Camera, width: usize, height: usize) -> Result<Renderer, RenderError> {
+        Renderer::with_options(camera, width, height, 2, ShapeSizes::default(), Lighting::default(), Table::default())
+    }
+
+    /// A renderer with every option: `supersampling` rays per pixel along each
+    /// axis (1 = none), body sizes, lights and table.
+    pub fn with_options(
+        camera: Camera,
+        width: usize,
+        height: usize,
+        supersampling: usize,
+        sizes: ShapeSizes,
+        lighting: Lighting,
+        table: Table,
+    ) -> Result<Renderer, RenderError> {
+        if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
+            return Err(RenderError::Size(format!("{width}×{height}: each side must lie in 1..={MAX_SIDE}")));
+        }
+        if !(1..=8).contains(&supersampling) {
+            return Err(RenderError::Size(format!("supersampling {supersampling}: must lie in 1..=8")));
+        }
+        let size_values = [
+            sizes.sphere_radius,
+            sizes.cube_half_extent,
+            sizes.cylinder_radius,
+            sizes.cylinder_half_height,
+            sizes.pusher_radius,
+            sizes.small_scale,
+        ];
+        if !size_values.iter().all(|v| v.is_finite() && *v > 0.0) {
+            return Err(RenderError::Size(format!("every body size must be positive and finite: {sizes:?}")));
+        }
+        if !(lighting.penumbra.is_finite() && lighting.penumbra > 0.0) {
+            return Err(RenderError::Size(format!("shadow penumbra must be positive, got {}", lighting.penumbra)));
+        }
+        let mut r = Renderer {
+            camera,
+            width,
+            height,
+            ss: supersampling,
+            sizes,
+            lighting,
+            table,
+            cos_cutoff: lighting.spot_cutoff_deg.to_radians().cos(),
+            table_xy: vec![],
+            table_base: vec![],
+            table_spot: vec![],
+            background: vec![],
+            color: vec![],
+            lit: vec![],
+            depth: vec![],
+            prims: Vec::with_capacity(16),
+        };
+        r.precompute();
+        Ok(r)
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Output width, pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Output height, pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The body sizes in use.
+    pub fn sizes(&self) -> &ShapeSizes {
+        &self.sizes
+    }
+
+    fn sw(&self) -> usize {
+        self.width * self.ss
+    }
+
+    fn sh(&self) -> usize {
+        self.height * self.ss
+    }
+
+    fn aspect(&self) -> f64 {
+        self.width as f64 / self.height as f64
+    }
+
+    /// The ray of super-pixel (`px`, `py`).
+    #[inline]
+    fn pixel_ray(&self, px: usize, py: usize) -> (Point3<f64>, Vector3<f64>) {
+        let u = 2.0 * (px as f64 + 0.5) / self.sw() as f64 - 1.0;
+        let v = 1.0 - 2.0 * (py as f64 + 0.5) / self.sh() as f64;
+        self.camera.ray(u, v, self.aspect())
+    }
+
+    /// Spotlight factor at `x`: (unit direction to the light, cos^exponent of the off-axis angle, or 0 outside the cone).
+    #[inline]
+    fn spot(&self, x: Point3<f64>) -> (Vector3<f64>, f32) {
+        let l = (self.lighting.spot_position - x).normalize();
+        // the spot points straight down
+        let cos_axis = l.z;
+        if cos_axis < self.cos_cutoff {
+            (l, 0.0)
+        } else {
+            (l, (cos_axis as f32).powf(self.lighting.spot_exponent))
+        }
+    }
+
+    /// Diffuse factor and white specular of a surface point.
+    /// Returns (headlight + ambient diffuse, spot diffuse, headlight specular, spot specular).
+    #[inline]
+    fn light(&self, x: Point3<f64>, n: Vector3<f64>, d: Vector3<f64>, shininess: f32) -> [f32; 4] {
+        let lg = &self.lighting;
+        let to_head = -self.camera.forward;
+        let view = -d;
+        let head = lg.ambient + lg.head_diffuse * (n.dot(&to_head).max(0.0) as f32);
+        let head_spec = phong(n, to_head, view, shininess) * lg.head_specular;
+        let (l, s) = self.spot(x);
+        let ndl = n.dot(&l).max(0.0) as f32;
+        let spot = lg.spot_diffuse * s * ndl;
+        let spot_spec = if ndl > 0.0 { phong(n, l, view, shininess) * lg.spot_specular * s } else { 0.0 };
+        [head, spot, head_spec, spot_spec]
+    }
+
+    fn precompute(&mut self) {
+        let n = self.sw() * self.sh();
+        self.table_xy = vec![[f64::NAN; 2]; n];
+        self.table_base = vec![0.0; n];
+        self.table_spot = vec![0.0; n];
+        self.background = vec![[0.0; 3]; n];
+        self.color = vec![[0.0; 3]; n];
+        self.lit = vec![1.0; n];
+        self.depth = vec![f64::INFINITY; n];
+        let t = self.table;
+        for py in 0..self.sh() {
+            for px in 0..self.sw() {
+                let (o, d) = self.pixel_ray(px, py);
+                if d.z >= -1e-12 {
+                    continue;
+                }
+                let s = -o.z / d.z;
+                let x = o + d * s;
+                if s <= 0.0 || x.x < t.x[0] || x.x > t.x[1] || x.y < t.y[0] || x.y > t.y[1] {
+                    continue;
+                }
+                let i = py * self.sw() + px;
+                let [head, spot, head_spec, spot_spec] = self.light(x, Vector3::z(), d, t.shininess);
+                self.table_xy[i] = [x.x, x.y];
+                self.table_base[i] = t.albedo * head + t.specular * head_spec;
+                self.table_spot[i] = t.albedo * spot + t.specular * spot_spec;
+                let g = self.table_base[i] + self.table_spot[i];
+                self.background[i] = [g; 3];
+            }
+        }
+    }
+
+    fn prim_of(&self, o: &Object) -> Prim {
+        let k = if o.size == Size::Small { self.sizes.small_scale } else { 1.0 };
+        let s = &self.sizes;
+        let kind = match o.shape {
+            Shape::Sphere => Kind::Sphere { r: s.sphere_radius * k },
+            Shape::Cube => Kind::Cube { h: s.cube_half_extent * k },
+            Shape::Cylinder => Kind::Cylinder { r: s.cylinder_radius * k, hh: s.cylinder_half_height * k },
+        };
+        Prim::new(kind, o.position, albedo(o.color), material(o.material))
+    }
+
+    /// The super-pixel rectangle (x0..x1, y0..y1) covering the projections of `points`.
+    fn screen_rect(&self, points: impl Iterator<Item = Point3<f64>>) -> (usize, usize, usize, usize) {
+        let (sw, sh) = (self.sw() as f64, self.sh() as f64);
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for p in points {
+            let Some((u, v)) = self.camera.project(p, self.aspect()) else {
+                return (0, self.sw(), 0, self.sh());
+            };
+            let (x, y) = ((u + 1.0) / 2.0 * sw, (1.0 - v) / 2.0 * sh);
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        let clamp = |v: f64, hi: f64| v.clamp(0.0, hi) as usize;
+        (
+            clamp(x0.floor() - 1.0, sw),
+            clamp(x1.ceil() + 1.0, sw),
+            clamp(y0.floor() - 1.0, sh),
+            clamp(y1.ceil() + 1.0, sh),
+        )
+    }
+
+    /// Render `objects` (and the pusher, when given) into `out`, which is
+    /// resized to this renderer's size if needed. Fails on a non-finite position.
+    pub fn render_into(
+        &mut self,
+        objects: &[Object],
+        pusher: Option<Point3<f64>>,
+        out: &mut Image,
+    ) -> Result<(), RenderError> {
+        for (i, o) in objects.iter().enumerate() {
+            if let Some(&v) = o.position.iter().find(|v| !v.is_finite()) {
+                return Err(RenderError::NotFinite { what: format!("object {i}"), value: v });
+            }
+        }
+        if let Some(&v) = pusher.as_ref().and_then(|p| p.iter().find(|v| !v.is_finite())) {
+            return Err(RenderError::NotFinite { what: "the pusher".into(), value: v });
+        }
+        let mut prims = std::mem::take(&mut self.prims);
+        prims.clear();
+        prims.extend(objects.iter().map(|o| self.prim_of(o)));
+        if let Some(p) = pusher {
+            let r = self.sizes.pusher_radius;
+            prims.push(Prim::new(Kind::Sphere { r }, p, PUSHER_ALBEDO, material(Material::Rubber)));
+        }
+        self.color.copy_from_slice(&self.background);
+        self.lit.fill(1.0);
+        self.depth.fill(f64::INFINITY);
+        for p in &prims {
+            self.shadow(p);
+        }
+        for p in &prims {
+            self.draw(p);
+        }
+        self.prims = prims;
+        self.downsample(out);
+        Ok(())
+    }
+
+    /// Render into a new image.
+    pub fn render(&mut self, objects: &[Object], pusher: Option<Point3<f64>>) -> Result<Image, RenderError> {
+        let mut img = Image::new(self.width, self.height);
+        self.render_into(objects, pusher, &mut img)?;
+        Ok(img)
+    }
+
+    /// Darken the table inside the shadow of `p`.
+    fn shadow(&mut self, p: &Prim) {
+        let lp = self.lighting.spot_position;
+        let w = self.lighting.penumbra;
+        // the table-plane bounds of the shadow of p's bounding box, seen from the light
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for k in 0..8 {
+            let q = p.c + Vector3::new(sign(k, 0) * p.half.x, sign(k, 1) * p.half.y, sign(k, 2) * p.half.z);
+            let qz = q.z.max(0.0);
+            if qz >= lp.z {
+                return; // a body above the light casts no shadow on the table
+            }
+            let s = lp.z / (lp.z - qz);
+            let (x, y) = (lp.x + (q.x - lp.x) * s, lp.y + (q.y - lp.y) * s);
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        let (x0, x1, y0, y1) = (x0 - 2.0 * w, x1 + 2.0 * w, y0 - 2.0 * w, y1 + 2.0 * w);
+        let corners = [(x0, y0), (x1, y0), (x0, y1), (x1, y1)].map(|(x, y)| Point3::new(x, y, 0.0));
+        let (px0, px1, py0, py1) = self.screen_rect(corners.into_iter());
+        let sw = self.sw();
+        for py in py0..py1 {
+            for px in px0..px1 {
+                let i = py * sw + px;
+                let [tx, ty] = self.table_xy[i];
+                if tx.is_nan() || tx < x0 || tx > x1 || ty < y0 || ty > y1 {
+                    continue;
+                }
+                let tp = Point3::new(tx, ty, 0.0);
+                let u = (lp - tp).normalize();
+                let occ = p.occlusion(tp, u, w) as f32;
+                if occ > 0.0 {
+                    self.lit[i] *= 1.0 - occ;
+                    let g = self.table_base[i] + self.table_spot[i] * self.lit[i];
+                    self.color[i] = [g; 3];
+                }
+            }
+        }
+    }
+
+    /// Ray cast `p` inside its screen rectangle.
+    fn draw(&mut self, p: &Prim) {
+        let corners =
+            (0..8).map(|k| p.c + Vector3::new(sign(k, 0) * p.half.x, sign(k, 1) * p.half.y, sign(k, 2) * p.half.z));
+        let (px0, px1, py0, py1) = self.screen_rect(corners);
+        let sw = self.sw();
+        for py in py0..py1 {
+            for px in px0..px1 {
+                let (o, d) = self.pixel_ray(px, py);
+                let Some((t, n)) = p.intersect(o, d) else { continue };
+                let i = py * sw + px;
+                if t >= self.depth[i] {
+                    continue;
+                }
+                self.depth[i] = t;
+                let x = o + d * t;
+                let [head, spot, head_spec, spot_spec] = self.light(x, n, d, p.shininess);
+                let diffuse = head + spot + p.emission;
+                let spec = p.specular * (head_spec + spot_spec);
+                self.color[i] = p.albedo.map(|a| (a * diffuse + spec).min(1.0));
+            }
+        }
+    }
+
+    /// Box-filter the super-pixels into `out`.
+    fn downsample(&self, out: &mut Image) {
+        out.resize(self.width, self.height);
+        let (ss, sw) = (self.ss, self.sw());
+        let norm = 1.0 / (ss * ss) as f32;
+        let data = out.data_mut();
+        for y in 0..self.height {
+            for x in 0..self.width {
+                let mut acc = [0.0f32; 3];
+                for sy in 0..ss {
+                    let row = (y * ss + sy) * sw + x * ss;
+                    for c in &self.color[row..row + ss] {
+                        acc[0] += c[0];
+                        acc[1] += c[1];
+                        acc[2] += c[2];
+                    }
+                }
+                let o = (y * self.width + x) * 3;
+                for k in 0..3 {
+                    data[o + k] = (acc[k] * norm).clamp(0.0, 1.0);
+                }
+            }
+        }
+    }
+}
+
+/// ±1 for bit `b` of corner index `k`.
+#[inline]
+fn sign(k: usize, b: usize) -> f64 {
+    if k >> b & 1 == 1 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// Blinn–Phong: (n · h)^shininess with h halfway between the light and view directions.
+#[inline]
+fn phong(n: Vector3<f64>, l: Vector3<f64>, v: Vector3<f64>, shininess: f32) -> f32 {
+    let h = (l + v).normalize();
+    (n.dot(&h).max(0.0) as f32).powf(shininess)
+}
