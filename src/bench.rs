@@ -145,7 +145,35 @@ pub fn language(seconds: f64) -> Report {
         target: "≥ 200,000 / s",
         reference: "—",
     });
+    figures.extend(render_figures(seconds, &scenes, &dscenes));
     Report { figures }
+}
+
+/// The renderer's figures: one 64×64 frame of five objects (2×2 supersampled),
+/// for the image observation (a 2,000 steps/s image step leaves 500 µs).
+fn render_figures(seconds: f64, scenes: &[Scene], dscenes: &[Scene]) -> Vec<Figure> {
+    use crate::render::{Camera, Image, Renderer};
+    let mut image = Image::new(64, 64);
+    let cases: [(&'static str, Camera, &[Scene]); 3] = [
+        ("render 64×64 perspective, 5 objects", Camera::reference(), scenes),
+        ("render 64×64 top-down, 5 objects", Camera::top_down(), scenes),
+        ("render 64×64 perspective, 5 objects (diverse shapes)", Camera::reference(), dscenes),
+    ];
+    cases
+        .into_iter()
+        .map(|(name, camera, scenes)| {
+            let mut r = Renderer::new(camera, 64, 64).expect("valid size");
+            Figure {
+                name,
+                per_op: measure(seconds, |i| {
+                    r.render_into(&scenes[i % scenes.len()].objects, None, &mut image).expect("finite");
+                    black_box(image.data()[0]);
+                }),
+                target: "≤ 150 µs",
+                reference: "— (whole step with 64×64 image: 48–52 ms)",
+            }
+        })
+        .collect()
 }
 
 /// A few CLEVR questions of several families, for the parsing figure.

@@ -169,7 +169,10 @@ pub struct Lighting {
     pub ambient: f32,
     /// diffuse intensity of the headlight, a directional light along the camera's forward axis (0.4)
     pub head_diffuse: f32,
-    /// specular intensity of the headlight (0.5)
+    /// specular intensity of the headlight. MuJoCo's is 0.5, but in the
+    /// reference view it adds nothing visible (the table's half vector is 45°
+    /// off its normal, cos 45°^64 ≈ 0) while in a top-down view it would mirror
+    /// the headlight over the whole table, so the default is 0
     pub head_specular: f32,
     /// position of the spotlight, our frame, metres (MuJoCo (0, 0, 3) = our (0, 0, 3.325))
     pub spot_position: Point3<f64>,
@@ -178,7 +181,7 @@ pub struct Lighting {
     /// specular intensity of the spotlight (MuJoCo default 0.3)
     pub spot_specular: f32,
     /// spot exponent: intensity ∝ cos(angle to the spot axis)^exponent (10)
-    pub spot_exponent: f32,
+    pub spot_exponent: u32,
     /// cutoff angle of the spot cone, degrees (45)
     pub spot_cutoff_deg: f64,
     /// half-width of the shadow's soft edge, metres
@@ -190,11 +193,11 @@ impl Default for Lighting {
         Lighting {
             ambient: 0.1,
             head_diffuse: 0.4,
-            head_specular: 0.5,
+            head_specular: 0.0,
             spot_position: Point3::new(0.0, 0.0, 3.0 - reference::TABLE_Z),
             spot_diffuse: 0.5,
             spot_specular: 0.3,
-            spot_exponent: 10.0,
+            spot_exponent: 10,
             spot_cutoff_deg: 45.0,
             penumbra: 0.012,
         }
@@ -405,6 +408,7 @@ pub struct Renderer {
     lighting: Lighting,
     table: Table,
     cos_cutoff: f64,
+    rays: RayGrid,
     // per super-pixel, fixed by the camera:
     /// table point hit by the pixel's ray (NaN when the ray misses the table)
     table_xy: Vec<[f64; 2]>,
@@ -419,6 +423,50 @@ pub struct Renderer {
     lit: Vec<f32>,
     depth: Vec<f64>,
     prims: Vec<Prim>,
+    /// super-pixel rectangles the last frame changed (restored at the next)
+    dirty: Vec<Rect>,
+    /// super-pixel rectangles this frame changes
+    touched: Vec<Rect>,
+    /// the last frame, box filtered to the output size (HWC)
+    filtered: Vec<f32>,
+    /// per output pixel, the last frame that queued it for filtering
+    stamp: Vec<u32>,
+    /// frame counter for `stamp`
+    frame: u32,
+    /// output pixels to filter this frame
+    todo: Vec<u32>,
+}
+
+/// A super-pixel rectangle: x0..x1, y0..y1.
+type Rect = (usize, usize, usize, usize);
+
+/// Rays of a pixel grid as an affine function of the pixel index: the ray of
+/// super-pixel (px, py) is `base + px · du + py · dv`, a direction (perspective,
+/// normalised on use) or an origin (orthographic, direction `forward`).
+#[derive(Debug, Clone, Copy)]
+struct RayGrid {
+    perspective: bool,
+    base: Vector3<f64>,
+    du: Vector3<f64>,
+    dv: Vector3<f64>,
+}
+
+impl RayGrid {
+    fn new(camera: &Camera, sw: usize, sh: usize) -> RayGrid {
+        let aspect = sw as f64 / sh as f64;
+        let (half_w, half_h, perspective, centre) = match camera.projection {
+            Projection::Perspective { fovy_deg } => {
+                let t = (fovy_deg.to_radians() / 2.0).tan();
+                (t * aspect, t, true, camera.forward)
+            }
+            Projection::Orthographic { half_height } => (half_height * aspect, half_height, false, camera.eye.coords),
+        };
+        let du = camera.right * (2.0 * half_w / sw as f64);
+        let dv = -camera.up * (2.0 * half_h / sh as f64);
+        // centre of pixel (0, 0): u = −1 + 1/sw, v = 1 − 1/sh
+        let base = centre - camera.right * half_w + camera.up * half_h + (du + dv) * 0.5;
+        RayGrid { perspective, base, du, dv }
+    }
 }
 
 /// Largest accepted width or height, pixels.
@@ -470,6 +518,7 @@ impl Renderer {
             lighting,
             table,
             cos_cutoff: lighting.spot_cutoff_deg.to_radians().cos(),
+            rays: RayGrid::new(&camera, width * supersampling, height * supersampling),
             table_xy: vec![],
             table_base: vec![],
             table_spot: vec![],
@@ -478,6 +527,12 @@ impl Renderer {
             lit: vec![],
             depth: vec![],
             prims: Vec::with_capacity(16),
+            dirty: Vec::with_capacity(32),
+            touched: Vec::with_capacity(32),
+            filtered: vec![],
+            stamp: vec![0; width * height],
+            frame: 0,
+            todo: Vec::with_capacity(width * height),
         };
         r.precompute();
         Ok(r)
@@ -515,12 +570,16 @@ impl Renderer {
         self.width as f64 / self.height as f64
     }
 
-    /// The ray of super-pixel (`px`, `py`).
+    /// The ray of super-pixel (`px`, `py`): origin and unit direction.
     #[inline]
     fn pixel_ray(&self, px: usize, py: usize) -> (Point3<f64>, Vector3<f64>) {
-        let u = 2.0 * (px as f64 + 0.5) / self.sw() as f64 - 1.0;
-        let v = 1.0 - 2.0 * (py as f64 + 0.5) / self.sh() as f64;
-        self.camera.ray(u, v, self.aspect())
+        let g = &self.rays;
+        let step = g.base + g.du * px as f64 + g.dv * py as f64;
+        if g.perspective {
+            (self.camera.eye, step.normalize())
+        } else {
+            (Point3::from(step), self.camera.forward)
+        }
     }
 
     /// Spotlight factor at `x`: (unit direction to the light, cos^exponent of the off-axis angle, or 0 outside the cone).
@@ -532,22 +591,25 @@ impl Renderer {
         if cos_axis < self.cos_cutoff {
             (l, 0.0)
         } else {
-            (l, (cos_axis as f32).powf(self.lighting.spot_exponent))
+            (l, powi(cos_axis as f32, self.lighting.spot_exponent))
         }
     }
 
     /// Diffuse factor and white specular of a surface point.
     /// Returns (headlight + ambient diffuse, spot diffuse, headlight specular, spot specular).
     #[inline]
-    fn light(&self, x: Point3<f64>, n: Vector3<f64>, d: Vector3<f64>, shininess: f32) -> [f32; 4] {
+    fn light(&self, x: Point3<f64>, n: Vector3<f64>, d: Vector3<f64>, specular: bool, shininess: f32) -> [f32; 4] {
         let lg = &self.lighting;
         let to_head = -self.camera.forward;
         let view = -d;
         let head = lg.ambient + lg.head_diffuse * (n.dot(&to_head).max(0.0) as f32);
-        let head_spec = phong(n, to_head, view, shininess) * lg.head_specular;
         let (l, s) = self.spot(x);
         let ndl = n.dot(&l).max(0.0) as f32;
         let spot = lg.spot_diffuse * s * ndl;
+        if !specular {
+            return [head, spot, 0.0, 0.0];
+        }
+        let head_spec = phong(n, to_head, view, shininess) * lg.head_specular;
         let spot_spec = if ndl > 0.0 { phong(n, l, view, shininess) * lg.spot_specular * s } else { 0.0 };
         [head, spot, head_spec, spot_spec]
     }
@@ -574,7 +636,7 @@ impl Renderer {
                     continue;
                 }
                 let i = py * self.sw() + px;
-                let [head, spot, head_spec, spot_spec] = self.light(x, Vector3::z(), d, t.shininess);
+                let [head, spot, head_spec, spot_spec] = self.light(x, Vector3::z(), d, t.specular > 0.0, t.shininess);
                 self.table_xy[i] = [x.x, x.y];
                 self.table_base[i] = t.albedo * head + t.specular * head_spec;
                 self.table_spot[i] = t.albedo * spot + t.specular * spot_spec;
@@ -582,6 +644,9 @@ impl Renderer {
                 self.background[i] = [g; 3];
             }
         }
+        self.color.copy_from_slice(&self.background);
+        self.filtered = vec![0.0; self.width * self.height * 3];
+        self.downsample((0, self.sw(), 0, self.sh()));
     }
 
     fn prim_of(&self, o: &Object) -> Prim {
@@ -641,17 +706,50 @@ impl Renderer {
             let r = self.sizes.pusher_radius;
             prims.push(Prim::new(Kind::Sphere { r }, p, PUSHER_ALBEDO, material(Material::Rubber)));
         }
-        self.color.copy_from_slice(&self.background);
-        self.lit.fill(1.0);
-        self.depth.fill(f64::INFINITY);
-        for p in &prims {
-            self.shadow(p);
+        // undo the last frame where it drew
+        let mut dirty = std::mem::take(&mut self.dirty);
+        for &r in &dirty {
+            self.restore(r);
         }
+        self.touched.clear();
+        // objects first: the shadow pass then skips every pixel an object covers
         for p in &prims {
             self.draw(p);
         }
+        for p in &prims {
+            self.shadow(p);
+        }
+        // re-filter what the last frame and this one touched
+        let touched = std::mem::take(&mut self.touched);
+        self.frame = self.frame.wrapping_add(1);
+        if self.frame == 0 {
+            self.stamp.fill(0);
+            self.frame = 1;
+        }
+        let mut todo = std::mem::take(&mut self.todo);
+        todo.clear();
+        for &(x0, x1, y0, y1) in dirty.iter().chain(&touched) {
+            let ss = self.ss;
+            for y in y0 / ss..y1.div_ceil(ss).min(self.height) {
+                for x in x0 / ss..x1.div_ceil(ss).min(self.width) {
+                    let i = y * self.width + x;
+                    if self.stamp[i] != self.frame {
+                        self.stamp[i] = self.frame;
+                        todo.push(i as u32);
+                    }
+                }
+            }
+        }
+        for &i in &todo {
+            self.downsample_pixel(i as usize);
+        }
+        self.todo = todo;
+        dirty.clear();
+        self.dirty = touched;
+        self.touched = dirty;
         self.prims = prims;
-        self.downsample(out);
+        out.resize(self.width, self.height);
+        out.data_mut().copy_from_slice(&self.filtered);
         Ok(())
     }
 
@@ -662,7 +760,7 @@ impl Renderer {
         Ok(img)
     }
 
-    /// Darken the table inside the shadow of `p`.
+    /// Darken the visible table inside the shadow of `p` (run after every body is drawn).
     fn shadow(&mut self, p: &Prim) {
         let lp = self.lighting.spot_position;
         let w = self.lighting.penumbra;
@@ -684,12 +782,13 @@ impl Renderer {
         let (x0, x1, y0, y1) = (x0 - 2.0 * w, x1 + 2.0 * w, y0 - 2.0 * w, y1 + 2.0 * w);
         let corners = [(x0, y0), (x1, y0), (x0, y1), (x1, y1)].map(|(x, y)| Point3::new(x, y, 0.0));
         let (px0, px1, py0, py1) = self.screen_rect(corners.into_iter());
+        self.touched.push((px0, px1, py0, py1));
         let sw = self.sw();
         for py in py0..py1 {
             for px in px0..px1 {
                 let i = py * sw + px;
                 let [tx, ty] = self.table_xy[i];
-                if tx.is_nan() || tx < x0 || tx > x1 || ty < y0 || ty > y1 {
+                if self.depth[i] < f64::INFINITY || tx.is_nan() || tx < x0 || tx > x1 || ty < y0 || ty > y1 {
                     continue;
                 }
                 let tp = Point3::new(tx, ty, 0.0);
@@ -704,11 +803,58 @@ impl Renderer {
         }
     }
 
+    /// The super-pixel rectangle covering a sphere: exact tangent bounds
+    /// (perspective) or centre ± radius (orthographic); `None` when the sphere
+    /// reaches behind the eye.
+    fn sphere_rect(&self, c: Point3<f64>, r: f64) -> Option<(usize, usize, usize, usize)> {
+        let cam = &self.camera;
+        let d = c - cam.eye;
+        let (x, y, z) = (d.dot(&cam.right), d.dot(&cam.up), d.dot(&cam.forward));
+        let (sw, sh) = (self.sw() as f64, self.sh() as f64);
+        // bounds in units of the image-plane half extents
+        let (u0, u1, v0, v1) = match cam.projection {
+            Projection::Perspective { fovy_deg } => {
+                if z <= r + 1e-6 {
+                    return None;
+                }
+                let t = (fovy_deg.to_radians() / 2.0).tan();
+                let zz = z * z - r * r;
+                let bound = |a: f64| {
+                    let s = r * (a * a + zz).sqrt();
+                    ((a * z - s) / zz, (a * z + s) / zz)
+                };
+                let (a0, a1) = bound(x);
+                let (b0, b1) = bound(y);
+                (a0 / (t * self.aspect()), a1 / (t * self.aspect()), b0 / t, b1 / t)
+            }
+            Projection::Orthographic { half_height } => {
+                let hw = half_height * self.aspect();
+                ((x - r) / hw, (x + r) / hw, (y - r) / half_height, (y + r) / half_height)
+            }
+        };
+        let clamp = |v: f64, hi: f64| v.clamp(0.0, hi) as usize;
+        let (x0, x1) = ((u0 + 1.0) / 2.0 * sw, (u1 + 1.0) / 2.0 * sw);
+        let (y0, y1) = ((1.0 - v1) / 2.0 * sh, (1.0 - v0) / 2.0 * sh);
+        Some((
+            clamp(x0.floor() - 1.0, sw),
+            clamp(x1.ceil() + 1.0, sw),
+            clamp(y0.floor() - 1.0, sh),
+            clamp(y1.ceil() + 1.0, sh),
+        ))
+    }
+
     /// Ray cast `p` inside its screen rectangle.
     fn draw(&mut self, p: &Prim) {
-        let corners =
-            (0..8).map(|k| p.c + Vector3::new(sign(k, 0) * p.half.x, sign(k, 1) * p.half.y, sign(k, 2) * p.half.z));
-        let (px0, px1, py0, py1) = self.screen_rect(corners);
+        let rect = match p.kind {
+            Kind::Sphere { r } => self.sphere_rect(p.c, r),
+            _ => None,
+        };
+        let (px0, px1, py0, py1) = rect.unwrap_or_else(|| {
+            self.screen_rect(
+                (0..8).map(|k| p.c + Vector3::new(sign(k, 0) * p.half.x, sign(k, 1) * p.half.y, sign(k, 2) * p.half.z)),
+            )
+        });
+        self.touched.push((px0, px1, py0, py1));
         let sw = self.sw();
         for py in py0..py1 {
             for px in px0..px1 {
@@ -720,7 +866,7 @@ impl Renderer {
                 }
                 self.depth[i] = t;
                 let x = o + d * t;
-                let [head, spot, head_spec, spot_spec] = self.light(x, n, d, p.shininess);
+                let [head, spot, head_spec, spot_spec] = self.light(x, n, d, p.specular > 0.0, p.shininess);
                 let diffuse = head + spot + p.emission;
                 let spec = p.specular * (head_spec + spot_spec);
                 self.color[i] = p.albedo.map(|a| (a * diffuse + spec).min(1.0));
@@ -728,14 +874,47 @@ impl Renderer {
         }
     }
 
-    /// Box-filter the super-pixels into `out`.
-    fn downsample(&self, out: &mut Image) {
-        out.resize(self.width, self.height);
+    /// Reset the per-frame buffers inside super-pixel rectangle `r` to the empty table.
+    fn restore(&mut self, (x0, x1, y0, y1): Rect) {
+        let sw = self.sw();
+        for y in y0..y1 {
+            let row = y * sw;
+            self.color[row + x0..row + x1].copy_from_slice(&self.background[row + x0..row + x1]);
+            self.lit[row + x0..row + x1].fill(1.0);
+            self.depth[row + x0..row + x1].fill(f64::INFINITY);
+        }
+    }
+
+    /// Box-filter the super-pixels of output pixel `i` (row-major index) into the filtered frame.
+    #[inline]
+    fn downsample_pixel(&mut self, i: usize) {
+        let (ss, sw) = (self.ss, self.sw());
+        let (x, y) = (i % self.width, i / self.width);
+        let mut acc = [0.0f32; 3];
+        for sy in 0..ss {
+            let row = (y * ss + sy) * sw + x * ss;
+            for c in &self.color[row..row + ss] {
+                acc[0] += c[0];
+                acc[1] += c[1];
+                acc[2] += c[2];
+            }
+        }
+        let norm = 1.0 / (ss * ss) as f32;
+        for k in 0..3 {
+            self.filtered[i * 3 + k] = (acc[k] * norm).clamp(0.0, 1.0);
+        }
+    }
+
+    /// Box-filter the super-pixels of the output pixels that super-pixel
+    /// rectangle `r` overlaps into the filtered frame.
+    fn downsample(&mut self, (x0, x1, y0, y1): Rect) {
         let (ss, sw) = (self.ss, self.sw());
         let norm = 1.0 / (ss * ss) as f32;
-        let data = out.data_mut();
-        for y in 0..self.height {
-            for x in 0..self.width {
+        let (px0, px1) = (x0 / ss, x1.div_ceil(ss).min(self.width));
+        let (py0, py1) = (y0 / ss, y1.div_ceil(ss).min(self.height));
+        let data = &mut self.filtered;
+        for y in py0..py1 {
+            for x in px0..px1 {
                 let mut acc = [0.0f32; 3];
                 for sy in 0..ss {
                     let row = (y * ss + sy) * sw + x * ss;
@@ -752,6 +931,20 @@ impl Renderer {
             }
         }
     }
+}
+
+/// `x^n` by repeated squaring, inline (`f32::powi` with a run-time exponent is a library call).
+#[inline]
+fn powi(mut x: f32, mut n: u32) -> f32 {
+    let mut acc = 1.0;
+    while n > 0 {
+        if n & 1 == 1 {
+            acc *= x;
+        }
+        x *= x;
+        n >>= 1;
+    }
+    acc
 }
 
 /// ±1 for bit `b` of corner index `k`.
