@@ -116,7 +116,7 @@ impl Camera {
     /// up in the image (the far side of the perspective view is at the top
     /// there too).
     pub fn orthographic_top(center: [f64; 2], half_height: f64) -> Result<Camera, RenderError> {
-        if !(half_height.is_finite() && half_height > 0.0) || !center.iter().all(|v| v.is_finite()) {
+        if !(half_height.is_finite() && half_height > 0.0 && center.iter().all(|v| v.is_finite())) {
             return Err(RenderError::Camera(format!(
                 "top-down camera needs a finite centre and a positive half height, got {center:?}, {half_height}"
             )));

@@ -646,7 +646,7 @@ impl Renderer {
         }
         self.color.copy_from_slice(&self.background);
         self.filtered = vec![0.0; self.width * self.height * 3];
-        self.downsample((0, self.sw(), 0, self.sh()));
+        self.downsample_all();
     }
 
     fn prim_of(&self, o: &Object) -> Prim {
@@ -900,35 +900,15 @@ impl Renderer {
             }
         }
         let norm = 1.0 / (ss * ss) as f32;
-        for k in 0..3 {
-            self.filtered[i * 3 + k] = (acc[k] * norm).clamp(0.0, 1.0);
+        for (o, a) in self.filtered[i * 3..i * 3 + 3].iter_mut().zip(acc) {
+            *o = (a * norm).clamp(0.0, 1.0);
         }
     }
 
-    /// Box-filter the super-pixels of the output pixels that super-pixel
-    /// rectangle `r` overlaps into the filtered frame.
-    fn downsample(&mut self, (x0, x1, y0, y1): Rect) {
-        let (ss, sw) = (self.ss, self.sw());
-        let norm = 1.0 / (ss * ss) as f32;
-        let (px0, px1) = (x0 / ss, x1.div_ceil(ss).min(self.width));
-        let (py0, py1) = (y0 / ss, y1.div_ceil(ss).min(self.height));
-        let data = &mut self.filtered;
-        for y in py0..py1 {
-            for x in px0..px1 {
-                let mut acc = [0.0f32; 3];
-                for sy in 0..ss {
-                    let row = (y * ss + sy) * sw + x * ss;
-                    for c in &self.color[row..row + ss] {
-                        acc[0] += c[0];
-                        acc[1] += c[1];
-                        acc[2] += c[2];
-                    }
-                }
-                let o = (y * self.width + x) * 3;
-                for k in 0..3 {
-                    data[o + k] = (acc[k] * norm).clamp(0.0, 1.0);
-                }
-            }
+    /// Box-filter every output pixel into the filtered frame.
+    fn downsample_all(&mut self) {
+        for i in 0..self.width * self.height {
+            self.downsample_pixel(i);
         }
     }
 }
