@@ -284,18 +284,18 @@ impl Prim {
         Prim { kind, c, half, albedo, specular, shininess, emission }
     }
 
-    /// Nearest hit of the ray `o + t d` (`d` unit) with `t > 0`: (t, outward unit normal).
+    /// Nearest hit of the ray `o + t d` (`d` need not be unit) with `t > 0`: (t, outward unit normal).
     #[inline]
     fn intersect(&self, o: Point3<f64>, d: Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
         let oc = o - self.c;
         match self.kind {
             Kind::Sphere { r } => {
-                let b = oc.dot(&d);
-                let disc = b * b - (oc.norm_squared() - r * r);
+                let (a, b) = (d.norm_squared(), oc.dot(&d));
+                let disc = b * b - a * (oc.norm_squared() - r * r);
                 if disc < 0.0 {
                     return None;
                 }
-                let t = -b - disc.sqrt();
+                let t = (-b - disc.sqrt()) / a;
                 (t > 1e-9).then(|| (t, (oc + d * t) / r))
             }
             Kind::Cube { h } => {
@@ -433,8 +433,8 @@ pub struct Renderer {
     stamp: Vec<u32>,
     /// frame counter for `stamp`
     frame: u32,
-    /// output pixels to filter this frame
-    todo: Vec<u32>,
+    /// output pixels (x, y) to filter this frame
+    todo: Vec<(u16, u16)>,
 }
 
 /// A super-pixel rectangle: x0..x1, y0..y1.
@@ -601,7 +601,6 @@ impl Renderer {
     fn light(&self, x: Point3<f64>, n: Vector3<f64>, d: Vector3<f64>, specular: bool, shininess: f32) -> [f32; 4] {
         let lg = &self.lighting;
         let to_head = -self.camera.forward;
-        let view = -d;
         let head = lg.ambient + lg.head_diffuse * (n.dot(&to_head).max(0.0) as f32);
         let (l, s) = self.spot(x);
         let ndl = n.dot(&l).max(0.0) as f32;
@@ -609,6 +608,7 @@ impl Renderer {
         if !specular {
             return [head, spot, 0.0, 0.0];
         }
+        let view = -d.normalize();
         let head_spec = phong(n, to_head, view, shininess) * lg.head_specular;
         let spot_spec = if ndl > 0.0 { phong(n, l, view, shininess) * lg.spot_specular * s } else { 0.0 };
         [head, spot, head_spec, spot_spec]
@@ -735,13 +735,13 @@ impl Renderer {
                     let i = y * self.width + x;
                     if self.stamp[i] != self.frame {
                         self.stamp[i] = self.frame;
-                        todo.push(i as u32);
+                        todo.push((x as u16, y as u16));
                     }
                 }
             }
         }
-        for &i in &todo {
-            self.downsample_pixel(i as usize);
+        for &(x, y) in &todo {
+            self.downsample_pixel(usize::from(x), usize::from(y));
         }
         self.todo = todo;
         dirty.clear();
@@ -855,10 +855,15 @@ impl Renderer {
             )
         });
         self.touched.push((px0, px1, py0, py1));
-        let sw = self.sw();
+        let (sw, g) = (self.sw(), self.rays);
         for py in py0..py1 {
+            // step along the row; perspective directions stay unnormalised (the
+            // depth buffer compares t of one pixel's ray only, so units agree)
+            let mut step = g.base + g.du * px0 as f64 + g.dv * py as f64;
             for px in px0..px1 {
-                let (o, d) = self.pixel_ray(px, py);
+                let (o, d) =
+                    if g.perspective { (self.camera.eye, step) } else { (Point3::from(step), self.camera.forward) };
+                step += g.du;
                 let Some((t, n)) = p.intersect(o, d) else { continue };
                 let i = py * sw + px;
                 if t >= self.depth[i] {
@@ -885,18 +890,24 @@ impl Renderer {
         }
     }
 
-    /// Box-filter the super-pixels of output pixel `i` (row-major index) into the filtered frame.
+    /// Box-filter the super-pixels of output pixel (`x`, `y`) into the filtered frame.
     #[inline]
-    fn downsample_pixel(&mut self, i: usize) {
+    fn downsample_pixel(&mut self, x: usize, y: usize) {
         let (ss, sw) = (self.ss, self.sw());
-        let (x, y) = (i % self.width, i / self.width);
+        let i = y * self.width + x;
         let mut acc = [0.0f32; 3];
-        for sy in 0..ss {
-            let row = (y * ss + sy) * sw + x * ss;
-            for c in &self.color[row..row + ss] {
-                acc[0] += c[0];
-                acc[1] += c[1];
-                acc[2] += c[2];
+        if ss == 2 {
+            let row = 2 * y * sw + 2 * x;
+            let (a, b) = (&self.color[row..row + 2], &self.color[row + sw..row + sw + 2]);
+            acc = std::array::from_fn(|k| (a[0][k] + a[1][k]) + (b[0][k] + b[1][k]));
+        } else {
+            for sy in 0..ss {
+                let row = (y * ss + sy) * sw + x * ss;
+                for c in &self.color[row..row + ss] {
+                    acc[0] += c[0];
+                    acc[1] += c[1];
+                    acc[2] += c[2];
+                }
             }
         }
         let norm = 1.0 / (ss * ss) as f32;
@@ -907,8 +918,10 @@ impl Renderer {
 
     /// Box-filter every output pixel into the filtered frame.
     fn downsample_all(&mut self) {
-        for i in 0..self.width * self.height {
-            self.downsample_pixel(i);
+        for y in 0..self.height {
+            for x in 0..self.width {
+                self.downsample_pixel(x, y);
+            }
         }
     }
 }
