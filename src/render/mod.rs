@@ -595,14 +595,21 @@ impl Renderer {
         }
     }
 
-    /// Diffuse factor and white specular of a surface point.
+    /// Diffuse factor and white specular of a surface point with normal `n`
+    /// seen along `d`, lit by the spot as `(l, s)` = [`Self::spot`].
     /// Returns (headlight + ambient diffuse, spot diffuse, headlight specular, spot specular).
     #[inline]
-    fn light(&self, x: Point3<f64>, n: Vector3<f64>, d: Vector3<f64>, specular: bool, shininess: f32) -> [f32; 4] {
+    fn light(
+        &self,
+        (l, s): (Vector3<f64>, f32),
+        n: Vector3<f64>,
+        d: Vector3<f64>,
+        specular: bool,
+        shininess: f32,
+    ) -> [f32; 4] {
         let lg = &self.lighting;
         let to_head = -self.camera.forward;
         let head = lg.ambient + lg.head_diffuse * (n.dot(&to_head).max(0.0) as f32);
-        let (l, s) = self.spot(x);
         let ndl = n.dot(&l).max(0.0) as f32;
         let spot = lg.spot_diffuse * s * ndl;
         if !specular {
@@ -636,7 +643,8 @@ impl Renderer {
                     continue;
                 }
                 let i = py * self.sw() + px;
-                let [head, spot, head_spec, spot_spec] = self.light(x, Vector3::z(), d, t.specular > 0.0, t.shininess);
+                let [head, spot, head_spec, spot_spec] =
+                    self.light(self.spot(x), Vector3::z(), d, t.specular > 0.0, t.shininess);
                 self.table_xy[i] = [x.x, x.y];
                 self.table_base[i] = t.albedo * head + t.specular * head_spec;
                 self.table_spot[i] = t.albedo * spot + t.specular * spot_spec;
@@ -855,6 +863,9 @@ impl Renderer {
             )
         });
         self.touched.push((px0, px1, py0, py1));
+        // the spot is over 3 m away: its direction varies by under 2.5° across
+        // a body, so it is evaluated once, at the body's centre
+        let light = self.spot(p.c);
         let (sw, g) = (self.sw(), self.rays);
         for py in py0..py1 {
             // step along the row; perspective directions stay unnormalised (the
@@ -870,8 +881,7 @@ impl Renderer {
                     continue;
                 }
                 self.depth[i] = t;
-                let x = o + d * t;
-                let [head, spot, head_spec, spot_spec] = self.light(x, n, d, p.specular > 0.0, p.shininess);
+                let [head, spot, head_spec, spot_spec] = self.light(light, n, d, p.specular > 0.0, p.shininess);
                 let diffuse = head + spot + p.emission;
                 let spec = p.specular * (head_spec + spot_spec);
                 self.color[i] = p.albedo.map(|a| (a * diffuse + spec).min(1.0));
