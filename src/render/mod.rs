@@ -46,20 +46,37 @@
 //!   other: the reset rule keeps them 0.1 apart and the light is nearly
 //!   overhead, so object-on-object shadows do not occur in these scenes.
 //!
+//! Rendered at 300 × 300 with the five sphere positions fitted to that
+//! picture, the result differs from `clevr_robot_view_300.png` by 0.9 levels
+//! of 255 per channel on average (`tests/render.rs` checks < 2).
+//!
 //! # How it is fast
 //!
 //! Everything that does not depend on the objects is computed once in
 //! [`Renderer::new`]: for every (super-)pixel the table point its ray hits and
-//! the table's shading split into the part the spotlight contributes and the
-//! rest. A frame then copies that background, darkens the table inside each
-//! object's projected shadow bounds, and ray casts each object only inside the
-//! screen rectangle its bounding box projects to, with a depth buffer.
+//! the table's shading, split into the part the spotlight contributes and the
+//! rest. A frame then
+//!
+//! 1. restores, from that background, only the rectangles the previous frame
+//!    drew into (colour, shadow and depth buffers);
+//! 2. ray casts each body only inside the screen rectangle it projects to
+//!    (exact tangent bounds for spheres, the projected bounding box
+//!    otherwise), stepping the ray along each row, with a depth buffer; the
+//!    spot, over 3 m away, is evaluated once per body;
+//! 3. darkens the visible table inside each body's projected shadow bounds;
+//! 4. box filters only the output pixels whose super-pixels changed, this
+//!    frame or the last, into a kept copy of the output, and copies that out.
+//!
 //! Antialiasing is supersampling (`k × k` rays per pixel, box filtered; the
-//! reference's 300 → 64 resize averages too); the default `k = 2` keeps a 64×64
-//! frame of five objects far below the 500 µs a 2,000 steps/s image
-//! environment can spend (`hal bench` prints the figure). After the first
-//! frame, rendering allocates nothing. Same input, same bits: there is no
-//! randomness and no threading.
+//! reference's 300 → 64 resize averages too). With the default `k = 2` a
+//! 64×64 frame of five objects costs about 60 µs of CPU (perspective), 70 µs
+//! (perspective, cubes and cylinders) and 120 µs (top-down, where the objects
+//! cover twice the pixels) on this project's 2-core build machine while it
+//! was loaded by other builds: well under the 500 µs that a 2,000 steps/s
+//! image environment can spend (`hal bench` and `cargo bench --bench render`
+//! print the figures). After the first frame, rendering allocates nothing
+//! (a test counts). Same input, same bits: there is no randomness and no
+//! threading, and a frame does not depend on the frames drawn before it.
 //!
 //! ```
 //! use hal::render::{Camera, Image, Renderer};
