@@ -153,7 +153,7 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         supersample: usize,
         /// draw the pusher at X,Y (resting on the table)
-        #[arg(long, value_delimiter = ',', allow_negative_numbers = true, value_name = "X,Y")]
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_name = "X,Y")]
         pusher: Option<Vec<f64>>,
         /// the PNG to write
         #[arg(short, long)]

@@ -88,11 +88,13 @@ impl Image {
 
     /// Write an 8-bit RGB PNG file.
     pub fn write_png(&self, path: &Path) -> Result<(), RenderError> {
-        let file = std::fs::File::create(path)
-            .map_err(|e| RenderError::Io { path: path.display().to_string(), message: e.to_string() })?;
-        let mut w = BufWriter::new(file);
+        let io = |e: std::io::Error| RenderError::Io {
+            path: path.display().to_string(),
+            message: format!("cannot write: {e}"),
+        };
+        let mut w = BufWriter::new(std::fs::File::create(path).map_err(io)?);
         self.write_png_to(&mut w)?;
-        w.flush().map_err(|e| RenderError::Io { path: path.display().to_string(), message: e.to_string() })
+        w.flush().map_err(io)
     }
 
     /// Decode a PNG (any bit depth and colour type; alpha is dropped, grey is
@@ -122,7 +124,7 @@ impl Image {
     /// Read a PNG file.
     pub fn read_png(path: &Path) -> Result<Image, RenderError> {
         let bytes = std::fs::read(path)
-            .map_err(|e| RenderError::Io { path: path.display().to_string(), message: e.to_string() })?;
+            .map_err(|e| RenderError::Io { path: path.display().to_string(), message: format!("cannot read: {e}") })?;
         Image::read_png_bytes(&bytes).map_err(|e| match e {
             RenderError::PngDecode(m) => RenderError::PngDecode(format!("{}: {m}", path.display())),
             e => e,
