@@ -333,3 +333,22 @@ fn the_reference_camera_reproduces_the_reference_picture() {
         assert!((a - b).abs() < 3.0 / 255.0, "table at (150, {y}): ours {} reference {}", a * 255.0, b * 255.0);
     }
 }
+
+#[test]
+fn bodies_out_of_view_change_nothing() {
+    let away = [
+        ball(Color::Red, 40.0, 0.2), // far to the side
+        Object::large_rubber(Color::Blue, Shape::Cube, Point3::new(0.0, -5.0, 3.0)), // behind the camera
+        Object::large_rubber(Color::Cyan, Shape::Cylinder, Point3::new(0.0, 0.2, 50.0)), // above the light
+    ];
+    for (name, cam) in cameras() {
+        let mut r = Renderer::new(cam, 64, 64).unwrap();
+        let empty = r.render(&[], None).unwrap();
+        if name == "top" {
+            // the top-down camera looks down from z = 10: only the first two are out of its view
+            assert_eq!(r.render(&away[..2], None).unwrap().data(), empty.data(), "{name}");
+        } else {
+            assert_eq!(r.render(&away, None).unwrap().data(), empty.data(), "{name}");
+        }
+    }
+}
