@@ -145,21 +145,24 @@ pub fn language(seconds: f64) -> Report {
         target: "≥ 200,000 / s",
         reference: "—",
     });
-    figures.extend(render_figures(seconds, &scenes, &dscenes));
     Report { figures }
 }
 
-/// The renderer's figures: one 64×64 frame of five objects (2×2 supersampled),
-/// for the image observation (a 2,000 steps/s image step leaves 500 µs).
-fn render_figures(seconds: f64, scenes: &[Scene], dscenes: &[Scene]) -> Vec<Figure> {
+/// Measure the renderer: one 64×64 frame of five objects (2×2 supersampled),
+/// the image observation (a 2,000 steps/s image step leaves 500 µs);
+/// `seconds` of measuring per figure.
+pub fn render(seconds: f64) -> Report {
     use crate::render::{Camera, Image, Renderer};
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let scenes: Vec<Scene> = (0..64).map(|_| generate::standard(&mut rng)).collect();
+    let dscenes: Vec<Scene> = (0..64).map(|_| generate::diverse(&mut rng)).collect();
     let mut image = Image::new(64, 64);
     let cases: [(&'static str, Camera, &[Scene]); 3] = [
-        ("render 64×64 perspective, 5 objects", Camera::reference(), scenes),
-        ("render 64×64 top-down, 5 objects", Camera::top_down(), scenes),
-        ("render 64×64 perspective, 5 objects (diverse shapes)", Camera::reference(), dscenes),
+        ("render 64×64 perspective, 5 objects", Camera::reference(), &scenes),
+        ("render 64×64 top-down, 5 objects", Camera::top_down(), &scenes),
+        ("render 64×64 perspective, 5 objects (cubes, cylinders)", Camera::reference(), &dscenes),
     ];
-    cases
+    let figures = cases
         .into_iter()
         .map(|(name, camera, scenes)| {
             let mut r = Renderer::new(camera, 64, 64).expect("valid size");
@@ -173,7 +176,8 @@ fn render_figures(seconds: f64, scenes: &[Scene], dscenes: &[Scene]) -> Vec<Figu
                 reference: "— (whole step with 64×64 image: 48–52 ms)",
             }
         })
-        .collect()
+        .collect();
+    Report { figures }
 }
 
 /// A few CLEVR questions of several families, for the parsing figure.

@@ -159,7 +159,7 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Print the speed figures of the language layer next to the reference's.
+    /// Print the speed figures of the language layer and the renderer next to the reference's.
     Bench {
         /// measuring time per figure, in seconds
         #[arg(long, default_value_t = 1.0)]
@@ -445,7 +445,8 @@ fn family_command(c: FamilyCommand, out: &mut impl Write) -> Result<()> {
 }
 
 fn bench(seconds: f64, out: &mut impl Write) -> Result<()> {
-    let r = hal::bench::language(seconds);
+    let mut r = hal::bench::language(seconds);
+    r.figures.extend(hal::bench::render(seconds).figures);
     write!(out, "{}", r.table()).into_diagnostic()
 }
 
@@ -460,7 +461,7 @@ fn render_command(
     pusher: Option<Vec<f64>>,
     output: &Path,
 ) -> Result<()> {
-    use hal::render::{Camera, Lighting, Renderer, ShapeSizes, Table};
+    use hal::render::{Camera, RenderOptions, Renderer};
     use rand::SeedableRng;
     let scene = match scene {
         Some(path) => read_scene(&path)?,
@@ -476,13 +477,13 @@ fn render_command(
         RenderCamera::Perspective => Camera::reference(),
         RenderCamera::Top => Camera::top_down(),
     };
-    let sizes = ShapeSizes::default();
+    let options = RenderOptions { supersampling: supersample, ..RenderOptions::default() };
     let pusher = match pusher.as_deref() {
         None => None,
-        Some(&[x, y]) => Some(nalgebra::Point3::new(x, y, sizes.pusher_radius)),
+        Some(&[x, y]) => Some(nalgebra::Point3::new(x, y, options.pusher_radius)),
         Some(p) => return Err(miette!("--pusher takes two numbers X,Y, got {}", p.len())),
     };
-    let mut r = Renderer::with_options(camera, size, size, supersample, sizes, Lighting::default(), Table::default())?;
+    let mut r = Renderer::with_options(camera, size, size, options)?;
     let img = r.render(&scene.objects, pusher)?;
     img.write_png(output)?;
     Ok(())

@@ -2,7 +2,7 @@
 //! two views, locality of change, PNG round trip, errors, no allocation per
 //! frame, and agreement with the reference camera's picture.
 
-use hal::render::{albedo, Camera, Image, Lighting, RenderError, Renderer, ShapeSizes, Table};
+use hal::render::{albedo, Camera, Image, RenderError, RenderOptions, Renderer, ShapeSizes};
 use hal::scene::{generate, Color, Material, Object, Shape, Size};
 use nalgebra::Point3;
 use rand::SeedableRng;
@@ -221,9 +221,8 @@ fn png_round_trip_keeps_size_and_values() {
     let dir = std::env::temp_dir().join(format!("hal-render-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for (name, cam) in cameras() {
-        let mut r =
-            Renderer::with_options(cam, 48, 32, 1, ShapeSizes::default(), Lighting::default(), Table::default())
-                .unwrap();
+        let mut r = Renderer::with_options(cam, 48, 32, RenderOptions { supersampling: 1, ..RenderOptions::default() })
+            .unwrap();
         let img = r.render(&scene.objects, None).unwrap();
         let path = dir.join(format!("{name}.png"));
         img.write_png(&path).unwrap();
@@ -253,15 +252,22 @@ fn bad_inputs_are_errors_that_say_what() {
         Camera::top_down(),
         8,
         8,
-        0,
-        ShapeSizes::default(),
-        Lighting::default(),
-        Table::default(),
+        RenderOptions { supersampling: 0, ..RenderOptions::default() },
     )
     .unwrap_err();
     assert!(e.to_string().contains("supersampling"), "{e}");
     let sizes = ShapeSizes { sphere_radius: -1.0, ..ShapeSizes::default() };
-    assert!(Renderer::with_options(Camera::top_down(), 8, 8, 1, sizes, Lighting::default(), Table::default()).is_err());
+    assert!(
+        Renderer::with_options(Camera::top_down(), 8, 8, RenderOptions { sizes, ..RenderOptions::default() }).is_err()
+    );
+    let e = Renderer::with_options(
+        Camera::top_down(),
+        8,
+        8,
+        RenderOptions { pusher_radius: f64::NAN, ..RenderOptions::default() },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("pusher radius NaN"), "{e}");
     let e = Camera::mujoco_free(90.0, -90.0, 2.0, Point3::origin(), 45.0).unwrap_err();
     assert!(e.to_string().contains("elevation"), "{e}");
     assert!(Camera::mujoco_free(90.0, -45.0, 2.0, Point3::origin(), 180.0).is_err());
@@ -292,16 +298,8 @@ fn supersampling_only_smooths() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let scene = generate::standard(&mut rng);
     let opts = |ss| {
-        Renderer::with_options(
-            Camera::reference(),
-            64,
-            64,
-            ss,
-            ShapeSizes::default(),
-            Lighting::default(),
-            Table::default(),
-        )
-        .unwrap()
+        let options = RenderOptions { supersampling: ss, ..RenderOptions::default() };
+        Renderer::with_options(Camera::reference(), 64, 64, options).unwrap()
     };
     let a = opts(1).render(&scene.objects, None).unwrap();
     let b = opts(3).render(&scene.objects, None).unwrap();

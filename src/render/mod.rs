@@ -146,33 +146,54 @@ pub enum RenderError {
     PngDecode(String),
 }
 
-/// The sizes of the bodies, metres. The world passes its own; the default is
-/// the brief's large-object geometry and the reference's pusher.
+/// Dimensions (m) of each shape: the world passes the sizes it simulates, so
+/// that what is simulated is what is drawn. Field for field the world's
+/// shape sizes; the default is the reference CLEVR-Robot ball (radius 0.13)
+/// and, for the diverse setting, a cube and a cylinder of about its footprint.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShapeSizes {
-    /// sphere radius
+    /// sphere radius (m); reference 0.13
     pub sphere_radius: f64,
-    /// half the edge of an (axis-aligned) cube
+    /// half the edge of a cube (m)
     pub cube_half_extent: f64,
-    /// radius of an upright cylinder
+    /// cylinder radius (m)
     pub cylinder_radius: f64,
-    /// half the height of an upright cylinder
+    /// half the height of a cylinder (m)
     pub cylinder_half_height: f64,
-    /// radius of the pusher sphere
-    pub pusher_radius: f64,
-    /// factor applied to every size of a [`Size::Small`] object (CLEVR-Robot: 0.07 / 0.13)
-    pub small_scale: f64,
 }
 
 impl Default for ShapeSizes {
     fn default() -> Self {
-        ShapeSizes {
-            sphere_radius: 0.13,
-            cube_half_extent: 0.11,
-            cylinder_radius: 0.13,
-            cylinder_half_height: 0.13,
+        ShapeSizes { sphere_radius: 0.13, cube_half_extent: 0.11, cylinder_radius: 0.13, cylinder_half_height: 0.13 }
+    }
+}
+
+/// Everything a [`Renderer`] can be configured with besides camera and size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderOptions {
+    /// rays per pixel along each axis, box filtered (1 = no antialiasing); 1..=8
+    pub supersampling: usize,
+    /// the shapes' dimensions (m)
+    pub sizes: ShapeSizes,
+    /// radius of the pusher sphere (m); reference 0.05
+    pub pusher_radius: f64,
+    /// factor applied to every dimension of a [`Size::Small`] object (CLEVR-Robot: 0.07 / 0.13)
+    pub small_scale: f64,
+    /// the lights and the shadows' softness
+    pub lighting: Lighting,
+    /// the visible table
+    pub table: Table,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            supersampling: 2,
+            sizes: ShapeSizes::default(),
             pusher_radius: 0.05,
             small_scale: 0.07 / 0.13,
+            lighting: Lighting::default(),
+            table: Table::default(),
         }
     }
 }
@@ -422,6 +443,8 @@ pub struct Renderer {
     height: usize,
     ss: usize,
     sizes: ShapeSizes,
+    pusher_radius: f64,
+    small_scale: f64,
     lighting: Lighting,
     table: Table,
     cos_cutoff: f64,
@@ -490,22 +513,22 @@ impl RayGrid {
 pub const MAX_SIDE: usize = 4096;
 
 impl Renderer {
-    /// A renderer of `width × height` images through `camera`, 2 × 2 supersampled.
+    /// A renderer of `width × height` images through `camera` with the
+    /// default options (2 × 2 supersampling, the reference's bodies and lights).
     pub fn new(camera: Camera, width: usize, height: usize) -> Result<Renderer, RenderError> {
-        Renderer::with_options(camera, width, height, 2, ShapeSizes::default(), Lighting::default(), Table::default())
+        Renderer::with_options(camera, width, height, RenderOptions::default())
     }
 
-    /// A renderer with every option: `supersampling` rays per pixel along each
-    /// axis (1 = none), body sizes, lights and table.
+    /// A renderer with explicit options. Fails on a size outside
+    /// 1..=[`MAX_SIDE`], supersampling outside 1..=8, or a body size or
+    /// penumbra that is not positive and finite.
     pub fn with_options(
         camera: Camera,
         width: usize,
         height: usize,
-        supersampling: usize,
-        sizes: ShapeSizes,
-        lighting: Lighting,
-        table: Table,
+        options: RenderOptions,
     ) -> Result<Renderer, RenderError> {
+        let RenderOptions { supersampling, sizes, pusher_radius, small_scale, lighting, table } = options;
         if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
             return Err(RenderError::Size(format!("{width}×{height}: each side must lie in 1..={MAX_SIDE}")));
         }
@@ -517,11 +540,14 @@ impl Renderer {
             sizes.cube_half_extent,
             sizes.cylinder_radius,
             sizes.cylinder_half_height,
-            sizes.pusher_radius,
-            sizes.small_scale,
+            pusher_radius,
+            small_scale,
         ];
         if !size_values.iter().all(|v| v.is_finite() && *v > 0.0) {
-            return Err(RenderError::Size(format!("every body size must be positive and finite: {sizes:?}")));
+            return Err(RenderError::Size(format!(
+                "every body size must be positive and finite: {sizes:?}, pusher radius {pusher_radius}, \
+                 small scale {small_scale}"
+            )));
         }
         if !(lighting.penumbra.is_finite() && lighting.penumbra > 0.0) {
             return Err(RenderError::Size(format!("shadow penumbra must be positive, got {}", lighting.penumbra)));
@@ -532,6 +558,8 @@ impl Renderer {
             height,
             ss: supersampling,
             sizes,
+            pusher_radius,
+            small_scale,
             lighting,
             table,
             cos_cutoff: lighting.spot_cutoff_deg.to_radians().cos(),
@@ -570,9 +598,14 @@ impl Renderer {
         self.height
     }
 
-    /// The body sizes in use.
+    /// The shape sizes in use.
     pub fn sizes(&self) -> &ShapeSizes {
         &self.sizes
+    }
+
+    /// The pusher's radius in use (m).
+    pub fn pusher_radius(&self) -> f64 {
+        self.pusher_radius
     }
 
     fn sw(&self) -> usize {
@@ -675,7 +708,7 @@ impl Renderer {
     }
 
     fn prim_of(&self, o: &Object) -> Prim {
-        let k = if o.size == Size::Small { self.sizes.small_scale } else { 1.0 };
+        let k = if o.size == Size::Small { self.small_scale } else { 1.0 };
         let s = &self.sizes;
         let kind = match o.shape {
             Shape::Sphere => Kind::Sphere { r: s.sphere_radius * k },
@@ -728,7 +761,7 @@ impl Renderer {
         prims.clear();
         prims.extend(objects.iter().map(|o| self.prim_of(o)));
         if let Some(p) = pusher {
-            let r = self.sizes.pusher_radius;
+            let r = self.pusher_radius;
             prims.push(Prim::new(Kind::Sphere { r }, p, PUSHER_ALBEDO, material(Material::Rubber)));
         }
         // undo the last frame where it drew
