@@ -134,10 +134,37 @@ enum Command {
         #[command(subcommand)]
         command: FamilyCommand,
     },
+    /// Render a scene to a PNG (the image observation's renderer).
+    Render {
+        /// seed of the generated scene (ChaCha8Rng)
+        #[arg(long, default_value_t = 0, conflicts_with = "scene")]
+        seed: u64,
+        /// which reset rule generates the scene
+        #[arg(long, value_enum, default_value = "standard", conflicts_with = "scene")]
+        setting: RenderSetting,
+        /// render this scene JSON file instead of a generated one
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// the reference perspective view or the top-down view
+        #[arg(long, value_enum, default_value = "perspective")]
+        camera: RenderCamera,
+        /// width and height in pixels
+        #[arg(long, default_value_t = 64)]
+        size: usize,
+        /// rays per pixel along each axis (antialiasing)
+        #[arg(long, default_value_t = 2)]
+        supersample: usize,
+        /// draw the pusher at X,Y (resting on the table)
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_name = "X,Y")]
+        pusher: Option<Vec<f64>>,
+        /// the PNG to write
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Run a scripted policy (random or the oracle) in the low-level
     /// environment and print goals per episode.
     Rollout(cli::rollout::RolloutArgs),
-    /// Measure the speed figures (language, world) and print them beside the reference's.
+    /// Measure the speed figures (language, renderer, world) and print them beside the reference's.
     Bench {
         /// measuring time per figure, in seconds
         #[arg(long, default_value_t = 1.0)]
@@ -146,6 +173,22 @@ enum Command {
         #[arg(long, value_enum, default_value = "all")]
         suite: BenchSuite,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum RenderSetting {
+    /// five rubber spheres in the five colours
+    Standard,
+    /// five distinct (colour, shape) pairs
+    Diverse,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum RenderCamera {
+    /// the reference MuJoCo camera (azimuth 90°, elevation −45°)
+    Perspective,
+    /// orthographic, straight down at the area inside the walls
+    Top,
 }
 
 #[derive(Subcommand)]
@@ -302,6 +345,10 @@ fn main() -> Result<()> {
             }
         }
         Command::Family { command } => family_command(command, &mut out)?,
+        Command::Render { seed, setting, scene, camera, size, supersample, pusher, output } => {
+            render_command(seed, setting, scene, camera, size, supersample, pusher, &output)?;
+            writeln!(out, "wrote {}", output.display()).into_diagnostic()?;
+        }
         Command::Rollout(args) => cli::rollout::run(&args, &mut out)?,
         Command::Bench { seconds, suite } => bench(seconds, suite, &mut out)?,
     }
@@ -411,6 +458,9 @@ fn bench(seconds: f64, suite: BenchSuite, out: &mut impl Write) -> Result<()> {
     if matches!(suite, BenchSuite::All | BenchSuite::Language) {
         figures.extend(hal::bench::language(seconds).figures);
     }
+    if matches!(suite, BenchSuite::All | BenchSuite::Render) {
+        figures.extend(hal::bench::render(seconds).figures);
+    }
     if matches!(suite, BenchSuite::All | BenchSuite::World) {
         figures.extend(hal::bench::world(seconds).figures);
     }
@@ -424,6 +474,47 @@ enum BenchSuite {
     All,
     /// parsing, Ψ, Ω, supervisor
     Language,
+    /// 64×64 image observations
+    Render,
     /// environment steps and resets on both backends
     World,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_command(
+    seed: u64,
+    setting: RenderSetting,
+    scene: Option<PathBuf>,
+    camera: RenderCamera,
+    size: usize,
+    supersample: usize,
+    pusher: Option<Vec<f64>>,
+    output: &Path,
+) -> Result<()> {
+    use hal::render::{Camera, RenderOptions, Renderer};
+    use rand::SeedableRng;
+    let scene = match scene {
+        Some(path) => read_scene(&path)?,
+        None => {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            match setting {
+                RenderSetting::Standard => hal::scene::generate::standard(&mut rng),
+                RenderSetting::Diverse => hal::scene::generate::diverse(&mut rng),
+            }
+        }
+    };
+    let camera = match camera {
+        RenderCamera::Perspective => Camera::reference(),
+        RenderCamera::Top => Camera::top_down(),
+    };
+    let options = RenderOptions { supersampling: supersample, ..RenderOptions::default() };
+    let pusher = match pusher.as_deref() {
+        None => None,
+        Some(&[x, y]) => Some(nalgebra::Point3::new(x, y, options.pusher_radius)),
+        Some(p) => return Err(miette!("--pusher takes two numbers X,Y, got {}", p.len())),
+    };
+    let mut r = Renderer::with_options(camera, size, size, options)?;
+    let img = r.render(&scene.objects, pusher)?;
+    img.write_png(output)?;
+    Ok(())
 }

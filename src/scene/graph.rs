@@ -94,7 +94,7 @@ pub enum RelationRule {
         max_dist: f64,
     },
     /// CLEVR v1.0's rule: dot(p_j − p_i, u_R) > `margin`, with u_R the scene's
-    /// camera directions ([`Directions`], CLEVR's defaults when the scene has none).
+    /// camera directions ([`Directions`](crate::scene::Directions), CLEVR's defaults when the scene has none).
     Clevr {
         /// margin in scene units (CLEVR's default 0.2)
         margin: f64,
