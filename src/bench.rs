@@ -202,9 +202,12 @@ pub fn world(seconds: f64) -> Report {
     use rand::Rng;
 
     fn env<B: hal_physics::Backend>(backend: B) -> LowLevelEnv<B> {
+        env_with(backend, LowLevelConfig::default())
+    }
+    fn env_with<B: hal_physics::Backend>(backend: B, config: LowLevelConfig) -> LowLevelEnv<B> {
         let world = World::new(backend, WorldConfig::default()).expect("the default world");
         let set = Family::shipped("clevr_standard").expect("ships").instructions().expect("valid");
-        LowLevelEnv::new(world, Supervisor::new(set, RelationRule::default()), LowLevelConfig::default())
+        LowLevelEnv::new(world, Supervisor::new(set, RelationRule::default()), config)
     }
     fn stepping<B: hal_physics::Backend>(env: &mut LowLevelEnv<B>, seconds: f64) -> Duration {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
@@ -237,6 +240,19 @@ pub fn world(seconds: f64) -> Report {
         per_op: stepping(&mut rap, seconds),
         target: "≥ 2,000 / s",
         reference: "13–14 ms (72–77 / s)",
+    });
+    let image = LowLevelConfig { image: Some(Default::default()), ..LowLevelConfig::default() };
+    figures.push(Figure {
+        name: "step with 64×64 image observation, kinematic",
+        per_op: stepping(&mut env_with(KinematicBackend::new(KinematicConfig::default()), image.clone()), seconds),
+        target: "≥ 2,000 / s",
+        reference: "48–52 ms (19–21 / s)",
+    });
+    figures.push(Figure {
+        name: "step with 64×64 image observation, rapier",
+        per_op: stepping(&mut env_with(RapierBackend::default(), image), seconds),
+        target: "≥ 2,000 / s",
+        reference: "48–52 ms (19–21 / s)",
     });
     let mut w = World::new(RapierBackend::default(), WorldConfig::default()).expect("the default world");
     let mut rng = ChaCha8Rng::seed_from_u64(2);

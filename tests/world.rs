@@ -255,3 +255,23 @@ fn rollouts_are_seeded_and_the_oracle_beats_random() {
     let (mean_r, _) = rollout::goals_mean_std(&a);
     assert!(mean_o > 20.0 && mean_o > 5.0 * mean_r, "oracle {mean_o} vs random {mean_r}");
 }
+
+#[test]
+fn image_observations_are_rendered_and_deterministic() {
+    let config = LowLevelConfig { image: Some(Default::default()), ..LowLevelConfig::default() };
+    let mut a = env_on(kinematic(), Setting::Diverse, config.clone());
+    let mut b = env_on(kinematic(), Setting::Diverse, config);
+    let (oa, _) = a.reset(8);
+    let (ob, _) = b.reset(8);
+    let img = oa.image.as_ref().expect("an image");
+    assert_eq!((img.width(), img.height(), img.data().len()), (64, 64, 64 * 64 * 3));
+    assert!(img.data().iter().all(|v| (0.0..=1.0).contains(v)));
+    assert_eq!(oa, ob);
+    let sa = a.step(5).unwrap();
+    assert_eq!(sa, b.step(5).unwrap());
+    if sa.info.unary.is_empty() {
+        assert_eq!(sa.obs.image, oa.image);
+    } else {
+        assert_ne!(sa.obs.image, oa.image, "a moved object changes the picture");
+    }
+}

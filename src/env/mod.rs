@@ -25,7 +25,10 @@
 //!
 //! The state observation is order-invariant: one row per object of
 //! [`FEATURES`] numbers — x, y, a one-hot colour (the 8 CLEVR colours) and a
-//! one-hot shape (3) — the object-based representation of Appendix E.
+//! one-hot shape (3) — the object-based representation of Appendix E. With
+//! [`LowLevelConfig::image`] the observation also carries a rendered image
+//! ([`crate::render`], 64 × 64 × 3 in [0, 1] by default; the pusher is not
+//! drawn, since it is parked off the table between pushes).
 //!
 //! ```
 //! use hal::env::{LowLevelConfig, LowLevelEnv};
@@ -46,6 +49,7 @@ pub mod oracle;
 
 use crate::lang;
 use crate::program::Program;
+use crate::render::{Camera, Image, RenderOptions, Renderer};
 use crate::scene::{Color, RelationGraph, Scene, Shape};
 use crate::supervisor::{MeaningSet, Supervisor};
 use crate::world::{PushOutcome, World, WorldError};
@@ -83,6 +87,37 @@ pub struct LowLevelConfig {
     pub movement_threshold: f64,
     /// meanings goals are drawn from (e.g. a training split); `None`: all
     pub goal_pool: Option<Vec<usize>>,
+    /// also observe a rendered image (the image setting); `None`: state only
+    pub image: Option<ImageConfig>,
+}
+
+/// Which view an image observation shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum View {
+    /// the reference's perspective camera
+    #[default]
+    Perspective,
+    /// straight down onto the table
+    Top,
+}
+
+/// The image observation (paper Appendix D: 64 × 64 × 3 in [0, 1]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImageConfig {
+    /// camera
+    pub view: View,
+    /// width and height in pixels (64)
+    pub size: usize,
+    /// rays per pixel along each axis (2)
+    pub supersampling: usize,
+}
+
+impl Default for ImageConfig {
+    fn default() -> Self {
+        ImageConfig { view: View::Perspective, size: 64, supersampling: 2 }
+    }
 }
 
 impl Default for LowLevelConfig {
@@ -94,6 +129,7 @@ impl Default for LowLevelConfig {
             movement_bonus: 0.0,
             movement_threshold: 0.05,
             goal_pool: None,
+            image: None,
         }
     }
 }
@@ -107,12 +143,14 @@ pub struct Observation {
     pub k: usize,
     /// numbers per object
     pub f: usize,
+    /// the rendered image, when the environment observes one
+    pub image: Option<Image>,
 }
 
 impl Observation {
     /// The object state of `scene`.
     pub fn of(scene: &Scene) -> Observation {
-        let mut o = Observation { state: Vec::new(), k: 0, f: FEATURES };
+        let mut o = Observation { state: Vec::new(), k: 0, f: FEATURES, image: None };
         o.fill(scene);
         o
     }
@@ -224,6 +262,7 @@ pub struct LowLevelEnv<B: Backend> {
     reached: u32,
     obs: Observation,
     graph: RelationGraph,
+    renderer: Option<Renderer>,
 }
 
 impl<B: Backend> LowLevelEnv<B> {
@@ -236,6 +275,15 @@ impl<B: Backend> LowLevelEnv<B> {
             None => (0..n).collect(),
         };
         let graph = sup.graph(world.scene());
+        let renderer = config.image.map(|c| {
+            let camera = match c.view {
+                View::Perspective => Camera::reference(),
+                View::Top => Camera::top_down(),
+            };
+            let options =
+                RenderOptions { supersampling: c.supersampling, sizes: world.config().sizes, ..Default::default() };
+            Renderer::with_options(camera, c.size, c.size, options).expect("a valid image configuration")
+        });
         let mut env = LowLevelEnv {
             world,
             sup,
@@ -248,8 +296,9 @@ impl<B: Backend> LowLevelEnv<B> {
             steps_on_goal: 0,
             t: 0,
             reached: 0,
-            obs: Observation { state: Vec::new(), k: 0, f: FEATURES },
+            obs: Observation { state: Vec::new(), k: 0, f: FEATURES, image: None },
             graph,
+            renderer,
         };
         env.reset(0);
         env
@@ -339,7 +388,7 @@ impl<B: Backend> LowLevelEnv<B> {
         self.t = 0;
         self.reached = 0;
         self.draw_goal();
-        self.obs.fill(self.world.scene());
+        self.observe();
         let info = Info { goal: self.goal(), displacement: vec![0.0; self.world.scene().len()], ..Info::default() };
         (self.obs.clone(), info)
     }
@@ -358,6 +407,14 @@ impl<B: Backend> LowLevelEnv<B> {
             from[self.rng.random_range(0..from.len())]
         };
         self.goal = Goal::Meaning(m);
+    }
+
+    fn observe(&mut self) {
+        self.obs.fill(self.world.scene());
+        if let Some(r) = &mut self.renderer {
+            let image = self.obs.image.get_or_insert_with(|| Image::new(r.width(), r.height()));
+            r.render_into(&self.world.scene().objects, None, image).expect("the renderer's own image size");
+        }
     }
 
     /// Fixes the goal to `m` (a meaning index) until the next reset.
@@ -442,7 +499,7 @@ impl<B: Backend> LowLevelEnv<B> {
         if matches!(self.goal, Goal::Meaning(_)) && (now || self.steps_on_goal >= self.config.steps_per_goal) {
             self.draw_goal();
         }
-        self.obs.fill(self.world.scene());
+        self.observe();
         Ok(Step { obs: self.obs.clone(), reward, terminated: false, truncated: self.t >= self.config.max_steps, info })
     }
 }
