@@ -24,6 +24,7 @@
 #![allow(clippy::result_large_err)]
 
 pub mod bench;
+pub mod clevr;
 pub mod family;
 pub mod lang;
 pub mod program;
