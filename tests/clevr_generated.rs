@@ -115,8 +115,12 @@ fn all_90_families_parse_and_answer() {
     }
     let mut report = String::new();
     let mut bad = false;
-    writeln!(report, "{:<26} {:>5} {:>6} {:>6} {:>6} {:>6}  answers", "family", "gen", "parse", "wrong", "json", "jwrong")
-        .unwrap();
+    writeln!(
+        report,
+        "{:<26} {:>5} {:>6} {:>6} {:>6} {:>6}  answers",
+        "family", "gen", "parse", "wrong", "json", "jwrong"
+    )
+    .unwrap();
     for (f, t) in tally.iter().enumerate() {
         let family_bad = t.generated < PER_FAMILY || t.parse_failed + t.wrong_text + t.json_failed + t.wrong_json > 0;
         bad |= family_bad;

@@ -159,6 +159,74 @@ pub fn program_json(nodes: &[Node]) -> serde_json::Value {
     )
 }
 
+/// A CLEVR JSON program that this executor cannot read.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error, miette::Diagnostic)]
+#[error("CLEVR program, node {node}: {message}")]
+#[diagnostic(code(hal::clevr::program))]
+pub struct ProgramJsonError {
+    /// index of the offending node (0 when the whole text is wrong)
+    pub node: usize,
+    /// what is wrong
+    pub message: String,
+}
+
+/// Read a CLEVR JSON program (a list of `{"function"|"type", "inputs",
+/// "value_inputs"|"side_inputs"}` nodes) into this executor's nodes, checking
+/// that every input names an earlier node and arities match.
+pub fn parse_program_json(text: &str) -> Result<Vec<Node>, ProgramJsonError> {
+    let err = |node: usize, message: String| ProgramJsonError { node, message };
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| err(0, e.to_string()))?;
+    let list = v.as_array().ok_or_else(|| err(0, "expected a JSON list of nodes".into()))?;
+    let mut nodes = Vec::with_capacity(list.len());
+    for (i, n) in list.iter().enumerate() {
+        let name = n
+            .get("function")
+            .or_else(|| n.get("type"))
+            .and_then(|f| f.as_str())
+            .ok_or_else(|| err(i, "no `function` name".into()))?;
+        let values: Vec<&str> = n
+            .get("value_inputs")
+            .or_else(|| n.get("side_inputs"))
+            .and_then(|v| v.as_array())
+            .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+            .unwrap_or_default();
+        let inputs: Vec<usize> = match n.get("inputs") {
+            None => Vec::new(),
+            Some(a) => a
+                .as_array()
+                .ok_or_else(|| err(i, "`inputs` is not a list".into()))?
+                .iter()
+                .map(|x| x.as_u64().map(|x| x as usize).ok_or_else(|| err(i, format!("bad input `{x}`"))))
+                .collect::<Result<_, _>>()?,
+        };
+        let func = if let Some(a) = name.strip_prefix("filter_") {
+            let attr: Attribute = a.parse().map_err(|_| err(i, format!("unknown function `{name}`")))?;
+            let [v] = values.as_slice() else { return Err(err(i, format!("`{name}` needs one value input"))) };
+            Func::Filter(AttrValue::parse_in(attr, v).map_err(|e| err(i, e.to_string()))?)
+        } else if name == "relate" {
+            let [v] = values.as_slice() else { return Err(err(i, "`relate` needs one value input".into())) };
+            Func::Relate(v.parse().map_err(|e: crate::scene::UnknownValue| err(i, e.to_string()))?)
+        } else {
+            let f = Func::plain(name).ok_or_else(|| err(i, format!("unknown function `{name}`")))?;
+            if !values.is_empty() {
+                return Err(err(i, format!("`{name}` takes no value input")));
+            }
+            f
+        };
+        if inputs.len() != func.arity() {
+            return Err(err(i, format!("`{name}` takes {} inputs, found {}", func.arity(), inputs.len())));
+        }
+        if let Some(&x) = inputs.iter().find(|&&x| x >= i) {
+            return Err(err(i, format!("input {x} is not an earlier node")));
+        }
+        nodes.push(Node::new(func, &inputs));
+    }
+    if nodes.is_empty() {
+        return Err(err(0, "the program has no nodes".into()));
+    }
+    Ok(nodes)
+}
+
 /// The output of one node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Val {
@@ -412,6 +480,12 @@ mod tests {
         assert_eq!(v.answer(&same), Some(Answer::Int(1)));
         assert_eq!(Answer::Bool(true).to_string(), "yes");
         let j = program_json(&red_cube);
+        assert_eq!(parse_program_json(&j.to_string()).unwrap(), red_cube);
+        let e = parse_program_json(r#"[{"function":"scene"},{"function":"filter_colour","inputs":[0]}]"#).unwrap_err();
+        assert_eq!(e.node, 1);
+        assert!(e.message.contains("unknown function"), "{e}");
+        let e = parse_program_json(r#"[{"function":"scene","inputs":[0]}]"#).unwrap_err();
+        assert!(e.message.contains("takes 0 inputs"), "{e}");
         assert_eq!(j[3]["function"], "relate");
         assert_eq!(j[3]["value_inputs"][0], "left");
         assert_eq!(j[1]["function"], "filter_color");

@@ -32,7 +32,9 @@ mod question;
 mod scene_gen;
 mod templates;
 
-pub use engine::{clevr_relationships, program_json, Answer, Func, Node, SceneView, Val};
+pub use engine::{
+    clevr_relationships, mask, parse_program_json, program_json, Answer, Func, Node, ProgramJsonError, SceneView, Val,
+};
 pub use question::{Question, QuestionGenerator};
 pub use scene_gen::{size_radius, SceneConfig, SceneConfigError};
 pub use templates::{
