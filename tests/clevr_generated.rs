@@ -29,8 +29,10 @@ fn dataset(seed: u64, n_scenes: usize) -> (Vec<Scene>, Vec<(usize, Question)>) {
     let scenes: Vec<Scene> = (0..n_scenes).map(|_| cfg.generate(&mut rng).expect("default config")).collect();
     let mut questions = Vec::new();
     // Pass 1: CLEVR's procedure (flat over families, answers balanced).
+    // A small search budget: a family whose answer the balancing refuses would
+    // otherwise search its whole space on every scene.
     let mut g = QuestionGenerator::new(templates);
-    g.max_states = 20_000;
+    g.max_states = 2_000;
     for (i, s) in scenes.iter().enumerate() {
         questions.extend(g.questions_for_scene(s, FAMILIES_PER_SCENE, &mut rng).into_iter().map(|q| (i, q)));
     }
@@ -42,13 +44,13 @@ fn dataset(seed: u64, n_scenes: usize) -> (Vec<Scene>, Vec<(usize, Question)>) {
     let mut free = QuestionGenerator::new(templates);
     free.balance_answers = false;
     free.max_states = 20_000;
-    for f in 0..templates.families.len() {
+    for (f, n) in count.iter_mut().enumerate() {
         for (i, s) in scenes.iter().enumerate() {
-            if count[f] >= PER_FAMILY {
+            if *n >= PER_FAMILY {
                 break;
             }
             if let Some(q) = free.instantiate(f, s, &mut rng) {
-                count[f] += 1;
+                *n += 1;
                 questions.push((i, q));
             }
         }
@@ -79,7 +81,7 @@ fn all_90_families_parse_and_answer() {
         let want = q.answer.to_string();
         *t.answers.entry(want.clone()).or_default() += 1;
         let g = &graphs[*si];
-        let mut note = |t: &mut Tally, what: String| {
+        let note = |t: &mut Tally, what: String| {
             if t.examples.len() < 3 {
                 t.examples.push(what);
             }

@@ -563,9 +563,9 @@ mod tests {
         for _ in 0..40 {
             let scene = SceneConfig::default().generate(&mut rng).unwrap();
             let view = SceneView::new(&scene);
-            for f in 0..templates.families.len() {
+            for (f, n) in got.iter_mut().enumerate() {
                 if let Some(q) = g.instantiate(f, &scene, &mut rng) {
-                    got[f] += 1;
+                    *n += 1;
                     assert_eq!(view.answer(&q.program), Some(q.answer), "{}: {}", q.family_name, q.text);
                     assert!(!q.text.contains('<') && !q.text.contains('['), "{}", q.text);
                     assert!(!q.text.contains("  "), "{}", q.text);
