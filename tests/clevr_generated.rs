@@ -158,3 +158,40 @@ fn generation_is_deterministic() {
     assert_eq!(sa, sb);
     assert_eq!(qa, qb);
 }
+
+/// `hal clevr generate` writes files that `hal answer` (batch mode) answers
+/// exactly as the generator did, line for line.
+#[test]
+fn cli_generate_then_answer() {
+    let dir = std::env::temp_dir().join(format!("hal-clevr-cli-{}", std::process::id()));
+    let hal = env!("CARGO_BIN_EXE_hal");
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(hal).args(args).output().expect("runs hal");
+        assert!(o.status.success(), "hal {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).expect("utf-8")
+    };
+    let d = dir.to_str().expect("utf-8 temp dir");
+    let summary = run(&["clevr", "generate", "--scenes", "12", "--seed", "5", "--out", d]);
+    assert!(summary.starts_with("12 scenes, "), "{summary}");
+    let scenes = dir.join("scenes.jsonl");
+    let questions = dir.join("questions.jsonl");
+    let answers = run(&["answer", "--scenes", scenes.to_str().unwrap(), "--questions", questions.to_str().unwrap()]);
+    let qs = std::fs::read_to_string(&questions).unwrap();
+    let mut wrong = Vec::new();
+    let mut n = 0;
+    for (line, got) in qs.lines().zip(answers.lines()) {
+        n += 1;
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        if v["answer"].as_str() != Some(got) {
+            wrong.push(format!(
+                "{} #{}: {:?}: want {}, hal answer printed {got:?}",
+                v["template_filename"], v["question_family_index"], v["question"], v["answer"]
+            ));
+        }
+    }
+    assert_eq!(n, qs.lines().count());
+    assert_eq!(answers.lines().count(), n);
+    assert!(n >= 100, "{n} questions");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(wrong.is_empty(), "{} of {n} answers differ:\n{}", wrong.len(), wrong.join("\n"));
+}

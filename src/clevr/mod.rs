@@ -10,6 +10,8 @@
 //!   and their synonyms, shipped as data (`data/clevr/clevr_1.0_templates.txt`).
 //! - [`QuestionGenerator`]: seeded instantiation of a family on a scene, as
 //!   `generate_questions.py` does it, giving text, CLEVR program and answer.
+//! - [`DatasetConfig`] / [`Dataset`]: many scenes with their questions, as the
+//!   JSON-lines files `hal answer` reads in batch mode (`hal clevr generate`).
 //! - [`SceneView`]: a small CLEVR program executor, independent of
 //!   [`crate::program`]'s evaluators, which computes the generator's answers —
 //!   so tests can compare two implementations of the semantics.
@@ -27,11 +29,13 @@
 //! }
 //! ```
 
+mod dataset;
 mod engine;
 mod question;
 mod scene_gen;
 mod templates;
 
+pub use dataset::{Dataset, DatasetConfig};
 pub use engine::{
     clevr_relationships, mask, parse_program_json, program_json, Answer, Func, Node, ProgramJsonError, SceneView, Val,
 };
