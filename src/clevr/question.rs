@@ -120,7 +120,7 @@ pub struct QuestionGenerator<'t> {
     templates: &'t Templates,
     answer_counts: Vec<BTreeMap<Answer, u32>>,
     family_counts: Vec<u32>,
-    /// most search states one instantiation may visit (default 100 000)
+    /// most search states one instantiation may visit (default 10 000; CLEVR has no bound)
     pub max_states: usize,
     /// CLEVR's answer-balancing rejection test (default on). Off, every valid
     /// instantiation is accepted: needed to draw many questions of a family whose
@@ -142,7 +142,7 @@ impl<'t> QuestionGenerator<'t> {
             templates,
             answer_counts: Vec::new(),
             family_counts: Vec::new(),
-            max_states: 100_000,
+            max_states: 10_000,
             balance_answers: true,
         };
         g.reset_counts();
