@@ -3,12 +3,16 @@
 //! - the text parses with `hal::lang` and hal's evaluator gives the
 //!   generator's answer (computed by `hal::clevr`'s own executor);
 //! - the generator's CLEVR JSON program, read by `Program::from_clevr_json`
-//!   (the `run-program` path), gives the same answer.
+//!   (the `run-program` path), gives the same answer;
+//! - the text means the generator's program: on other scenes too, hal's answer
+//!   for the text equals `hal::clevr`'s executor on the program (both may have
+//!   no answer there, when a `unique` fails), which catches a misreading that
+//!   happens to give the right answer on the question's own scene.
 //!
 //! On failure the message has a per-family table and the first failing
 //! questions of each family.
 
-use hal::clevr::{clevr_templates, Question, QuestionGenerator, SceneConfig};
+use hal::clevr::{clevr_templates, Question, QuestionGenerator, SceneConfig, SceneView};
 use hal::program::Program;
 use hal::scene::{RelationGraph, RelationRule, Scene};
 use rand::SeedableRng;
@@ -20,6 +24,8 @@ const PER_FAMILY: usize = 30;
 const SCENES: usize = 180;
 const FAMILIES_PER_SCENE: usize = 30;
 const TOTAL: usize = 5000;
+/// other scenes (where the question has an answer) each question's meaning is checked on
+const OTHER_SCENES: usize = 3;
 
 /// (scenes, questions with their scene index), deterministic in the seed.
 fn dataset(seed: u64, n_scenes: usize) -> (Vec<Scene>, Vec<(usize, Question)>) {
@@ -65,6 +71,7 @@ struct Tally {
     wrong_text: usize,
     json_failed: usize,
     wrong_json: usize,
+    wrong_elsewhere: usize,
     answers: BTreeMap<String, usize>,
     examples: Vec<String>,
 }
@@ -74,6 +81,8 @@ fn all_90_families_parse_and_answer() {
     let templates = clevr_templates();
     let (scenes, questions) = dataset(2019, SCENES);
     let graphs: Vec<RelationGraph> = scenes.iter().map(|s| RelationGraph::new(s, &RelationRule::clevr())).collect();
+    let views: Vec<SceneView> = scenes.iter().map(SceneView::new).collect();
+    let mut checked_elsewhere = 0usize;
     let mut tally: Vec<Tally> = (0..templates.families.len()).map(|_| Tally::default()).collect();
     for (si, q) in &questions {
         let t = &mut tally[q.family];
@@ -92,13 +101,36 @@ fn all_90_families_parse_and_answer() {
                 let msg = e.to_string();
                 note(t, format!("parse: {:?}: {}", q.text, msg.lines().next().unwrap_or("")));
             }
-            Ok(p) => match p.eval(g) {
-                Ok(v) if v.to_string() == want => {}
-                got => {
-                    t.wrong_text += 1;
-                    note(t, format!("text answer: {:?}: hal {got:?}, generator {want}; hal program {p}", q.text));
+            Ok(p) => {
+                match p.eval(g) {
+                    Ok(v) if v.to_string() == want => {}
+                    got => {
+                        t.wrong_text += 1;
+                        note(t, format!("text answer: {:?}: hal {got:?}, generator {want}; hal program {p}", q.text));
+                    }
                 }
-            },
+                // scenes where the generator's program has an answer, up to OTHER_SCENES of them
+                let mut answered = 0;
+                for k in 1..scenes.len().min(40) {
+                    if answered >= OTHER_SCENES {
+                        break;
+                    }
+                    let other = (si + k) % scenes.len();
+                    let ours = views[other].answer(&q.program).map(|a| a.to_string());
+                    let hal = p.eval(&graphs[other]).ok().map(|v| v.to_string());
+                    answered += usize::from(ours.is_some());
+                    checked_elsewhere += usize::from(ours.is_some());
+                    if hal != ours {
+                        t.wrong_elsewhere += 1;
+                        let m = format!(
+                            "meaning: {:?} on scene {other}: hal {hal:?}, generator's program {ours:?}; hal program {p}",
+                            q.text
+                        );
+                        note(t, m);
+                        break;
+                    }
+                }
+            }
         }
         let json = q.program_json().to_string();
         match Program::from_clevr_json(&json) {
@@ -124,17 +156,19 @@ fn all_90_families_parse_and_answer() {
     )
     .unwrap();
     for (f, t) in tally.iter().enumerate() {
-        let family_bad = t.generated < PER_FAMILY || t.parse_failed + t.wrong_text + t.json_failed + t.wrong_json > 0;
+        let family_bad = t.generated < PER_FAMILY
+            || t.parse_failed + t.wrong_text + t.json_failed + t.wrong_json + t.wrong_elsewhere > 0;
         bad |= family_bad;
         writeln!(
             report,
-            "{:<26} {:>5} {:>6} {:>6} {:>6} {:>6}  {:?}{}",
+            "{:<26} {:>5} {:>6} {:>6} {:>6} {:>6} {:>6}  {:?}{}",
             templates.families[f].name(),
             t.generated,
             t.parse_failed,
             t.wrong_text,
             t.json_failed,
             t.wrong_json,
+            t.wrong_elsewhere,
             t.answers,
             if family_bad { "  <-- FAIL" } else { "" }
         )
@@ -144,7 +178,9 @@ fn all_90_families_parse_and_answer() {
         }
     }
     let total = questions.len();
-    writeln!(report, "total questions: {total}").unwrap();
+    writeln!(report, "total questions: {total}; meaning checks on other scenes with an answer: {checked_elsewhere}")
+        .unwrap();
+    bad |= checked_elsewhere < total;
     bad |= total < TOTAL;
     eprintln!("{report}");
     assert!(!bad, "CLEVR generated-question test failed:\n{report}");
