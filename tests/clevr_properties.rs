@@ -117,47 +117,12 @@ fn objects_with(s: &Scene, values: &[AttrValue]) -> u32 {
     mask(&(0..s.len()).filter(|&j| values.iter().all(|&v| s.objects[j].has(v))).collect::<Vec<_>>())
 }
 
-/// Replace every CLEVR synonym in `text` by a random other form of the same
-/// value (plural nouns included), scanning longest forms first.
-fn resubstitute(text: &str, rng: &mut ChaCha8Rng) -> String {
-    let mut groups: Vec<Vec<String>> = clevr_templates().synonyms.values().filter(|f| f.len() > 1).cloned().collect();
-    for noun in ["thing", "sphere", "cube"] {
-        let forms = &clevr_templates().synonyms[noun];
-        groups.push(forms.iter().map(|f| format!("{f}s")).collect());
-    }
-    let mut forms: Vec<(String, usize)> =
-        groups.iter().enumerate().flat_map(|(g, fs)| fs.iter().map(move |f| (f.clone(), g))).collect();
-    forms.sort_by_key(|(f, _)| std::cmp::Reverse(f.len()));
-    let mut out = String::new();
-    let mut rest = text;
-    let at_boundary = |s: &str| s.chars().next().is_none_or(|c| !c.is_alphanumeric());
-    let mut prev_alnum = false;
-    'scan: while !rest.is_empty() {
-        if !prev_alnum {
-            for (f, g) in &forms {
-                if let Some(after) = rest.strip_prefix(f.as_str()) {
-                    if at_boundary(after) {
-                        out.push_str(groups[*g].choose(rng).expect("non-empty"));
-                        rest = after;
-                        prev_alnum = true;
-                        continue 'scan;
-                    }
-                }
-            }
-        }
-        let c = rest.chars().next().expect("non-empty");
-        out.push(c);
-        prev_alnum = c.is_alphanumeric();
-        rest = &rest[c.len_utf8()..];
-    }
-    out
-}
-
 proptest! {
     #![proptest_config(cfg(48))]
 
-    /// Replacing CLEVR synonyms in a generated question by other synonyms gives
-    /// the same program, hence the same answer.
+    /// A generated question rendered again with other synonyms of its values
+    /// (CLEVR's synonyms.json: ball/sphere, big/large, "to the left of"/"left of", …)
+    /// gives the same program, hence the same answer.
     #[test]
     fn synonym_substitution_keeps_the_meaning(seed in any::<u64>(), family in 0usize..90) {
         let (s, mut rng) = scene(seed);
@@ -167,7 +132,7 @@ proptest! {
         let Some(q) = gen.instantiate(family, &s, &mut rng) else { return Ok(()) };
         let Ok(p) = lang::parse(&q.text) else { return Ok(()) }; // grammar gaps: tests/clevr_generated.rs
         for _ in 0..3 {
-            let t = resubstitute(&q.text, &mut rng);
+            let t = q.render(&clevr_templates().synonyms, &mut rng);
             let p2 = lang::parse(&t).map_err(|e| TestCaseError::fail(format!("{t:?} (from {:?}): {e}", q.text)))?;
             prop_assert_eq!(&p2, &p, "{:?} vs {:?}", t, q.text);
         }
@@ -299,18 +264,4 @@ proptest! {
         let ours = SceneView::new(&s).answer(&nodes).map(|a| a.to_string());
         prop_assert_eq!(ours, direct.ok().map(|v| v.to_string()), "{} ({})", json, q.text);
     }
-}
-
-#[test]
-fn resubstitution_changes_only_synonyms() {
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let text = "Are there any big metal balls to the left of the matte thing? anything else";
-    let mut seen = std::collections::BTreeSet::new();
-    for _ in 0..50 {
-        let t = resubstitute(text, &mut rng);
-        assert!(t.starts_with("Are there any ") && t.ends_with("? anything else"), "{t}");
-        seen.insert(t);
-    }
-    assert!(seen.len() > 10, "{seen:?}");
-    assert!(seen.iter().any(|t| t.contains("large")));
 }

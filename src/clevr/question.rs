@@ -52,9 +52,19 @@ pub struct Question {
     pub program: Vec<Node>,
     /// the answer, computed by this module's executor
     pub answer: Answer,
+    /// the text template chosen, its optional words decided (parameters `<Z2>` … still in it)
+    pub pattern: String,
+    /// parameter → canonical value (`""`, or `thing` for a shape, when unmentioned)
+    pub params: BTreeMap<String, String>,
 }
 
 impl Question {
+    /// Another surface form of the same question: the pattern filled with
+    /// fresh random synonyms of the same values.
+    pub fn render(&self, synonyms: &BTreeMap<String, Vec<String>>, rng: &mut impl Rng) -> String {
+        render(&self.pattern, &self.params, synonyms, rng)
+    }
+
     /// The program in CLEVR's JSON form.
     pub fn program_json(&self) -> serde_json::Value {
         super::engine::program_json(&self.program)
@@ -228,8 +238,18 @@ impl<'t> QuestionGenerator<'t> {
                     .zip(&state.vals)
                     .filter_map(|((name, _), v)| v.map(|v| (name.clone(), v.to_string())))
                     .collect();
-                let text = instantiate_text(t, &vals, &self.templates.synonyms, rng);
-                return Some(Question { family, family_name: t.name(), text, program: state.nodes, answer });
+                let chosen = t.texts.choose(rng).expect("families have texts");
+                let pattern = collapse(&replace_optionals(chosen, rng));
+                let text = render(&pattern, &vals, &self.templates.synonyms, rng);
+                return Some(Question {
+                    family,
+                    family_name: t.name(),
+                    text,
+                    program: state.nodes,
+                    answer,
+                    pattern,
+                    params: vals,
+                });
             }
             expand(&prep, state, &view, &filter_options, rng, &mut stack);
         }
@@ -490,14 +510,17 @@ fn with_scene_at(nodes: &[Node], idx: usize) -> Vec<Node> {
     out
 }
 
-/// The text of an instantiation (CLEVR's text step, see the module docs).
-fn instantiate_text(
-    t: &Template,
+/// Fill a pattern's parameters with random synonyms of their values, collapse
+/// whitespace, apply the "other" heuristic (CLEVR's text step; the optional
+/// words hold no parameters, so deciding them first, in the pattern, draws
+/// the same texts as CLEVR's order).
+fn render(
+    pattern: &str,
     vals: &BTreeMap<String, String>,
     synonyms: &BTreeMap<String, Vec<String>>,
     rng: &mut impl Rng,
 ) -> String {
-    let mut text = t.texts.choose(rng).expect("families have texts").clone();
+    let mut text = pattern.to_string();
     for (name, val) in vals {
         let v = match synonyms.get(val) {
             Some(forms) => forms.choose(rng).expect("non-empty synonyms").as_str(),
@@ -505,9 +528,7 @@ fn instantiate_text(
         };
         text = text.replace(name.as_str(), v);
     }
-    let text = collapse(&text);
-    let text = collapse(&replace_optionals(&text, rng));
-    other_heuristic(text, vals)
+    other_heuristic(collapse(&text), vals)
 }
 
 fn collapse(s: &str) -> String {
@@ -589,6 +610,21 @@ mod tests {
         let (a, b) = (run(), run());
         assert!(a.len() >= 10);
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn render_varies_only_the_synonyms() {
+        let templates = clevr_templates();
+        let mut g = QuestionGenerator::new(templates);
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let scene = SceneConfig::default().generate(&mut rng).unwrap();
+        let q = (0..90).find_map(|f| g.instantiate(f, &scene, &mut rng)).expect("some family instantiates");
+        let forms: std::collections::BTreeSet<String> =
+            (0..200).map(|_| q.render(&templates.synonyms, &mut rng)).collect();
+        assert!(forms.contains(&q.text), "{forms:?}");
+        assert!(forms.len() >= 2, "{forms:?}");
+        let words = |t: &str| t.split_whitespace().count();
+        assert!(forms.iter().all(|t| !t.contains('<') && words(t) >= words(&q.pattern) / 2), "{forms:?}");
     }
 
     #[test]
