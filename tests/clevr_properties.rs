@@ -118,7 +118,7 @@ fn objects_with(s: &Scene, values: &[AttrValue]) -> u32 {
 }
 
 proptest! {
-    #![proptest_config(cfg(48))]
+    #![proptest_config(cfg(96))]
 
     /// A generated question rendered again with other synonyms of its values
     /// (CLEVR's synonyms.json: ball/sphere, big/large, "to the left of"/"left of", …)

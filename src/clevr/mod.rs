@@ -1,6 +1,12 @@
 //! CLEVR v1.0 scenes and questions, generated as CLEVR's own tools do, to test
-//! the language against the whole CLEVR question language (issue 5; the
-//! language itself follows the paper's §3–4 use of CLEVR-style programs).
+//! the language against the whole CLEVR question language (issue 5).
+//!
+//! The paper grounds statements by "a functional program that is executed on
+//! s_t similar to CLEVR" (§4.1) and, for the experiments, uses "a smaller subset
+//! of question family defined in CLEVR that only involves pair-wise
+//! relationships (one-hop)", planning "to scale up to full CLEVR complexity"
+//! (appendix, Environment and Implementation, "Language supervisor"). This module
+//! is that scale-up's test bed: all 90 families, on scenes drawn by CLEVR's rules.
 //!
 //! - [`SceneConfig`]: seeded scenes by the placement rules of CLEVR's
 //!   `render_images.py` (3–10 objects, 8 colours × 3 shapes × 2 sizes × 2
