@@ -394,10 +394,11 @@ impl<'s> SceneView<'s> {
             Func::Scene => Val::Set(self.all()),
             Func::Filter(v) => Val::Set(collect(&mut members(set(0)).filter(|&i| self.value(i, v.attribute()) == v))),
             Func::Unique => {
-                let m: Vec<usize> = members(set(0)).collect();
-                match m.as_slice() {
-                    [one] => Val::Obj(*one),
-                    _ => Val::Invalid,
+                let s = set(0);
+                if s.count_ones() == 1 {
+                    Val::Obj(s.trailing_zeros() as usize)
+                } else {
+                    Val::Invalid
                 }
             }
             Func::Relate(r) => Val::Set(mask(self.related(r, obj(0)))),

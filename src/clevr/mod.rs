@@ -45,7 +45,7 @@ pub use dataset::{Dataset, DatasetConfig};
 pub use engine::{
     clevr_relationships, mask, parse_program_json, program_json, Answer, Func, Node, ProgramJsonError, SceneView, Val,
 };
-pub use question::{Question, QuestionGenerator};
+pub use question::{Question, QuestionGenerator, MAX_PARAMS, MAX_TEMPLATE_NODES};
 pub use scene_gen::{size_radius, SceneConfig, SceneConfigError};
 pub use templates::{
     clevr_templates, Constraint, ParamType, Template, TemplateError, TemplateNode, Templates, TEMPLATE_FILE,

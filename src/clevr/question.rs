@@ -74,6 +74,11 @@ impl Question {
 /// A filter key: a value or nothing for size, colour, material, shape (CLEVR's order).
 type Key = [Option<AttrValue>; 4];
 
+/// Most parameters a template may have (CLEVR's most: 19, `three_hop`).
+pub const MAX_PARAMS: usize = 24;
+/// Most nodes a program template may have (CLEVR's most: 9).
+pub const MAX_TEMPLATE_NODES: usize = 16;
+
 /// A search state: a partial program with its outputs and parameter values.
 #[derive(Clone)]
 struct State {
@@ -81,9 +86,9 @@ struct State {
     /// outputs of a prefix of `nodes` (the rest is run when the state is popped)
     outputs: Vec<Val>,
     /// per template parameter: its text value (`""` or `thing` when unmentioned), once chosen
-    vals: Vec<Option<&'static str>>,
+    vals: [Option<&'static str>; MAX_PARAMS],
     /// template node → program node holding its output
-    input_map: Vec<Option<usize>>,
+    input_map: [Option<usize>; MAX_TEMPLATE_NODES],
     next: usize,
 }
 
@@ -202,13 +207,13 @@ impl<'t> QuestionGenerator<'t> {
         let view = SceneView::new(scene);
         let filter_options = scene_filter_options(&view);
         let has_relate = t.nodes.iter().any(|n| n.function == "relate");
-        let mut input_map = vec![None; t.nodes.len()];
+        let mut input_map = [None; MAX_TEMPLATE_NODES];
         input_map[0] = Some(0);
         let first = Func::plain(&t.nodes[0].function)?;
         let mut stack = vec![State {
             nodes: vec![Node::new(first, &[])],
             outputs: Vec::new(),
-            vals: vec![None; t.params.len()],
+            vals: [None; MAX_PARAMS],
             input_map,
             next: 1,
         }];

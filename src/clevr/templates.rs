@@ -210,6 +210,18 @@ impl Templates {
             check_complete(t, has_prog, text.lines().count())?;
         }
         for t in &families {
+            let (params, nodes) = (t.params.len(), t.nodes.len());
+            if params > super::question::MAX_PARAMS || nodes > super::question::MAX_TEMPLATE_NODES {
+                return Err(TemplateError {
+                    line: 0,
+                    message: format!(
+                        "{}: {params} parameters and {nodes} nodes; at most {} and {} are supported",
+                        t.name(),
+                        super::question::MAX_PARAMS,
+                        super::question::MAX_TEMPLATE_NODES
+                    ),
+                });
+            }
             for c in &t.constraints {
                 let known = |p: &String| t.param_type(p).is_some();
                 let ok = match c {
