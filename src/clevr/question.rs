@@ -13,7 +13,9 @@
 //! - nodes with one parameter (`relate[R]`, `filter_size[Z3]`) try every value;
 //! - a state whose partial program has no answer (a `unique` missed) or breaks
 //!   a constraint (`NULL`: the parameter must stay unmentioned; `OUT_NEQ`: two
-//!   nodes' outputs must differ; `NEQ`) is dropped;
+//!   nodes' outputs must differ; `NEQ`: as the reference implements it, which
+//!   drops states whose two values *differ*; no CLEVR v1.0 template uses it) is
+//!   dropped;
 //! - a complete program passes CLEVR's answer-balancing rejection test (per
 //!   family answer counts, kept in the [`QuestionGenerator`]) and, if the
 //!   template has a raw `relate`, the degeneracy test (replacing any `relate`
