@@ -29,3 +29,4 @@ pub mod lang;
 pub mod program;
 pub mod scene;
 pub mod supervisor;
+pub mod viz;

@@ -1,0 +1,301 @@
+//! [`RerunLogger`]: rollouts as rerun recordings (feature `rerun`, rerun 0.36.3).
+//!
+//! A recording is written to an `.rrd` file ([`RerunLogger::save`]) or streamed
+//! over gRPC to a running viewer ([`RerunLogger::connect`]); either opens in the
+//! stock viewer (`pip install rerun-sdk==0.36.3`, `rerun out.rrd`).
+//!
+//! # Timelines
+//!
+//! * `step`: the global environment step ([`StepRecord::step`]); scalars from
+//!   [`Logger::log_scalar`] use the same timeline with the step they are given.
+//! * `episode`: the episode of the step ([`StepRecord::episode`]).
+//!
+//! # Entity paths
+//!
+//! | path | archetype | logged |
+//! |---|---|---|
+//! | `world` | `ViewCoordinates` (right-handed, z up) | once, static |
+//! | `world/table` | `Boxes3D`: a 2 cm grey slab whose top face is the table plane z = 0 | every step |
+//! | `world/objects/spheres` | `Ellipsoids3D`, solid, CLEVR colours, labels `"<i> <colour> sphere"` | every step |
+//! | `world/objects/cubes` | `Boxes3D` (axis-aligned), likewise | every step |
+//! | `world/objects/cylinders` | `Cylinders3D` (axis +z), likewise | every step |
+//! | `world/pusher` | `Ellipsoids3D`: the white pusher sphere (r 0.05) at its start point | steps with a push |
+//! | `world/push` | `Arrows3D` from the pusher start along the push direction (0.3 m per unit) | steps with a push |
+//! | `instruction` | `TextDocument`: the current instruction | every step |
+//! | `reward` | `Scalars` | every step |
+//! | `achieved` | `TextLog`: one entry per statement of the achieved set V_t | steps where V_t ≠ ∅ |
+//! | `observation/image` | `Image` (RGB, 8 bit) | steps with an image |
+//! | `<namespace>/<name>` (e.g. `charts/episode_return`) | `Scalars` | each `log_scalar` |
+//!
+//! Objects are grouped by shape rather than given one entity each, because the
+//! diverse setting changes the shapes between episodes and an entity keeps its
+//! archetype; a shape group with no member in a step is cleared (`Clear`), as
+//! are the pusher, the arrow and the image when a step has none after one that
+//! had. Metric names may not start with one of the top-level paths above.
+
+use super::{check_scalar_step, clevr_rgb, validate_metric_name, Logger, Sequencer, StepRecord, TableView, VizError};
+use crate::scene::Shape;
+use ::rerun::{
+    Arrows3D, Boxes3D, Clear, Color, Cylinders3D, Ellipsoids3D, FillMode, Image, RecordingStream,
+    RecordingStreamBuilder, Scalars, TextDocument, TextLog, TextLogLevel, ViewCoordinates,
+};
+
+/// Application id of hal's recordings (the viewer groups recordings by it).
+pub const APPLICATION_ID: &str = "hal";
+
+/// Length of the push arrow per unit of push direction (metres).
+pub const PUSH_ARROW_LENGTH: f64 = 0.3;
+
+/// Radius of the pusher sphere (DESIGN.md §3).
+pub const PUSHER_RADIUS: f64 = 0.05;
+
+/// Thickness of the drawn table slab (metres).
+const TABLE_THICKNESS: f64 = 0.02;
+
+/// Top-level entity paths owned by the step data; metric names may not use them.
+const RESERVED: [&str; 5] = ["world", "instruction", "reward", "achieved", "observation"];
+
+const TABLE_RGB: [u8; 3] = [128, 128, 128];
+const PUSHER_RGB: [u8; 3] = [240, 240, 240];
+const ARROW_RGB: [u8; 3] = [255, 200, 0];
+
+/// Records rollouts for the rerun viewer; see the module docs for the entity paths.
+pub struct RerunLogger {
+    rec: RecordingStream,
+    seq: Sequencer,
+    table: TableView,
+    /// which optional entities hold data that a step without them must clear
+    shown: Shown,
+}
+
+#[derive(Default)]
+struct Shown {
+    spheres: bool,
+    cubes: bool,
+    cylinders: bool,
+    push: bool,
+    image: bool,
+}
+
+impl std::fmt::Debug for RerunLogger {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RerunLogger").field("seq", &self.seq).field("table", &self.table).finish_non_exhaustive()
+    }
+}
+
+fn to_f32(v: impl IntoIterator<Item = f64>) -> [f32; 3] {
+    let mut out = [0.0f32; 3];
+    for (o, x) in out.iter_mut().zip(v) {
+        *o = x as f32;
+    }
+    out
+}
+
+fn color(rgb: [u8; 3]) -> Color {
+    Color::from_rgb(rgb[0], rgb[1], rgb[2])
+}
+
+impl RerunLogger {
+    /// Records into an `.rrd` file (created or truncated now; written in the background).
+    pub fn save(path: impl AsRef<std::path::Path>) -> Result<RerunLogger, VizError> {
+        let path = path.as_ref();
+        let rec = RecordingStreamBuilder::new(APPLICATION_ID)
+            .save(path)
+            .map_err(|source| VizError::Rerun { action: format!("create recording {}", path.display()), source })?;
+        RerunLogger::from_stream(rec)
+    }
+
+    /// Streams to a running viewer over gRPC. `addr` is `host:port` (e.g.
+    /// `127.0.0.1:9876`) or a full `rerun+http://…/proxy` URL; `None` is the
+    /// viewer's default, `rerun+http://127.0.0.1:9876/proxy`. The SDK connects
+    /// in the background and buffers until the viewer answers.
+    pub fn connect(addr: Option<&str>) -> Result<RerunLogger, VizError> {
+        let url = match addr {
+            None => format!("rerun+http://127.0.0.1:{}/proxy", ::rerun::DEFAULT_SERVER_PORT),
+            Some(a) if a.contains("://") => a.to_string(),
+            Some(a) => format!("rerun+http://{a}/proxy"),
+        };
+        let rec = RecordingStreamBuilder::new(APPLICATION_ID)
+            .connect_grpc_opts(url.clone())
+            .map_err(|source| VizError::Rerun { action: format!("connect to {url}"), source })?;
+        RerunLogger::from_stream(rec)
+    }
+
+    /// Wraps an existing recording stream (any sink the SDK offers).
+    pub fn from_stream(rec: RecordingStream) -> Result<RerunLogger, VizError> {
+        rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP())
+            .map_err(|source| VizError::Rerun { action: "log the world's view coordinates".into(), source })?;
+        Ok(RerunLogger { rec, seq: Sequencer::default(), table: TableView::standard(), shown: Shown::default() })
+    }
+
+    /// The underlying recording stream, e.g. to log extra entities.
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    fn log(&self, path: &str, what: &impl ::rerun::AsComponents) -> Result<(), VizError> {
+        self.rec.log(path, what).map_err(|source| VizError::Rerun { action: format!("log {path}"), source })
+    }
+
+    /// Logs `batch` at `path` when there is something to show, otherwise
+    /// clears what an earlier step left there.
+    fn log_or_clear(
+        &self,
+        path: &str,
+        shown: &mut bool,
+        batch: Option<&impl ::rerun::AsComponents>,
+    ) -> Result<(), VizError> {
+        match batch {
+            Some(b) => {
+                self.log(path, b)?;
+                *shown = true;
+            }
+            None if *shown => {
+                self.log(path, &Clear::flat())?;
+                *shown = false;
+            }
+            None => {}
+        }
+        Ok(())
+    }
+
+    fn log_objects(&mut self, r: &StepRecord<'_>) -> Result<(), VizError> {
+        #[derive(Default)]
+        struct Group {
+            centers: Vec<[f32; 3]>,
+            half: Vec<[f32; 3]>,
+            colors: Vec<Color>,
+            labels: Vec<String>,
+        }
+        let mut groups: [Group; 3] = Default::default();
+        for (i, o) in r.scene.objects.iter().enumerate() {
+            let g = &mut groups[match o.shape {
+                Shape::Sphere => 0,
+                Shape::Cube => 1,
+                Shape::Cylinder => 2,
+            }];
+            g.centers.push(to_f32(o.position.iter().copied()));
+            g.half.push(to_f32(r.sizes.half_extents(o.shape, o.size).iter().copied()));
+            g.colors.push(color(clevr_rgb(o.color)));
+            g.labels.push(format!("{i} {} {}", o.color, o.shape));
+        }
+        let [spheres, cubes, cylinders] = groups;
+        let mut shown = std::mem::take(&mut self.shown);
+        let result = (|| {
+            let spheres = (!spheres.centers.is_empty()).then(|| {
+                Ellipsoids3D::from_centers_and_half_sizes(spheres.centers, spheres.half)
+                    .with_colors(spheres.colors)
+                    .with_labels(spheres.labels)
+                    .with_fill_mode(FillMode::Solid)
+            });
+            self.log_or_clear("world/objects/spheres", &mut shown.spheres, spheres.as_ref())?;
+            let cubes = (!cubes.centers.is_empty()).then(|| {
+                Boxes3D::from_centers_and_half_sizes(cubes.centers, cubes.half)
+                    .with_colors(cubes.colors)
+                    .with_labels(cubes.labels)
+                    .with_fill_mode(FillMode::Solid)
+            });
+            self.log_or_clear("world/objects/cubes", &mut shown.cubes, cubes.as_ref())?;
+            let cylinders = (!cylinders.centers.is_empty()).then(|| {
+                let lengths: Vec<f32> = cylinders.half.iter().map(|h| 2.0 * h[2]).collect();
+                let radii: Vec<f32> = cylinders.half.iter().map(|h| h[0]).collect();
+                Cylinders3D::from_lengths_and_radii(lengths, radii)
+                    .with_centers(cylinders.centers)
+                    .with_colors(cylinders.colors)
+                    .with_labels(cylinders.labels)
+                    .with_fill_mode(FillMode::Solid)
+            });
+            self.log_or_clear("world/objects/cylinders", &mut shown.cylinders, cylinders.as_ref())
+        })();
+        self.shown = shown;
+        result
+    }
+
+    fn log_push(&mut self, r: &StepRecord<'_>) -> Result<(), VizError> {
+        let mut shown = self.shown.push;
+        let result = match &r.push {
+            Some(p) => {
+                let start = to_f32(p.start.iter().copied());
+                let vector = to_f32([p.direction.x * PUSH_ARROW_LENGTH, p.direction.y * PUSH_ARROW_LENGTH, 0.0]);
+                let label = match p.object {
+                    Some(k) => {
+                        let o = &r.scene.objects[k];
+                        format!("push {k} {} {} ({:+.2}, {:+.2})", o.color, o.shape, p.direction.x, p.direction.y)
+                    }
+                    None => format!("push ({:+.2}, {:+.2})", p.direction.x, p.direction.y),
+                };
+                let pusher = Ellipsoids3D::from_centers_and_radii([start], [PUSHER_RADIUS as f32])
+                    .with_colors([color(PUSHER_RGB)])
+                    .with_fill_mode(FillMode::Solid);
+                let arrow = Arrows3D::from_vectors([vector])
+                    .with_origins([start])
+                    .with_colors([color(ARROW_RGB)])
+                    .with_labels([label]);
+                self.log("world/pusher", &pusher).and_then(|()| self.log("world/push", &arrow)).map(|()| shown = true)
+            }
+            None if shown => self
+                .log("world/pusher", &Clear::flat())
+                .and_then(|()| self.log("world/push", &Clear::flat()))
+                .map(|()| shown = false),
+            None => Ok(()),
+        };
+        self.shown.push = shown;
+        result
+    }
+}
+
+impl Logger for RerunLogger {
+    fn begin_episode(&mut self, episode: u64, table: &TableView) -> Result<(), VizError> {
+        table.validate()?;
+        self.seq.begin(episode)?;
+        self.table = *table;
+        Ok(())
+    }
+
+    fn log_step(&mut self, r: &StepRecord<'_>) -> Result<(), VizError> {
+        self.seq.step(r)?;
+        // `validate` (in `seq.step`) has checked that both fit an i64 sequence time.
+        self.rec.set_time_sequence("step", r.step as i64);
+        self.rec.set_time_sequence("episode", r.episode as i64);
+
+        let t = self.table;
+        let table = Boxes3D::from_centers_and_half_sizes(
+            [to_f32([(t.x.0 + t.x.1) / 2.0, (t.y.0 + t.y.1) / 2.0, -TABLE_THICKNESS / 2.0])],
+            [to_f32([(t.x.1 - t.x.0) / 2.0, (t.y.1 - t.y.0) / 2.0, TABLE_THICKNESS / 2.0])],
+        )
+        .with_colors([color(TABLE_RGB)])
+        .with_fill_mode(FillMode::Solid);
+        self.log("world/table", &table)?;
+        self.log_objects(r)?;
+        self.log_push(r)?;
+        self.log("instruction", &TextDocument::new(r.instruction))?;
+        self.log("reward", &Scalars::new([r.reward]))?;
+        for s in r.achieved {
+            self.log("achieved", &TextLog::new(*s).with_level(TextLogLevel::INFO))?;
+        }
+        let mut shown = self.shown.image;
+        let image = r.image.map(|img| Image::from_rgb24(img.to_rgb8(), [img.width as u32, img.height as u32]));
+        let result = self.log_or_clear("observation/image", &mut shown, image.as_ref());
+        self.shown.image = shown;
+        result
+    }
+
+    fn log_scalar(&mut self, name: &str, step: u64, value: f64) -> Result<(), VizError> {
+        validate_metric_name(name)?;
+        check_scalar_step(step)?;
+        let top = name.split('/').next().unwrap_or_default();
+        if RESERVED.contains(&top) {
+            return Err(VizError::MetricName {
+                name: name.to_string(),
+                reason: "its namespace is one of the step entities (world, instruction, reward, achieved, observation)",
+            });
+        }
+        self.rec.reset_time();
+        self.rec.set_time_sequence("step", step as i64);
+        self.log(name, &Scalars::new([value]))
+    }
+
+    fn flush(&mut self) -> Result<(), VizError> {
+        self.rec.flush_blocking().map_err(|source| VizError::RerunFlush { source })
+    }
+}
