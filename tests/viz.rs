@@ -210,6 +210,8 @@ fn shape_sizes_default_and_small() {
     assert_eq!(s.half_extents(Shape::Sphere, Size::Large), nalgebra::Vector3::repeat(0.13));
     assert_eq!(s.half_extents(Shape::Cube, Size::Large), nalgebra::Vector3::repeat(0.11));
     assert_eq!(s.half_extents(Shape::Cylinder, Size::Small), nalgebra::Vector3::new(0.065, 0.065, 0.065));
+    let small_cube = diverse_scene().objects[3];
+    assert_eq!(s.half_extents(small_cube.shape, small_cube.size), nalgebra::Vector3::repeat(0.055));
 }
 
 #[cfg(feature = "rerun")]
