@@ -91,6 +91,12 @@ fn to_f32(v: impl IntoIterator<Item = f64>) -> [f32; 3] {
     out
 }
 
+/// The SDK's builder, always enabled: asking for a recording is the switch,
+/// so the SDK's `RERUN=off` environment variable must not silently empty it.
+fn builder() -> RecordingStreamBuilder {
+    RecordingStreamBuilder::new(APPLICATION_ID).enabled(true)
+}
+
 fn color(rgb: [u8; 3]) -> Color {
     Color::from_rgb(rgb[0], rgb[1], rgb[2])
 }
@@ -99,7 +105,11 @@ impl RerunLogger {
     /// Records into an `.rrd` file (created or truncated now; written in the background).
     pub fn save(path: impl AsRef<std::path::Path>) -> Result<RerunLogger, VizError> {
         let path = path.as_ref();
-        let rec = RecordingStreamBuilder::new(APPLICATION_ID)
+        let mut builder = builder();
+        if let Some(stem) = path.file_stem() {
+            builder = builder.recording_name(stem.to_string_lossy());
+        }
+        let rec = builder
             .save(path)
             .map_err(|source| VizError::Rerun { action: format!("create recording {}", path.display()), source })?;
         RerunLogger::from_stream(rec)
@@ -108,14 +118,16 @@ impl RerunLogger {
     /// Streams to a running viewer over gRPC. `addr` is `host:port` (e.g.
     /// `127.0.0.1:9876`) or a full `rerun+http://…/proxy` URL; `None` is the
     /// viewer's default, `rerun+http://127.0.0.1:9876/proxy`. The SDK connects
-    /// in the background and buffers until the viewer answers.
+    /// in the background and buffers until the viewer answers, so a missing
+    /// viewer is not an error here: [`Logger::flush`] reports it (after about
+    /// 5 s: "gRPC has been unable to connect for 5s").
     pub fn connect(addr: Option<&str>) -> Result<RerunLogger, VizError> {
         let url = match addr {
             None => format!("rerun+http://127.0.0.1:{}/proxy", ::rerun::DEFAULT_SERVER_PORT),
             Some(a) if a.contains("://") => a.to_string(),
             Some(a) => format!("rerun+http://{a}/proxy"),
         };
-        let rec = RecordingStreamBuilder::new(APPLICATION_ID)
+        let rec = builder()
             .connect_grpc_opts(url.clone())
             .map_err(|source| VizError::Rerun { action: format!("connect to {url}"), source })?;
         RerunLogger::from_stream(rec)
