@@ -33,4 +33,5 @@ pub mod render;
 pub mod rollout;
 pub mod scene;
 pub mod supervisor;
+pub mod viz;
 pub mod world;
