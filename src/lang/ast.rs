@@ -2,14 +2,15 @@
 //! `from_pair` per rule. Words are still words here; the checker resolves them.
 
 use super::grammar::Rule;
+use super::token::Tokens;
 use crate::scene::Attribute;
 use pest::iterators::Pair;
 
 /// A byte range of the instruction text.
 pub type Span = (usize, usize);
 
-fn span(p: &Pair<'_, Rule>) -> Span {
-    (p.as_span().start(), p.as_span().end())
+fn span(cx: &Tokens<'_>, p: &Pair<'_, Rule>) -> Span {
+    cx.span(p.as_span().start(), p.as_span().end())
 }
 
 /// A word and where it is.
@@ -22,8 +23,9 @@ pub struct Word<'a> {
 }
 
 impl<'a> Word<'a> {
-    fn from_pair(p: Pair<'a, Rule>) -> Word<'a> {
-        Word { text: p.as_str(), span: span(&p) }
+    fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Word<'a> {
+        let span = span(cx, &p);
+        Word { text: &cx.source()[span.0..span.1], span }
     }
 }
 
@@ -137,7 +139,7 @@ fn attribute(p: &Pair<'_, Rule>) -> Attribute {
 }
 
 /// Drop keyword tokens, keep structure.
-fn structural<'a>(p: Pair<'a, Rule>) -> impl Iterator<Item = Pair<'a, Rule>> {
+fn structural(p: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
     p.into_inner().filter(|q| !is_keyword(q.as_rule()))
 }
 
@@ -199,7 +201,7 @@ fn is_keyword(r: Rule) -> bool {
 
 impl<'a> Sentence<'a> {
     /// From an `instruction` pair.
-    pub(crate) fn from_pair(p: Pair<'a, Rule>) -> Sentence<'a> {
+    pub(crate) fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Sentence<'a> {
         let sentence = p.into_inner().next().expect("grammar: sentence");
         let first = sentence.into_inner().next().expect("grammar: question or goals");
         match first.as_rule() {
@@ -208,10 +210,10 @@ impl<'a> Sentence<'a> {
                 let mut body = None;
                 for q in first.into_inner() {
                     match q.as_rule() {
-                        Rule::intro => intro = Some(Np::from_pair(structural(q).next().expect("grammar: np"))),
+                        Rule::intro => intro = Some(Np::from_pair(cx, structural(q).next().expect("grammar: np"))),
                         Rule::separator => {}
                         Rule::question_body => {
-                            body = Some(Question::from_pair(q.into_inner().next().expect("grammar")))
+                            body = Some(Question::from_pair(cx, q.into_inner().next().expect("grammar")))
                         }
                         r => unreachable!("grammar: {r:?} in question"),
                     }
@@ -222,7 +224,7 @@ impl<'a> Sentence<'a> {
                 first
                     .into_inner()
                     .filter(|g| g.as_rule() == Rule::goal)
-                    .map(|g| Goal::from_pair(g.into_inner().next().expect("grammar")))
+                    .map(|g| Goal::from_pair(cx, g.into_inner().next().expect("grammar")))
                     .collect(),
             ),
             r => unreachable!("grammar: {r:?} as sentence"),
@@ -231,29 +233,29 @@ impl<'a> Sentence<'a> {
 }
 
 impl<'a> Goal<'a> {
-    fn from_pair(p: Pair<'a, Rule>) -> Goal<'a> {
+    fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Goal<'a> {
         let mut it = structural(p).filter(|q| q.as_rule() != Rule::verb);
-        let subject = Np::from_definite(it.next().expect("grammar: subject"));
-        let relation = RelPhrase::from_pair(it.next().expect("grammar: relation"));
-        let anchor = Anchor::from_pair(it.next().expect("grammar: anchor"));
+        let subject = Np::from_definite(cx, it.next().expect("grammar: subject"));
+        let relation = RelPhrase::from_pair(cx, it.next().expect("grammar: relation"));
+        let anchor = Anchor::from_pair(cx, it.next().expect("grammar: anchor"));
         Goal { subject, relation, anchor }
     }
 }
 
 impl<'a> Question<'a> {
-    fn from_pair(p: Pair<'a, Rule>) -> Question<'a> {
+    fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Question<'a> {
         let rule = p.as_rule();
-        let raw: Vec<Pair<'a, Rule>> = p.into_inner().collect();
+        let raw: Vec<Pair<'_, Rule>> = p.into_inner().collect();
         let has = |r: Rule| raw.iter().any(|q| q.as_rule() == r);
-        let parts: Vec<Pair<'a, Rule>> = raw.iter().filter(|q| !is_keyword(q.as_rule())).cloned().collect();
+        let parts: Vec<Pair<'_, Rule>> = raw.iter().filter(|q| !is_keyword(q.as_rule())).cloned().collect();
         match rule {
-            Rule::exist_q => Question::Exist(Np::from_pair(parts[0].clone())),
+            Rule::exist_q => Question::Exist(Np::from_pair(cx, parts[0].clone())),
             Rule::count_q => {
-                let np = Np::from_pair(parts[0].clone());
+                let np = Np::from_pair(cx, parts[0].clone());
                 let tail = parts.get(1).and_then(|t| {
                     structural(t.clone()).next().map(|m| match m.as_rule() {
-                        Rule::same_phrase => PostMod::from_same_phrase(m),
-                        _ => PostMod::from_pair(m),
+                        Rule::same_phrase => PostMod::from_same_phrase(cx, m),
+                        _ => PostMod::from_pair(cx, m),
                     })
                 });
                 Question::Count(np, tail)
@@ -266,10 +268,10 @@ impl<'a> Question<'a> {
                     None => Attribute::Material, // "what is … made of"
                 };
                 let anchor = match parts.iter().find(|q| q.as_rule() == Rule::anchor) {
-                    Some(a) => Anchor::from_pair(a.clone()),
+                    Some(a) => Anchor::from_pair(cx, a.clone()),
                     None => {
                         let its = raw.iter().find(|q| q.as_rule() == Rule::k_its).expect("grammar: its");
-                        Anchor::It(span(its))
+                        Anchor::It(span(cx, its))
                     }
                 };
                 Question::Query(attr, anchor)
@@ -279,16 +281,16 @@ impl<'a> Question<'a> {
                 let mut anchors: Vec<Anchor<'a>> = parts
                     .iter()
                     .filter_map(|q| match q.as_rule() {
-                        Rule::anchor => Some(Anchor::from_pair(q.clone())),
+                        Rule::anchor => Some(Anchor::from_pair(cx, q.clone())),
                         // "Is the X made of the same material as …": a subject, so that
                         // "made of the same …" is not taken as X's restriction
-                        Rule::subject => Some(Anchor::The(Box::new(Np::from_definite(q.clone())))),
+                        Rule::subject => Some(Anchor::The(Box::new(Np::from_definite(cx, q.clone())))),
                         _ => None,
                     })
                     .collect();
                 if anchors.len() == 1 {
                     let its = raw.iter().find(|q| q.as_rule() == Rule::k_its).expect("grammar: its");
-                    anchors.insert(0, Anchor::It(span(its)));
+                    anchors.insert(0, Anchor::It(span(cx, its)));
                 }
                 let b = anchors.pop().expect("grammar: two anchors");
                 let a = anchors.pop().expect("grammar: two anchors");
@@ -296,7 +298,7 @@ impl<'a> Question<'a> {
             }
             Rule::compare_count => {
                 let nps: Vec<Np<'a>> =
-                    parts.iter().filter(|q| q.as_rule() == Rule::np).map(|q| Np::from_pair(q.clone())).collect();
+                    parts.iter().filter(|q| q.as_rule() == Rule::np).map(|q| Np::from_pair(cx, q.clone())).collect();
                 let cmp = if has(Rule::equal_number) {
                     CountCmp::Equal
                 } else if let Some(m) = parts.iter().find(|q| q.as_rule() == Rule::more_or_fewer) {
@@ -323,9 +325,9 @@ impl<'a> Question<'a> {
                 Question::CompareCount(cmp, a, b)
             }
             Rule::relation_q => {
-                let subject = Np::from_definite(parts[0].clone());
-                let relation = RelPhrase::from_pair(parts[1].clone());
-                let anchor = Anchor::from_pair(parts[2].clone());
+                let subject = Np::from_definite(cx, parts[0].clone());
+                let relation = RelPhrase::from_pair(cx, parts[1].clone());
+                let anchor = Anchor::from_pair(cx, parts[2].clone());
                 Question::Relation(Goal { subject, relation, anchor })
             }
             r => unreachable!("grammar: {r:?} as question body"),
@@ -334,24 +336,24 @@ impl<'a> Question<'a> {
 }
 
 impl<'a> Anchor<'a> {
-    fn from_pair(p: Pair<'a, Rule>) -> Anchor<'a> {
-        let sp = span(&p);
+    fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Anchor<'a> {
+        let sp = span(cx, &p);
         let inner = p.into_inner().next().expect("grammar: anchor");
         match inner.as_rule() {
             Rule::k_it => Anchor::It(sp),
-            Rule::definite_np => Anchor::The(Box::new(Np::from_definite(inner))),
+            Rule::definite_np => Anchor::The(Box::new(Np::from_definite(cx, inner))),
             r => unreachable!("grammar: {r:?} as anchor"),
         }
     }
 }
 
 impl<'a> Np<'a> {
-    fn from_definite(p: Pair<'a, Rule>) -> Np<'a> {
-        Np::from_pair(structural(p).next().expect("grammar: np"))
+    fn from_definite(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Np<'a> {
+        Np::from_pair(cx, structural(p).next().expect("grammar: np"))
     }
 
-    fn from_pair(p: Pair<'a, Rule>) -> Np<'a> {
-        let mut np = Np { span: span(&p), words: vec![], other: false, anything: false, post: None };
+    fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Np<'a> {
+        let mut np = Np { span: span(cx, &p), words: vec![], other: false, anything: false, post: None };
         for q in p.into_inner() {
             match q.as_rule() {
                 Rule::anything_else => {
@@ -364,9 +366,9 @@ impl<'a> Np<'a> {
                     }
                 }
                 Rule::other => np.other = true,
-                Rule::np_words => np.words = q.into_inner().map(Word::from_pair).collect(),
+                Rule::np_words => np.words = q.into_inner().map(|w| Word::from_pair(cx, w)).collect(),
                 Rule::post_modifier => {
-                    np.post = Some(Box::new(PostMod::from_pair(q.into_inner().next().expect("grammar"))))
+                    np.post = Some(Box::new(PostMod::from_pair(cx, q.into_inner().next().expect("grammar"))))
                 }
                 r => unreachable!("grammar: {r:?} in np"),
             }
@@ -376,34 +378,36 @@ impl<'a> Np<'a> {
 }
 
 impl<'a> PostMod<'a> {
-    fn from_pair(p: Pair<'a, Rule>) -> PostMod<'a> {
+    fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> PostMod<'a> {
         let rule = p.as_rule();
-        let parts: Vec<Pair<'a, Rule>> = structural(p).collect();
+        let parts: Vec<Pair<'_, Rule>> = structural(p).collect();
         match rule {
             Rule::relation_mod if parts.len() == 2 => {
-                PostMod::Relation(RelPhrase::from_pair(parts[0].clone()), Anchor::from_pair(parts[1].clone()))
+                PostMod::Relation(RelPhrase::from_pair(cx, parts[0].clone()), Anchor::from_pair(cx, parts[1].clone()))
             }
             Rule::relation_mod => PostMod::Both(
-                RelPhrase::from_pair(parts[0].clone()),
-                Anchor::from_pair(parts[1].clone()),
-                RelPhrase::from_pair(parts[2].clone()),
-                Anchor::from_pair(parts[3].clone()),
+                RelPhrase::from_pair(cx, parts[0].clone()),
+                Anchor::from_pair(cx, parts[1].clone()),
+                RelPhrase::from_pair(cx, parts[2].clone()),
+                Anchor::from_pair(cx, parts[3].clone()),
             ),
-            Rule::same_mod => PostMod::from_same_phrase(parts.into_iter().last().expect("grammar: same_phrase")),
-            Rule::either_or => PostMod::Either(Np::from_pair(parts[0].clone()), Np::from_pair(parts[1].clone())),
+            Rule::same_mod => PostMod::from_same_phrase(cx, parts.into_iter().last().expect("grammar: same_phrase")),
+            Rule::either_or => {
+                PostMod::Either(Np::from_pair(cx, parts[0].clone()), Np::from_pair(cx, parts[1].clone()))
+            }
             r => unreachable!("grammar: {r:?} as post-modifier"),
         }
     }
 
-    fn from_same_phrase(p: Pair<'a, Rule>) -> PostMod<'a> {
-        let parts: Vec<Pair<'a, Rule>> = structural(p).collect();
-        PostMod::Same(attribute(&parts[0]), Anchor::from_pair(parts[1].clone()))
+    fn from_same_phrase(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> PostMod<'a> {
+        let parts: Vec<Pair<'_, Rule>> = structural(p).collect();
+        PostMod::Same(attribute(&parts[0]), Anchor::from_pair(cx, parts[1].clone()))
     }
 }
 
 impl<'a> RelPhrase<'a> {
-    fn from_pair(p: Pair<'a, Rule>) -> RelPhrase<'a> {
+    fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> RelPhrase<'a> {
         let w = p.into_inner().find(|q| q.as_rule() == Rule::relation_word).expect("grammar: relation_word");
-        RelPhrase { word: Word::from_pair(w) }
+        RelPhrase { word: Word::from_pair(cx, w) }
     }
 }

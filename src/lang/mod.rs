@@ -31,9 +31,11 @@ pub mod ast;
 mod check;
 mod lexicon;
 mod render;
+mod token;
 
 pub use lexicon::{Lexicon, Sense};
 pub use render::{render, RenderError};
+pub use token::{tokenize, Tokens, KEYWORDS};
 
 use crate::program::Program;
 use crate::scene::Attribute;
@@ -262,39 +264,31 @@ fn clevr_lexicon() -> &'static Lexicon {
 
 /// Parse an instruction, resolving words through `lexicon`.
 pub fn parse_with(text: &str, lexicon: &Lexicon) -> Result<Program, InstructionError> {
-    let fail =
-        |problems: Vec<Problem>| InstructionError { problems, src: NamedSource::new("instruction", text.to_string()) };
-    let mut pairs = InstructionGrammar::parse(Rule::instruction, text).map_err(|e| {
-        let (span, expected) = crate::program::text::pest_error_parts(&e, rule_phrase);
-        let end = if span.1 > span.0 {
-            span.1
-        } else {
-            // point at the offending word, not at a zero-width position
-            let rest = &text[span.0..];
-            span.0
-                + rest
-                    .find(|c: char| c.is_whitespace())
-                    .unwrap_or(rest.len())
-                    .max(rest.chars().next().map_or(0, char::len_utf8))
-        };
-        fail(vec![Problem::Syntax { expected, span: (span.0, end) }])
-    })?;
-    let top = pairs.next().expect("grammar: instruction");
-    let sentence = ast::Sentence::from_pair(top);
+    let tokens = tokenize(text);
+    let sentence = syntax(&tokens)?;
     check::Checker::check(lexicon, &sentence).map_err(|mut ps| {
         ps.sort_by_key(|p| p.labels()[0].offset());
-        fail(ps)
+        InstructionError { problems: ps, src: NamedSource::new("instruction", text.to_string()) }
     })
 }
 
 /// Parse to the spanned syntax tree only (no lexicon).
 pub fn parse_ast(text: &str) -> Result<ast::Sentence<'_>, InstructionError> {
-    let mut pairs = InstructionGrammar::parse(Rule::instruction, text).map_err(|e| {
-        let (span, expected) = crate::program::text::pest_error_parts(&e, rule_phrase);
+    syntax(&tokenize(text))
+}
+
+/// Run the grammar over the token text and build the spanned AST, whose spans
+/// point into the sentence (not the token text).
+fn syntax<'a>(tokens: &Tokens<'a>) -> Result<ast::Sentence<'a>, InstructionError> {
+    let mut pairs = InstructionGrammar::parse(Rule::instruction, tokens.text()).map_err(|e| {
+        let (at, expected) = crate::program::text::pest_error_parts(&e, rule_phrase);
+        // point at the whole offending token; at the end, at the last word ("after this")
+        let (span, at_end) = tokens.error_span(at.0);
+        let expected = if at_end { format!("{expected} after this") } else { expected };
         InstructionError {
             problems: vec![Problem::Syntax { expected, span }],
-            src: NamedSource::new("instruction", text.to_string()),
+            src: NamedSource::new("instruction", tokens.source().to_string()),
         }
     })?;
-    Ok(ast::Sentence::from_pair(pairs.next().expect("grammar: instruction")))
+    Ok(ast::Sentence::from_pair(tokens, pairs.next().expect("grammar: instruction")))
 }
