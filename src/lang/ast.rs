@@ -245,21 +245,33 @@ impl<'a> Goal<'a> {
 impl<'a> Question<'a> {
     fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Question<'a> {
         let rule = p.as_rule();
-        let raw: Vec<Pair<'_, Rule>> = p.into_inner().collect();
-        let has = |r: Rule| raw.iter().any(|q| q.as_rule() == r);
-        let parts: Vec<Pair<'_, Rule>> = raw.iter().filter(|q| !is_keyword(q.as_rule())).cloned().collect();
+        // the common forms first, without collecting the children
         match rule {
-            Rule::exist_q => Question::Exist(Np::from_pair(cx, parts[0].clone())),
+            Rule::exist_q => return Question::Exist(Np::from_pair(cx, structural(p).next().expect("grammar: np"))),
             Rule::count_q => {
-                let np = Np::from_pair(cx, parts[0].clone());
-                let tail = parts.get(1).and_then(|t| {
-                    structural(t.clone()).next().map(|m| match m.as_rule() {
+                let mut it = structural(p);
+                let np = Np::from_pair(cx, it.next().expect("grammar: np"));
+                let tail = it.next().and_then(|t| {
+                    structural(t).next().map(|m| match m.as_rule() {
                         Rule::same_phrase => PostMod::from_same_phrase(cx, m),
                         _ => PostMod::from_pair(cx, m),
                     })
                 });
-                Question::Count(np, tail)
+                return Question::Count(np, tail);
             }
+            Rule::relation_q => {
+                let mut it = structural(p);
+                let subject = Np::from_definite(cx, it.next().expect("grammar: subject"));
+                let relation = RelPhrase::from_pair(cx, it.next().expect("grammar: relation"));
+                let anchor = Anchor::from_pair(cx, it.next().expect("grammar: anchor"));
+                return Question::Relation(Goal { subject, relation, anchor });
+            }
+            _ => {}
+        }
+        let raw: Vec<Pair<'_, Rule>> = p.into_inner().collect();
+        let has = |r: Rule| raw.iter().any(|q| q.as_rule() == r);
+        let parts: Vec<Pair<'_, Rule>> = raw.iter().filter(|q| !is_keyword(q.as_rule())).cloned().collect();
+        match rule {
             Rule::query_q => {
                 let attr = parts.iter().find(|q| q.as_rule() == Rule::attribute_name).map(attribute);
                 let attr = match attr {
@@ -324,12 +336,6 @@ impl<'a> Question<'a> {
                 let b = it.next().expect("grammar: np");
                 Question::CompareCount(cmp, a, b)
             }
-            Rule::relation_q => {
-                let subject = Np::from_definite(cx, parts[0].clone());
-                let relation = RelPhrase::from_pair(cx, parts[1].clone());
-                let anchor = Anchor::from_pair(cx, parts[2].clone());
-                Question::Relation(Goal { subject, relation, anchor })
-            }
             r => unreachable!("grammar: {r:?} as question body"),
         }
     }
@@ -380,28 +386,34 @@ impl<'a> Np<'a> {
 impl<'a> PostMod<'a> {
     fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> PostMod<'a> {
         let rule = p.as_rule();
-        let parts: Vec<Pair<'_, Rule>> = structural(p).collect();
+        let mut it = structural(p);
         match rule {
-            Rule::relation_mod if parts.len() == 2 => {
-                PostMod::Relation(RelPhrase::from_pair(cx, parts[0].clone()), Anchor::from_pair(cx, parts[1].clone()))
+            Rule::relation_mod => {
+                let r1 = RelPhrase::from_pair(cx, it.next().expect("grammar: relation"));
+                let a1 = Anchor::from_pair(cx, it.next().expect("grammar: anchor"));
+                match it.next() {
+                    None => PostMod::Relation(r1, a1),
+                    Some(r2) => PostMod::Both(
+                        r1,
+                        a1,
+                        RelPhrase::from_pair(cx, r2),
+                        Anchor::from_pair(cx, it.next().expect("grammar: second anchor")),
+                    ),
+                }
             }
-            Rule::relation_mod => PostMod::Both(
-                RelPhrase::from_pair(cx, parts[0].clone()),
-                Anchor::from_pair(cx, parts[1].clone()),
-                RelPhrase::from_pair(cx, parts[2].clone()),
-                Anchor::from_pair(cx, parts[3].clone()),
-            ),
-            Rule::same_mod => PostMod::from_same_phrase(cx, parts.into_iter().last().expect("grammar: same_phrase")),
+            Rule::same_mod => PostMod::from_same_phrase(cx, it.last().expect("grammar: same_phrase")),
             Rule::either_or => {
-                PostMod::Either(Np::from_pair(cx, parts[0].clone()), Np::from_pair(cx, parts[1].clone()))
+                let x = Np::from_pair(cx, it.next().expect("grammar: np"));
+                PostMod::Either(x, Np::from_pair(cx, it.next().expect("grammar: np")))
             }
             r => unreachable!("grammar: {r:?} as post-modifier"),
         }
     }
 
     fn from_same_phrase(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> PostMod<'a> {
-        let parts: Vec<Pair<'_, Rule>> = structural(p).collect();
-        PostMod::Same(attribute(&parts[0]), Anchor::from_pair(cx, parts[1].clone()))
+        let mut it = structural(p);
+        let attr = attribute(&it.next().expect("grammar: attribute_name"));
+        PostMod::Same(attr, Anchor::from_pair(cx, it.next().expect("grammar: anchor")))
     }
 }
 

@@ -17,7 +17,7 @@ type Id = u16;
 
 impl<'l, 'a> Checker<'l, 'a> {
     pub(super) fn check(lex: &'l Lexicon, s: &'a Sentence<'a>) -> Result<Program, Vec<Problem>> {
-        let mut c = Checker { lex, nodes: Vec::new(), problems: Vec::new(), intro: None };
+        let mut c = Checker { lex, nodes: Vec::with_capacity(32), problems: Vec::new(), intro: None };
         match s {
             Sentence::Question { intro, body } => {
                 c.intro = intro.as_ref();
