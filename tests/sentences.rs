@@ -257,6 +257,33 @@ const TABLE: &[(&str, &str, Option<&str>)] = &[
         "equal_material(scene | filter_color[red] | filter_shape[cube] | unique | query_material, scene | filter_color[blue] | filter_shape[cube] | unique | query_material)",
         Some("yes"),
     ),
+    // reported by the CLEVR generator (briefs/clevr_failures.txt): zero_hop #1,
+    // comparison #10 (with and without "that is") and #12
+    (
+        "Are any red metal cubes visible?",
+        "scene | filter_color[red] | filter_material[metal] | filter_shape[cube] | exist",
+        Some("yes"),
+    ),
+    (
+        "Are any cyan cylinders visible?",
+        "scene | filter_color[cyan] | filter_shape[cylinder] | exist",
+        Some("no"),
+    ),
+    (
+        "Is the cylinder that is to the left of the red sphere made of the same material as the cyan sphere?",
+        "equal_material(scene | filter_color[red] | filter_shape[sphere] | unique | relate[left] | filter_shape[cylinder] | unique | query_material, scene | filter_color[cyan] | filter_shape[sphere] | unique | query_material)",
+        Some("yes"),
+    ),
+    (
+        "Is the cube to the right of the red sphere made of the same material as the small red thing?",
+        "equal_material(scene | filter_color[red] | filter_shape[sphere] | unique | relate[right] | filter_shape[cube] | unique | query_material, scene | filter_size[small] | filter_color[red] | unique | query_material)",
+        Some("yes"),
+    ),
+    (
+        "Is the cube right of the red sphere made of the same material as the sphere in front of the cyan sphere?",
+        "equal_material(scene | filter_color[red] | filter_shape[sphere] | unique | relate[right] | filter_shape[cube] | unique | query_material, scene | filter_color[cyan] | filter_shape[sphere] | unique | relate[front] | filter_shape[sphere] | unique | query_material)",
+        Some("no"),
+    ),
     (
         "There is a green cylinder; is its size the same as the red sphere?",
         "equal_size(scene | filter_color[green] | filter_shape[cylinder] | unique | query_size, scene | filter_color[red] | filter_shape[sphere] | unique | query_size)",
@@ -436,14 +463,11 @@ fn case_and_spelling_variants() {
     assert_eq!(a, b);
 }
 
-/// Known bug: CLEVR's comparison template "Is the <X> made of the same
-/// material as the <Y>?" (comparison.json #2, #10–#12), which `compare_attr`'s
-/// last alternative claims (`k_is ~ anchor ~ (k_made ~ k_of)? ~ k_the ~ k_same …`),
-/// does not parse: the anchor's noun phrase greedily takes "made of the same
-/// material as the cylinder" as its own `same_mod` post-modifier, and then
-/// `compare_attr` finds no "the same …" left. Expected the program below;
-/// actual: "this is not an instruction I can read: expected `made`, `the …`,
-/// a noun phrase or a relation or `the same … as`".
+/// Regression: CLEVR's comparison template "Is the <X> made of the same
+/// material as the <Y>?" (comparison.json #2, #10–#12) once failed to parse:
+/// the anchor's noun phrase greedily took "made of the same material as the
+/// cylinder" as its own post-modifier. `compare_attr` now reads X as a
+/// `relation_anchor`, whose noun phrases take relations only.
 #[test]
 fn bug_is_x_made_of_the_same_material_as_y() {
     let got = lang::parse("Is the red sphere made of the same material as the cylinder?").unwrap();

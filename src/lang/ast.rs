@@ -182,6 +182,7 @@ fn is_keyword(r: Rule) -> bool {
             | k_many
             | k_big
             | k_what
+            | k_visible
             | k_does
             | k_do
             | k_have
@@ -293,10 +294,7 @@ impl<'a> Question<'a> {
                 let mut anchors: Vec<Anchor<'a>> = parts
                     .iter()
                     .filter_map(|q| match q.as_rule() {
-                        Rule::anchor => Some(Anchor::from_pair(cx, q.clone())),
-                        // "Is the X made of the same material as …": a subject, so that
-                        // "made of the same …" is not taken as X's restriction
-                        Rule::subject => Some(Anchor::The(Box::new(Np::from_definite(cx, q.clone())))),
+                        Rule::anchor | Rule::relation_anchor => Some(Anchor::from_pair(cx, q.clone())),
                         _ => None,
                     })
                     .collect();
@@ -347,7 +345,7 @@ impl<'a> Anchor<'a> {
         let inner = p.into_inner().next().expect("grammar: anchor");
         match inner.as_rule() {
             Rule::k_it => Anchor::It(sp),
-            Rule::definite_np => Anchor::The(Box::new(Np::from_definite(cx, inner))),
+            Rule::definite_np | Rule::relation_definite => Anchor::The(Box::new(Np::from_definite(cx, inner))),
             r => unreachable!("grammar: {r:?} as anchor"),
         }
     }
@@ -376,6 +374,7 @@ impl<'a> Np<'a> {
                 Rule::post_modifier => {
                     np.post = Some(Box::new(PostMod::from_pair(cx, q.into_inner().next().expect("grammar"))))
                 }
+                Rule::relation_only_mod => np.post = Some(Box::new(PostMod::from_pair(cx, q))),
                 r => unreachable!("grammar: {r:?} in np"),
             }
         }
@@ -388,7 +387,7 @@ impl<'a> PostMod<'a> {
         let rule = p.as_rule();
         let mut it = structural(p);
         match rule {
-            Rule::relation_mod => {
+            Rule::relation_mod | Rule::relation_only_mod => {
                 let r1 = RelPhrase::from_pair(cx, it.next().expect("grammar: relation"));
                 let a1 = Anchor::from_pair(cx, it.next().expect("grammar: anchor"));
                 match it.next() {
