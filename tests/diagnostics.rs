@@ -70,6 +70,15 @@ fn two_colours_on_one_noun() {
     instruction("two_colours", "Is there a red blue ball?");
 }
 
+/// "both" promises an "and …": without it the sentence is an error, pointing
+/// where the "and" should be.
+#[test]
+fn dangling_both() {
+    instruction("dangling_both", "How many cubes are both left of the sphere?");
+    let e = lang::parse("There is a red ball; are there any cubes both left of it?").unwrap_err();
+    assert!(e.to_string().contains("`and`"), "{e}");
+}
+
 #[test]
 fn dangling_it() {
     instruction("dangling_it", "Are there any cubes left of it?");
@@ -92,22 +101,19 @@ fn family_syntax_error() {
     assert_eq!(e.file, "bad.family");
 }
 
-/// Known bug: a syntax error on a literal token inside a declaration is
-/// reported at the start of the declaration, as if the declaration keyword
-/// were wrong. `slot C color …` (missing `:`) gives
-/// "bad.family:3:1: expected a declaration (use, assume, lexicon, phrase,
-/// slot, template, split) or the end of the file", pointing at `slot`;
-/// expected 3:8 and "expected `:`". (pest records only rule attempts, and
-/// `rule_name` has no phrase for the literal.) `phrase left "left of"` fails
-/// the same way (3:1).
+/// A missing `:` is reported where it was expected (once it pointed at the
+/// start of the declaration: pest names only rules in its errors, and `:`
+/// was a bare literal; now it is the rule `colon`).
 #[test]
-#[ignore = "bug: family syntax errors on literal tokens point at the start of the declaration"]
 fn family_syntax_error_missing_colon() {
     let text = "family bad \"a family\"\nuse clevr\nslot C color in {red, blue}\n";
     let e = Family::parse("bad.family", text).unwrap_err();
     assert_eq!((e.line, e.column), (3, 8), "{e}");
     assert!(e.message.contains("`:`"), "{}", e.message);
     family("family_syntax_error_missing_colon", text);
+    let e = Family::parse("bad.family", "family bad\nuse clevr\nphrase left \"left of\"\n").unwrap_err();
+    assert_eq!((e.line, e.column), (3, 13), "{e}");
+    assert!(e.message.contains("`:`"), "{}", e.message);
 }
 
 #[test]
@@ -134,7 +140,9 @@ fn family_program_type_error() {
         "family bad\nuse clevr\nslot R: relation\ntemplate t {\n    text \"Is there anything <R> it?\"\n    program scene | relate[R] | exist\n}\n",
     );
     assert_eq!((e.line, e.column), (6, 21), "{e}");
-    assert!(e.message.contains("relate"), "{}", e.message);
+    // names the slot as written, and the value it had
+    assert!(e.message.contains("`relate[R]`"), "{}", e.message);
+    assert!(e.message.contains("R = left"), "{}", e.message);
 }
 
 #[test]

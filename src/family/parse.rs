@@ -83,9 +83,36 @@ fn rule_name(r: &Rule) -> &'static str {
         Rule::ground_item => "a slot or (slot, slot)",
         Rule::pipeline | Rule::stage | Rule::op_name => "a program",
         Rule::op_value | Rule::value_word => "a value in brackets",
+        Rule::colon => "`:`",
+        Rule::open_brace => "`{`",
+        Rule::close_brace => "`}`",
         Rule::EOI => "the end of the file",
         _ => "something else",
     }
+}
+
+/// Keywords and punctuation: pairs that carry no content.
+fn is_token(r: Rule) -> bool {
+    use Rule::*;
+    matches!(
+        r,
+        kw_family
+            | kw_use
+            | kw_assume
+            | kw_lexicon
+            | kw_phrase
+            | kw_slot
+            | kw_in
+            | kw_template
+            | kw_where
+            | kw_ground
+            | kw_text
+            | kw_program
+            | kw_split
+            | colon
+            | open_brace
+            | close_brace
+    )
 }
 
 fn span(p: &Pair<'_, Rule>) -> (usize, usize) {
@@ -157,7 +184,7 @@ impl Builder<'_> {
     fn item(&mut self, p: Pair<'_, Rule>) -> Result<(), FamilyError> {
         let sp = span(&p);
         let rule = p.as_rule();
-        let mut it = p.into_inner().filter(|q| !format!("{:?}", q.as_rule()).starts_with("kw_")).peekable();
+        let mut it = p.into_inner().filter(|q| !is_token(q.as_rule())).peekable();
         match rule {
             Rule::use_decl => {
                 let n = it.next().expect("grammar: name");
@@ -263,7 +290,7 @@ impl Builder<'_> {
     }
 
     fn lexicon_entry(&mut self, p: Pair<'_, Rule>) -> Result<(), FamilyError> {
-        let mut it = p.into_inner();
+        let mut it = p.into_inner().filter(|q| !is_token(q.as_rule()));
         let kind = it.next().expect("grammar: kind");
         let value = it.next().expect("grammar: value");
         let words: Vec<&str> = it.map(|w| w.as_str()).collect();
@@ -356,8 +383,7 @@ impl Builder<'_> {
             let s = stmt.into_inner().next().expect("grammar: template_stmt");
             let sp = span(&s);
             let rule = s.as_rule();
-            let parts: Vec<Pair<'_, Rule>> =
-                s.into_inner().filter(|q| !format!("{:?}", q.as_rule()).starts_with("kw_")).collect();
+            let parts: Vec<Pair<'_, Rule>> = s.into_inner().filter(|q| !is_token(q.as_rule())).collect();
             match rule {
                 Rule::where_stmt => {
                     for c in parts {

@@ -149,9 +149,17 @@ fn lower_into(
     nodes: &mut Vec<Node>,
 ) -> Result<u16, ProgramParseError> {
     for st in &pipe.stages {
+        // the value, with a slot replaced by the slot's value
+        let mut from_slot = None;
         let value = st.value.as_ref().map(|(v, sp)| {
             let bare = v.trim_start_matches('<').trim_end_matches('>');
-            (slot(bare).unwrap_or_else(|| bare.to_string()), *sp)
+            match slot(bare) {
+                Some(val) => {
+                    from_slot = Some(bare);
+                    (val, *sp)
+                }
+                None => (bare.to_string(), *sp),
+            }
         });
         let op = Op::from_name(&st.name, value.as_ref().map(|v| v.0.as_str())).map_err(|m| {
             let sp = if m.starts_with("unknown operation") {
@@ -161,12 +169,18 @@ fn lower_into(
             };
             ProgramParseError::new(src, sp, m, "here")
         })?;
+        // the operation as the user wrote it: `relate[R]` names the slot, not
+        // the value it stands for in this expansion
+        let written = match (from_slot, &value) {
+            (Some(name), Some((val, _))) => format!("`{}[{name}]` (with {name} = {val})", st.name),
+            _ => format!("`{op}`"),
+        };
         let mut ins: Vec<u16> = prev.into_iter().collect();
         for p in &st.inputs {
             ins.push(lower_into(src, p, None, slot, nodes)?);
         }
         if ins.len() != op.arity() {
-            let msg = format!("`{op}` takes {} input(s), but gets {}", op.arity(), ins.len());
+            let msg = format!("{written} takes {} input(s), but gets {}", op.arity(), ins.len());
             return Err(ProgramParseError::new(src, st.name_span, msg, "here"));
         }
         let mut inputs = [0u16; 2];
@@ -176,7 +190,8 @@ fn lower_into(
             let got = nodes[i as usize].op.signature().1;
             if got != w {
                 let e = ProgramError::TypeMismatch { op, position: k + 1, expected: w, found: got };
-                return Err(ProgramParseError::new(src, st.name_span, e.to_string(), "here"));
+                let msg = e.to_string().replacen(&format!("`{op}`"), &written, 1);
+                return Err(ProgramParseError::new(src, st.name_span, msg, "here"));
             }
         }
         nodes.push(Node { op, inputs });
