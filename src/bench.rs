@@ -5,7 +5,7 @@
 use crate::family::Family;
 use crate::scene::{generate, RelationGraph, RelationRule, Scene};
 use crate::supervisor::Supervisor;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -96,7 +96,7 @@ pub fn language(seconds: f64) -> Report {
     let dscenes: Vec<Scene> = (0..64).map(|_| generate::diverse(&mut rng)).collect();
     let graphs: Vec<RelationGraph> = scenes.iter().map(|s| RelationGraph::new(s, &rule)).collect();
     let mut sup = Supervisor::new(sset.clone(), rule);
-    let mut dsup = Supervisor::new(dset, rule);
+    let mut dsup = Supervisor::new(dset.clone(), rule);
     let mut figures = vec![];
 
     figures.push(Figure {
@@ -133,29 +133,134 @@ pub fn language(seconds: f64) -> Report {
         target: "≤ 20 µs",
         reference: "—",
     });
-    // Parsing: a fixed sample of the standard family's surface forms plus CLEVR questions.
-    let mut texts: Vec<&str> = sset.instructions().iter().step_by(97).map(|i| i.text.as_str()).collect();
-    texts.extend(CLEVR_SAMPLE);
+    // Parsing (issue 2): a fixed sample of the shipped families' surface forms.
+    let texts: Vec<&str> = sset
+        .instructions()
+        .iter()
+        .step_by(97)
+        .chain(dset.instructions().iter().step_by(7))
+        .map(|i| i.text.as_str())
+        .collect();
     let lex = &standard.lexicon;
     figures.push(Figure {
-        name: "parse one sentence (text → typed program)",
+        name: "parse one sentence (clevr_standard + clevr_diverse forms → typed program)",
         per_op: measure(seconds, |i| {
             black_box(crate::lang::parse_with(texts[i % texts.len()], lex).is_ok());
         }),
         target: "≥ 200,000 / s",
         reference: "—",
     });
+    // Parse + answer (issue 5): CLEVR questions of every kind on CLEVR-like scenes.
+    let clevr_lex = &Family::clevr().lexicon;
+    let clevr_rule = RelationRule::clevr();
+    let cgraphs: Vec<RelationGraph> =
+        (0..16).map(|_| RelationGraph::new(&clevr_scene(&mut rng), &clevr_rule)).collect();
+    figures.push(Figure {
+        name: "parse + answer one CLEVR question (mixed families, CLEVR-like scene)",
+        per_op: measure(seconds, |i| {
+            let q = CLEVR_QUESTIONS[i % CLEVR_QUESTIONS.len()];
+            let p = crate::lang::parse_with(q, clevr_lex).expect("bench questions parse");
+            black_box(p.eval(&cgraphs[i % cgraphs.len()]).ok());
+        }),
+        target: "≥ 300,000 / s",
+        reference: "CLEVR engine: 14 µs to execute a built program",
+    });
     Report { figures }
 }
 
-/// A few CLEVR questions of several families, for the parsing figure.
-const CLEVR_SAMPLE: &[&str] = &[
-    "How many small things are either red cubes or metal cylinders?",
-    "What color is the cylinder left of the red ball?",
+/// A CLEVR-like scene: 3 to 10 objects with every attribute drawn from the
+/// CLEVR v1.0 vocabulary, on CLEVR's ground plane (x, y in [−3, 3]) at least
+/// 0.5 apart, for the CLEVR relation rule.
+pub fn clevr_scene(rng: &mut impl Rng) -> Scene {
+    use crate::scene::{Color, Material, Object, Shape, Size};
+    let n = rng.random_range(3..=10);
+    let mut objects: Vec<Object> = Vec::with_capacity(n);
+    while objects.len() < n {
+        let (x, y) = (rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+        if objects.iter().any(|o| (o.position.x - x).hypot(o.position.y - y) < 0.5) {
+            continue;
+        }
+        let size = Size::ALL[rng.random_range(0..Size::ALL.len())];
+        let z = if size == Size::Large { 0.7 } else { 0.35 };
+        objects.push(Object {
+            color: Color::ALL[rng.random_range(0..Color::ALL.len())],
+            shape: Shape::ALL[rng.random_range(0..Shape::ALL.len())],
+            size,
+            material: Material::ALL[rng.random_range(0..Material::ALL.len())],
+            position: nalgebra::Point3::new(x, y, z),
+        });
+    }
+    Scene::new(objects).expect("finite positions, at most 10 objects")
+}
+
+/// A fixed mix of CLEVR questions in the phrasings of its templates
+/// (docs/clevr_templates.md): zero-, one-, two- and three-hop; and/or;
+/// same_*; attribute and integer comparison; count, exist, query.
+pub const CLEVR_QUESTIONS: &[&str] = &[
+    // zero hop
+    "How many small things are there?",
+    "Are there any large metal cylinders?",
+    "Are any yellow matte balls visible?",
+    "What color is the large rubber cube?",
+    "What is the shape of the small gray thing?",
+    "The tiny metal sphere is what color?",
+    "What is the big blue object made of?",
+    "How big is the purple cylinder?",
+    // one hop
     "There is a gray block; what is its size?",
-    "Are there an equal number of cubes that are left of the sphere and cylinders?",
-    "Is there anything else that is made of the same material as the ball?",
+    "What number of cylinders are left of the red ball?",
+    "Are there any rubber things in front of the small cube?",
+    "What color is the cylinder left of the red ball?",
+    "There is a large sphere behind the cyan cube; what material is it?",
+    // two and three hops
+    "What size is the cube that is behind the sphere left of the green cylinder?",
+    "How many spheres are in front of the cube that is right of the small cylinder?",
+    "There is a thing right of the metal sphere that is behind the brown cube; what shape is it?",
+    "What is the color of the thing that is left of the cube behind the sphere in front of the yellow cylinder?",
+    // and / or
     "What number of cylinders are both left of the red ball and behind the cube?",
+    "Are there any spheres that are both in front of the red cube and right of the cylinder?",
+    "How many small things are either red cubes or metal cylinders?",
+    "How many things are big spheres or small cylinders?",
+    // same_*
+    "Is there anything else that is made of the same material as the ball?",
+    "How many other things are the same shape as the large red object?",
+    "Are there any other cubes of the same color as the small sphere?",
+    "What number of other objects are there of the same size as the gray cylinder?",
+    // attribute comparison
     "Do the large metal sphere and the cyan thing have the same shape?",
+    "Is the cube the same color as the small sphere?",
+    "Is the material of the red cylinder the same as the big cube?",
+    "Are the gray cube and the blue sphere made of the same material?",
+    "Is the big thing to the right of the blue metallic cube made of the same material as the tiny gray object?",
+    "There is a small sphere; does it have the same size as the green thing?",
+    // integer comparison
+    "Are there an equal number of cubes that are left of the sphere and cylinders?",
     "Is the number of tiny rubber things greater than the number of blocks?",
+    "Are there fewer metal cylinders than red spheres?",
+    "Are there more big things than small cylinders?",
+    "Is the number of cyan cubes less than the number of rubber spheres?",
 ];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The benchmark only means something if its questions are in the language.
+    #[test]
+    fn every_bench_question_parses() {
+        for q in CLEVR_QUESTIONS {
+            if let Err(e) = crate::lang::parse(q) {
+                panic!("`{q}`: {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn clevr_scenes_are_seeded() {
+        let a = clevr_scene(&mut ChaCha8Rng::seed_from_u64(3));
+        let b = clevr_scene(&mut ChaCha8Rng::seed_from_u64(3));
+        assert_eq!(a.to_json(), b.to_json());
+        assert!((3..=10).contains(&a.len()));
+    }
+}

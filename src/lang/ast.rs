@@ -374,7 +374,7 @@ impl<'a> Np<'a> {
                 Rule::post_modifier => {
                     np.post = Some(Box::new(PostMod::from_pair(cx, q.into_inner().next().expect("grammar"))))
                 }
-                Rule::relation_only_mod => np.post = Some(Box::new(PostMod::from_pair(cx, q))),
+                Rule::relation_only_mod | Rule::that_same_mod => np.post = Some(Box::new(PostMod::from_pair(cx, q))),
                 r => unreachable!("grammar: {r:?} in np"),
             }
         }
@@ -400,7 +400,9 @@ impl<'a> PostMod<'a> {
                     ),
                 }
             }
-            Rule::same_mod => PostMod::from_same_phrase(cx, it.last().expect("grammar: same_phrase")),
+            Rule::same_mod | Rule::that_same_mod => {
+                PostMod::from_same_phrase(cx, it.last().expect("grammar: same_phrase"))
+            }
             Rule::either_or => {
                 let x = Np::from_pair(cx, it.next().expect("grammar: np"));
                 PostMod::Either(x, Np::from_pair(cx, it.next().expect("grammar: np")))
