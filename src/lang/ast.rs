@@ -149,42 +149,24 @@ fn is_keyword(r: Rule) -> bool {
         r,
         k_a | k_an
             | k_the
-            | k_any
             | k_another
-            | k_other
-            | k_anything
-            | k_else
             | k_there
             | k_is
             | k_are
             | k_it
             | k_its
-            | k_that
             | k_of
-            | k_to
-            | k_on
-            | k_in
-            | k_side
             | k_and
             | k_or
-            | k_either
-            | k_both
             | k_same
             | k_as
             | k_than
             | k_more
-            | k_fewer
-            | k_less
             | k_greater
             | k_number
             | k_equal
-            | k_how
-            | k_many
             | k_big
             | k_what
-            | k_visible
-            | k_does
-            | k_do
             | k_have
             | k_has
             | k_made
@@ -192,11 +174,6 @@ fn is_keyword(r: Rule) -> bool {
             | k_color
             | k_material
             | k_shape
-            | k_push
-            | k_move
-            | k_put
-            | k_place
-            | k_get
     )
 }
 
@@ -312,8 +289,8 @@ impl<'a> Question<'a> {
                 let cmp = if has(Rule::equal_number) {
                     CountCmp::Equal
                 } else if let Some(m) = parts.iter().find(|q| q.as_rule() == Rule::more_or_fewer) {
-                    let k = m.clone().into_inner().next().expect("grammar").as_rule();
-                    if k == Rule::k_more {
+                    // "more" is the one visible keyword of `more_or_fewer`
+                    if m.clone().into_inner().next().is_some_and(|k| k.as_rule() == Rule::k_more) {
                         CountCmp::Greater
                     } else {
                         CountCmp::Less
