@@ -16,6 +16,12 @@
 use crate::scene::{AttrValue, Relation, Shape};
 use std::collections::HashMap;
 
+/// The lexicon's tables: foldhash's fixed-seed hasher. A lookup per content
+/// word is on the parse path, and SipHash (std's default) was a visible part
+/// of it; a fixed seed also makes iteration order — and so the tie-breaking
+/// of "did you mean" suggestions — the same in every run.
+type Map<K, V> = HashMap<K, V, foldhash::fast::FixedState>;
+
 /// What a content word means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Sense {
@@ -28,12 +34,12 @@ pub enum Sense {
 /// Word → meaning tables (all keys lowercase).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Lexicon {
-    content: HashMap<String, Sense>,
-    relations: HashMap<String, Relation>,
+    content: Map<String, Sense>,
+    relations: Map<String, Relation>,
     /// preferred surface word of each value/noun, for rendering (first declared)
-    nouns_singular: HashMap<Option<Shape>, Vec<String>>,
-    value_words: HashMap<AttrValue, Vec<String>>,
-    relation_words: HashMap<Relation, Vec<String>>,
+    nouns_singular: Map<Option<Shape>, Vec<String>>,
+    value_words: Map<AttrValue, Vec<String>>,
+    relation_words: Map<Relation, Vec<String>>,
 }
 
 impl Lexicon {
@@ -146,7 +152,7 @@ fn push_unique(v: &mut Vec<String>, w: String) {
     }
 }
 
-fn lookup<T: Copy>(map: &HashMap<String, T>, word: &str) -> Option<T> {
+fn lookup<T: Copy>(map: &Map<String, T>, word: &str) -> Option<T> {
     if let Some(v) = map.get(word) {
         return Some(*v);
     }
