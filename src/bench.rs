@@ -15,12 +15,26 @@ use std::time::{Duration, Instant};
 pub struct Figure {
     /// what was measured
     pub name: &'static str,
-    /// median time per operation over the measuring rounds
-    pub per_op: Duration,
+    /// time per operation over the measuring rounds
+    pub timing: Timing,
     /// the reference's figure, as text
     pub reference: &'static str,
     /// our target, as text
     pub target: &'static str,
+}
+
+/// Median time per operation, by the wall clock and by the measuring
+/// thread's CPU clock.
+#[derive(Debug, Clone, Copy)]
+pub struct Timing {
+    /// wall-clock time per operation (median round)
+    pub wall: Duration,
+    /// CPU time of the measuring thread per operation (median round), where
+    /// the OS tells it (Linux: `/proc/thread-self/schedstat`). On a shared
+    /// machine the wall clock also counts the time the thread waited for a
+    /// core; this does not (it still counts slow-downs from sharing caches
+    /// and cores with other work).
+    pub cpu: Option<Duration>,
 }
 
 /// All figures of one run.
@@ -33,14 +47,18 @@ pub struct Report {
 impl Report {
     /// A markdown table.
     pub fn table(&self) -> String {
-        let mut s =
-            String::from("| operation | hal (median) | per second | target | reference |\n|---|---|---|---|---|\n");
+        let mut s = String::from(
+            "| operation | hal (median) | per second | CPU time (per second) | target | reference |\n\
+             |---|---|---|---|---|---|\n",
+        );
         for f in &self.figures {
+            let cpu = f.timing.cpu.map_or("—".to_string(), |c| format!("{} ({:.0})", fmt(c), 1.0 / c.as_secs_f64()));
             s.push_str(&format!(
-                "| {} | {} | {:.0} | {} | {} |\n",
+                "| {} | {} | {:.0} | {} | {} | {} |\n",
                 f.name,
-                fmt(f.per_op),
-                1.0 / f.per_op.as_secs_f64(),
+                fmt(f.timing.wall),
+                1.0 / f.timing.wall.as_secs_f64(),
+                cpu,
                 f.target,
                 f.reference
             ));
@@ -60,9 +78,16 @@ fn fmt(d: Duration) -> String {
     }
 }
 
+/// CPU time consumed by this thread so far, in nanoseconds (Linux only).
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
 /// Median over 7 rounds of the time per call of `f` (called `n` times a round,
-/// `n` chosen so that all rounds take about `seconds`).
-fn measure(seconds: f64, mut f: impl FnMut(usize)) -> Duration {
+/// `n` chosen so that all rounds take about `seconds`), by wall clock and by
+/// thread CPU clock (each its own median).
+fn measure(seconds: f64, mut f: impl FnMut(usize)) -> Timing {
     let t = Instant::now();
     let mut calls = 0usize;
     while t.elapsed().as_secs_f64() < seconds / 20.0 {
@@ -71,17 +96,24 @@ fn measure(seconds: f64, mut f: impl FnMut(usize)) -> Duration {
     }
     let per = t.elapsed().as_secs_f64() / calls.max(1) as f64;
     let n = ((seconds / 7.0 / per) as usize).max(1);
-    let mut rounds: Vec<f64> = (0..7)
-        .map(|_| {
-            let t = Instant::now();
-            for i in 0..n {
-                f(i);
-            }
-            t.elapsed().as_secs_f64() / n as f64
-        })
-        .collect();
-    rounds.sort_by(|a, b| a.total_cmp(b));
-    Duration::from_secs_f64(rounds[3])
+    let mut wall = Vec::with_capacity(7);
+    let mut cpu = Vec::with_capacity(7);
+    for _ in 0..7 {
+        let c0 = thread_cpu_ns();
+        let t = Instant::now();
+        for i in 0..n {
+            f(i);
+        }
+        wall.push(t.elapsed().as_secs_f64() / n as f64);
+        if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
+            cpu.push(b.saturating_sub(a) as f64 * 1e-9 / n as f64);
+        }
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        Duration::from_secs_f64(v[v.len() / 2])
+    };
+    Timing { wall: median(wall), cpu: (cpu.len() == 7).then(|| median(cpu)) }
 }
 
 /// Measure the language layer; `seconds` of measuring per figure.
@@ -101,7 +133,7 @@ pub fn language(seconds: f64) -> Report {
 
     figures.push(Figure {
         name: "Ψ, all 80 standard meanings (every surface form), one scene",
-        per_op: measure(seconds, |i| {
+        timing: measure(seconds, |i| {
             black_box(sup.evaluate(&graphs[i % graphs.len()]).len());
         }),
         target: "≤ 2 µs",
@@ -110,7 +142,7 @@ pub fn language(seconds: f64) -> Report {
     sup.reset(&graphs[0]);
     figures.push(Figure {
         name: "supervisor per push step (graph, Ψ after, V_t)",
-        per_op: measure(seconds, |i| {
+        timing: measure(seconds, |i| {
             let g = RelationGraph::new(&scenes[i % scenes.len()], &rule);
             black_box(sup.step(&g).words()[0]);
         }),
@@ -119,7 +151,7 @@ pub fn language(seconds: f64) -> Report {
     });
     figures.push(Figure {
         name: "Ω, full description of one standard scene",
-        per_op: measure(seconds, |i| {
+        timing: measure(seconds, |i| {
             black_box(sup.describe(&scenes[i % scenes.len()]).len());
         }),
         target: "≤ 20 µs",
@@ -127,7 +159,7 @@ pub fn language(seconds: f64) -> Report {
     });
     figures.push(Figure {
         name: "Ω, full description of one diverse scene (900 meanings)",
-        per_op: measure(seconds, |i| {
+        timing: measure(seconds, |i| {
             black_box(dsup.describe(&dscenes[i % dscenes.len()]).len());
         }),
         target: "≤ 20 µs",
@@ -144,7 +176,7 @@ pub fn language(seconds: f64) -> Report {
     let lex = &standard.lexicon;
     figures.push(Figure {
         name: "parse one sentence (clevr_standard + clevr_diverse forms → typed program)",
-        per_op: measure(seconds, |i| {
+        timing: measure(seconds, |i| {
             black_box(crate::lang::parse_with(texts[i % texts.len()], lex).is_ok());
         }),
         target: "≥ 200,000 / s",
@@ -157,7 +189,7 @@ pub fn language(seconds: f64) -> Report {
         (0..16).map(|_| RelationGraph::new(&clevr_scene(&mut rng), &clevr_rule)).collect();
     figures.push(Figure {
         name: "parse + answer one CLEVR question (mixed families, CLEVR-like scene)",
-        per_op: measure(seconds, |i| {
+        timing: measure(seconds, |i| {
             let q = CLEVR_QUESTIONS[i % CLEVR_QUESTIONS.len()];
             let p = crate::lang::parse_with(q, clevr_lex).expect("bench questions parse");
             black_box(p.eval(&cgraphs[i % cgraphs.len()]).ok());
