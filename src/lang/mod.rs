@@ -4,6 +4,13 @@
 //! (`grammar/instruction.pest`) gives pairs; [`ast`] turns them into a
 //! spanned tree of words; the checker resolves every word through a
 //! [`Lexicon`] and builds the program, collecting every problem it finds.
+//! In front of pest, [`tokenize`] cuts the sentence into tokens once, and pest
+//! parses the resulting token text (keywords in lowercase, other words as
+//! `_`): the grammar alone still decides what a sentence is, but does no
+//! lexical work, which made parsing about 3× faster (see the [`token`] module
+//! docs). Spans always point into the original sentence; a syntax error
+//! points at a whole token, and at the end of the sentence at its last token
+//! ("expected … after this"), never at an invisible zero-width place.
 //! [`render`] goes the other way, to a canonical sentence that parses back to
 //! the same program.
 //!
@@ -31,7 +38,7 @@ pub mod ast;
 mod check;
 mod lexicon;
 mod render;
-mod token;
+pub mod token;
 
 pub use lexicon::{Lexicon, Sense};
 pub use render::{render, RenderError};
