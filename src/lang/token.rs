@@ -265,6 +265,34 @@ mod tests {
         assert_eq!(tokenize("").error_span(0), ((0, 0), false));
     }
 
+    proptest::proptest! {
+        /// Any text: the spans are increasing, disjoint, on character
+        /// boundaries, cover every non-blank character, and each token's
+        /// spelling is what the module docs say it is.
+        #[test]
+        fn tokens_cover_the_text(src in "[a-zA-Z ?;,.!'\\-0-9\t\né#]{0,40}") {
+            let t = tokenize(&src);
+            let mut covered = 0;
+            for (k, tok) in t.tokens.iter().enumerate() {
+                proptest::prop_assert!(src[covered..tok.start].chars().all(|c| " \t\r\n".contains(c)));
+                proptest::prop_assert!(tok.start < tok.end && src.is_char_boundary(tok.end));
+                let next = t.tokens.get(k + 1).map_or(t.text.len(), |n| n.at);
+                let spelling = &t.text[tok.at..next - 1];
+                let word = &src[tok.start..tok.end];
+                let expect = match keyword(word.as_bytes()) {
+                    Some(kw) => kw.to_string(),
+                    None if word.as_bytes()[0].is_ascii_alphabetic() => "_".to_string(),
+                    None if word.len() == 1 && "?;,.!".contains(word) => word.to_string(),
+                    None => "#".to_string(),
+                };
+                proptest::prop_assert_eq!(spelling, expect.as_str(), "token {:?}", word);
+                proptest::prop_assert_eq!(t.span(tok.at, next), (tok.start, tok.end));
+                covered = tok.end;
+            }
+            proptest::prop_assert!(src[covered..].chars().all(|c| " \t\r\n".contains(c)));
+        }
+    }
+
     #[test]
     fn keyword_lookup() {
         assert_eq!(keyword(b"ThE"), Some("the"));
