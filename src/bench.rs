@@ -184,7 +184,7 @@ pub fn language(seconds: f64) -> Report {
     });
     // Parse + answer (issue 5): CLEVR questions of every kind on CLEVR-like scenes.
     // The questions are fixed and the scenes random, so about a third of the
-    // (question, scene) pairs have an answer (211 of 576 with these seeds); the
+    // (question, scene) pairs have an answer (211 of 576 in one sample of 16 scenes); the
     // rest stop at a `unique` that matches no or several objects — questions
     // CLEVR's generator would not have asked of that scene. Evaluation is a
     // small part of the figure either way (parsing alone: ~0.2 µs less).
