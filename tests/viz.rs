@@ -256,6 +256,32 @@ mod rerun_recording {
         out
     }
 
+    /// `hal rollout --rerun` end to end: the recording of a real rollout holds
+    /// the scene, instruction, reward, achieved statements and images at every step.
+    #[test]
+    fn hal_rollout_writes_a_recording_that_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("rollout.rrd");
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_hal"))
+            .args(["rollout", "--backend", "kinematic", "--policy", "oracle", "--episodes", "2", "--steps", "10"])
+            .args(["--image", "--rerun"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains("goals per episode over 2 episodes"), "{stdout}");
+        let rec = read_rrd(&path);
+        let all_steps: BTreeSet<i64> = (0..20).collect();
+        for entity in ["world/objects/spheres", "world/push", "instruction", "reward", "observation/image"] {
+            let e = rec.get(entity).unwrap_or_else(|| panic!("{entity} missing from {:?}", rec.keys()));
+            assert_eq!(e.steps, all_steps, "{entity}");
+            assert_eq!(e.episodes, BTreeSet::from([0, 1]), "{entity}");
+        }
+        assert!(rec.contains_key("achieved"), "the oracle achieves statements: {:?}", rec.keys());
+        assert!(rec.keys().any(|k| k.starts_with("charts/goals_per_episode")), "{:?}", rec.keys());
+    }
+
     #[test]
     fn recording_reads_back_with_entities_and_steps() {
         let dir = tempfile::tempdir().unwrap();

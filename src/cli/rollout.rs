@@ -2,16 +2,18 @@
 //! goals per episode, and optionally record the rollout.
 
 use clap::{Args, ValueEnum};
-use hal::env::{EnvError, LowLevelConfig, LowLevelEnv};
+use hal::env::{EnvError, ImageConfig, LowLevelConfig, LowLevelEnv};
 use hal::family::{Family, InstructionSet};
 use hal::rollout::{self, Event, Policy};
 use hal::scene::RelationRule;
 use hal::supervisor::Supervisor;
+use hal::viz::{ImageView, Logger, PushView, StepRecord, TableView, VizError};
 use hal::world::{Setting, World, WorldConfig};
 use hal_kinematic::{KinematicBackend, KinematicConfig};
 use hal_physics::Backend;
 use hal_rapier::RapierBackend;
 use miette::{IntoDiagnostic, Result};
+use nalgebra::Point3;
 use std::io::Write;
 
 /// Which physics backend.
@@ -50,6 +52,40 @@ pub struct RolloutArgs {
     /// a fixed goal for every episode (any statement the grammar accepts)
     #[arg(long)]
     pub goal: Option<String>,
+    /// also observe (and record) the 64×64 image
+    #[arg(long)]
+    pub image: bool,
+    /// record the rollout to this rerun file (.rrd; open it with `rerun out.rrd`)
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "FILE")]
+    pub rerun: Option<std::path::PathBuf>,
+    /// stream the rollout to a running rerun viewer (default rerun+http://127.0.0.1:9876/proxy)
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
+    pub rerun_connect: Option<String>,
+    /// write steps.csv and scalars.csv into this directory
+    #[arg(long, value_name = "DIR")]
+    pub csv: Option<std::path::PathBuf>,
+}
+
+/// The loggers the arguments ask for.
+fn loggers(args: &RolloutArgs) -> Result<Vec<Box<dyn Logger>>> {
+    let mut out: Vec<Box<dyn Logger>> = Vec::new();
+    #[cfg(feature = "rerun")]
+    {
+        if let Some(path) = &args.rerun {
+            out.push(Box::new(hal::viz::RerunLogger::save(path).map_err(miette::Report::new)?));
+        }
+        if let Some(addr) = &args.rerun_connect {
+            let addr = if addr.is_empty() { None } else { Some(addr.as_str()) };
+            out.push(Box::new(hal::viz::RerunLogger::connect(addr).map_err(miette::Report::new)?));
+        }
+    }
+    if let Some(dir) = &args.csv {
+        std::fs::create_dir_all(dir).into_diagnostic()?;
+        out.push(Box::new(hal::viz::CsvLogger::in_dir(dir).map_err(miette::Report::new)?));
+    }
+    Ok(out)
 }
 
 fn instruction_set(args: &RolloutArgs) -> Result<InstructionSet> {
@@ -81,13 +117,48 @@ fn run_on<B: Backend>(backend: B, args: &RolloutArgs, out: &mut impl Write) -> R
     let world = World::new(backend, WorldConfig { setting: args.setting, ..WorldConfig::default() })
         .map_err(miette::Report::new)?;
     let sup = Supervisor::new(instruction_set(args)?, RelationRule::default());
-    let config = LowLevelConfig { max_steps: args.steps, ..LowLevelConfig::default() };
+    let image = args.image.then(ImageConfig::default);
+    let config = LowLevelConfig { max_steps: args.steps, image, ..LowLevelConfig::default() };
     let mut env = LowLevelEnv::new(world, sup, config);
-    let summaries =
-        rollout::run(&mut env, args.policy, args.episodes, args.seed, args.goal.as_deref(), |_e: &Event<'_>| {
-            Ok::<(), CliError>(())
-        })
-        .map_err(|e| e.0)?;
+    let mut log = loggers(args)?;
+    let table = {
+        let t = env.world().config().table;
+        TableView { x: (t.x_min, t.x_max), y: (t.y_min, t.y_max) }
+    };
+    let sizes = env.world().config().sizes;
+    let steps_per_episode = u64::from(args.steps);
+    let summaries = rollout::run(&mut env, args.policy, args.episodes, args.seed, args.goal.as_deref(), |e| {
+        match e {
+            Event::EpisodeStart { episode, .. } => log.begin_episode(*episode, &table)?,
+            Event::Step { episode, step, scene, goal, achieved, .. } => {
+                let global = episode * steps_per_episode + u64::from(step.info.t) - 1;
+                let image =
+                    step.obs.image.as_ref().map(|i| ImageView { width: i.width(), height: i.height(), rgb: i.data() });
+                let push = step.info.push.map(|p| PushView {
+                    start: Point3::new(p.start.x, p.start.y, sizes.sphere_radius),
+                    direction: p.direction,
+                    object: step.info.object,
+                });
+                log.log_step(&StepRecord {
+                    episode: *episode,
+                    step: global,
+                    scene,
+                    sizes,
+                    push,
+                    instruction: goal,
+                    reward: f64::from(step.reward),
+                    achieved,
+                    image,
+                })?;
+                if step.truncated {
+                    log.log_scalar("charts/goals_per_episode", global, f64::from(step.info.goals_reached))?;
+                }
+            }
+        }
+        Ok::<(), CliError>(())
+    })
+    .map_err(|e| e.0)?;
+    log.flush().map_err(miette::Report::new)?;
     for s in &summaries {
         writeln!(
             out,
@@ -113,6 +184,12 @@ struct CliError(miette::Report);
 
 impl From<EnvError> for CliError {
     fn from(e: EnvError) -> Self {
+        CliError(miette::Report::new(e))
+    }
+}
+
+impl From<VizError> for CliError {
+    fn from(e: VizError) -> Self {
         CliError(miette::Report::new(e))
     }
 }

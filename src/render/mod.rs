@@ -157,8 +157,6 @@ pub struct RenderOptions {
     pub sizes: ShapeSizes,
     /// radius of the pusher sphere (m); reference 0.05
     pub pusher_radius: f64,
-    /// factor applied to every dimension of a [`Size::Small`] object (CLEVR-Robot: 0.07 / 0.13)
-    pub small_scale: f64,
     /// the lights and the shadows' softness
     pub lighting: Lighting,
     /// the visible table
@@ -171,7 +169,6 @@ impl Default for RenderOptions {
             supersampling: 2,
             sizes: ShapeSizes::default(),
             pusher_radius: 0.05,
-            small_scale: 0.07 / 0.13,
             lighting: Lighting::default(),
             table: Table::default(),
         }
@@ -424,7 +421,6 @@ pub struct Renderer {
     ss: usize,
     sizes: ShapeSizes,
     pusher_radius: f64,
-    small_scale: f64,
     lighting: Lighting,
     table: Table,
     cos_cutoff: f64,
@@ -508,7 +504,8 @@ impl Renderer {
         height: usize,
         options: RenderOptions,
     ) -> Result<Renderer, RenderError> {
-        let RenderOptions { supersampling, sizes, pusher_radius, small_scale, lighting, table } = options;
+        let RenderOptions { supersampling, sizes, pusher_radius, lighting, table } = options;
+        let small_scale = sizes.small_scale;
         if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
             return Err(RenderError::Size(format!("{width}×{height}: each side must lie in 1..={MAX_SIDE}")));
         }
@@ -539,7 +536,6 @@ impl Renderer {
             ss: supersampling,
             sizes,
             pusher_radius,
-            small_scale,
             lighting,
             table,
             cos_cutoff: lighting.spot_cutoff_deg.to_radians().cos(),
@@ -688,7 +684,7 @@ impl Renderer {
     }
 
     fn prim_of(&self, o: &Object) -> Prim {
-        let k = if o.size == Size::Small { self.small_scale } else { 1.0 };
+        let k = if o.size == Size::Small { self.sizes.small_scale } else { 1.0 };
         let s = &self.sizes;
         let kind = match o.shape {
             Shape::Sphere => Kind::Sphere { r: s.sphere_radius * k },

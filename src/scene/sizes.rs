@@ -2,7 +2,8 @@
 //! physics backend), the renderer and the recorder, so that what is simulated
 //! is what is drawn.
 
-use super::Shape;
+use super::{Shape, Size};
+use nalgebra::Vector3;
 
 /// Dimensions (m) of each shape. The default is the reference CLEVR-Robot
 /// ball (radius 0.13) and, for the diverse setting, a cube and a cylinder of
@@ -18,11 +19,20 @@ pub struct ShapeSizes {
     pub cylinder_radius: f64,
     /// half the height of a cylinder (m)
     pub cylinder_half_height: f64,
+    /// every dimension of a `small` object relative to a large one
+    /// (CLEVR-Robot's small ball: radius 0.07 against 0.13)
+    pub small_scale: f64,
 }
 
 impl Default for ShapeSizes {
     fn default() -> Self {
-        ShapeSizes { sphere_radius: 0.13, cube_half_extent: 0.11, cylinder_radius: 0.13, cylinder_half_height: 0.13 }
+        ShapeSizes {
+            sphere_radius: 0.13,
+            cube_half_extent: 0.11,
+            cylinder_radius: 0.13,
+            cylinder_half_height: 0.13,
+            small_scale: 0.07 / 0.13,
+        }
     }
 }
 
@@ -44,5 +54,20 @@ impl ShapeSizes {
             Shape::Cube => self.cube_half_extent * std::f64::consts::SQRT_2,
             Shape::Cylinder => self.cylinder_radius,
         }
+    }
+
+    /// Half extents (x, y, z) of the bounding box of an object of this shape
+    /// and size (for a sphere all three are its radius).
+    pub fn half_extents(&self, shape: Shape, size: Size) -> Vector3<f64> {
+        let k = match size {
+            Size::Large => 1.0,
+            Size::Small => self.small_scale,
+        };
+        let v = match shape {
+            Shape::Sphere => Vector3::repeat(self.sphere_radius),
+            Shape::Cube => Vector3::repeat(self.cube_half_extent),
+            Shape::Cylinder => Vector3::new(self.cylinder_radius, self.cylinder_radius, self.cylinder_half_height),
+        };
+        v * k
     }
 }

@@ -57,8 +57,8 @@ pub use self::csv::CsvLogger;
 #[cfg(feature = "rerun")]
 pub use self::rerun::RerunLogger;
 
-use crate::scene::{Color, Scene, Shape, Size};
-use nalgebra::{Point3, Vector2, Vector3};
+use crate::scene::{Color, Scene};
+use nalgebra::{Point3, Vector2};
 use std::path::PathBuf;
 
 /// Everything that can go wrong while logging.
@@ -247,53 +247,7 @@ impl Default for TableView {
     }
 }
 
-/// Object dimensions per shape, for drawing (metres, large objects).
-///
-/// Defaults are the CLEVR-Robot bodies: sphere radius 0.13, cube half-extent
-/// 0.11, cylinder radius 0.13 and half-height 0.13. Small objects are drawn at
-/// `small_scale` times these (CLEVR's small objects are half the large ones).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ShapeSizes {
-    /// sphere radius
-    pub sphere_radius: f64,
-    /// half the edge length of a cube
-    pub cube_half_extent: f64,
-    /// cylinder radius
-    pub cylinder_radius: f64,
-    /// half the height of a cylinder (its axis is +z)
-    pub cylinder_half_height: f64,
-    /// scale factor of `Size::Small` objects relative to large ones
-    pub small_scale: f64,
-}
-
-impl Default for ShapeSizes {
-    fn default() -> Self {
-        ShapeSizes {
-            sphere_radius: 0.13,
-            cube_half_extent: 0.11,
-            cylinder_radius: 0.13,
-            cylinder_half_height: 0.13,
-            small_scale: 0.5,
-        }
-    }
-}
-
-impl ShapeSizes {
-    /// Half extents of the bounding box of an object of this shape and size
-    /// (x, y, z; for a sphere all equal the radius).
-    pub fn half_extents(&self, shape: Shape, size: Size) -> Vector3<f64> {
-        let s = match size {
-            Size::Large => 1.0,
-            Size::Small => self.small_scale,
-        };
-        let v = match shape {
-            Shape::Sphere => Vector3::repeat(self.sphere_radius),
-            Shape::Cube => Vector3::repeat(self.cube_half_extent),
-            Shape::Cylinder => Vector3::new(self.cylinder_radius, self.cylinder_radius, self.cylinder_half_height),
-        };
-        v * s
-    }
-}
+pub use crate::scene::ShapeSizes;
 
 /// The push action of a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -528,18 +482,11 @@ fn check_time(what: &'static str, value: u64) -> Result<(), VizError> {
     Ok(())
 }
 
-/// The display colour of a CLEVR colour, as 8-bit sRGB (CLEVR's `properties.json`).
-pub fn clevr_rgb(color: Color) -> [u8; 3] {
-    match color {
-        Color::Gray => [87, 87, 87],
-        Color::Red => [173, 35, 35],
-        Color::Blue => [42, 75, 215],
-        Color::Green => [29, 105, 20],
-        Color::Brown => [129, 74, 25],
-        Color::Purple => [129, 38, 192],
-        Color::Cyan => [41, 208, 208],
-        Color::Yellow => [255, 238, 51],
-    }
+/// The display colour of an object colour, as 8-bit RGB: the renderer's
+/// albedo ([`crate::render::albedo`]), so the 3-D view and the image
+/// observation agree.
+pub fn object_rgb(color: Color) -> [u8; 3] {
+    crate::render::albedo(color).map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)
 }
 
 /// The call-order contract shared by the CSV and rerun loggers.

@@ -33,7 +33,7 @@
 //! are the pusher, the arrow and the image when a step has none after one that
 //! had. Metric names may not start with one of the top-level paths above.
 
-use super::{check_scalar_step, clevr_rgb, validate_metric_name, Logger, Sequencer, StepRecord, TableView, VizError};
+use super::{check_scalar_step, object_rgb, validate_metric_name, Logger, Sequencer, StepRecord, TableView, VizError};
 use crate::scene::Shape;
 use ::rerun::{
     Arrows3D, Boxes3D, Clear, Color, Cylinders3D, Ellipsoids3D, FillMode, Image, RecordingStream,
@@ -188,7 +188,7 @@ impl RerunLogger {
             }];
             g.centers.push(to_f32(o.position.iter().copied()));
             g.half.push(to_f32(r.sizes.half_extents(o.shape, o.size).iter().copied()));
-            g.colors.push(color(clevr_rgb(o.color)));
+            g.colors.push(color(object_rgb(o.color)));
             g.labels.push(format!("{i} {} {}", o.color, o.shape));
         }
         let [spheres, cubes, cylinders] = groups;
