@@ -26,6 +26,8 @@
 pub mod bench;
 pub mod family;
 pub mod lang;
+#[cfg(feature = "learn")]
+pub mod learn;
 pub mod program;
 pub mod scene;
 pub mod supervisor;

@@ -1,0 +1,3 @@
+//! Learning (feature `learn`).
+pub mod hir;
+pub mod replay;
