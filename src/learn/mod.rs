@@ -1,3 +1,6 @@
 //! Learning (feature `learn`).
+pub mod ddqn;
+pub mod encoder;
 pub mod hir;
+pub mod qnet;
 pub mod replay;

@@ -1,0 +1,400 @@
+//! Double DQN (van Hasselt et al. 2016), as the paper's low-level learner
+//! 𝒜_l (Section 4.3, Appendix F "Training the low-level policy").
+//!
+//! - Target: y = r + γ·(1 − terminated)·Q_target(s′, argmax_a Q_online(s′, a)),
+//!   clipped to [−1/(1−γ), 1/(1−γ)] as the reference code does (with γ = 0.9:
+//!   [−10, 10]). Truncated transitions are bootstrapped like any other
+//!   (DESIGN §5.7); only `terminated` stops the bootstrap.
+//! - Loss: Huber (δ = 1) between Q_online(s, a) and y; Adam.
+//! - Target network: a Polyak average target ← τ·target + (1 − τ)·online with
+//!   τ = 0.95, applied once at the beginning of every cycle.
+//! - Exploration: ε-greedy; ε starts at 1 and is multiplied by 0.993 at the
+//!   beginning of every cycle, down to 0.1.
+//!
+//! The defaults of [`DqnConfig`] are the paper's Appendix B/F values.
+
+use super::encoder::{Prepared, DEVICE};
+use super::qnet::QNet;
+use super::replay::Batch;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, OptimizerConfig};
+use tch::{Kind, Tensor};
+
+/// Double-DQN hyper-parameters (the `[dqn]` table).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DqnConfig {
+    /// Discount factor γ (paper: 0.9). Unitless, in [0, 1).
+    pub gamma: f64,
+    /// Minibatch size (paper: 128). Transitions.
+    pub batch_size: usize,
+    /// Adam learning rate (paper: 1e-4). Per update.
+    pub lr: f64,
+    /// Huber loss threshold δ. Q units.
+    pub huber_delta: f64,
+    /// Polyak factor τ of the target update, target ← τ·target + (1−τ)·online (paper: 0.95). Unitless.
+    pub polyak: f64,
+    /// Initial exploration rate ε (paper: 1). Probability.
+    pub eps_start: f64,
+    /// Factor applied to ε at the beginning of each cycle (paper: 0.993). Unitless.
+    pub eps_decay: f64,
+    /// Smallest ε (paper: 0.1). Probability.
+    pub eps_min: f64,
+    /// Lower clip of the target; `None`: −1/(1−γ). Q units.
+    pub target_min: Option<f64>,
+    /// Upper clip of the target; `None`: 1/(1−γ) (= 10 at γ 0.9, the reference's bound). Q units.
+    pub target_max: Option<f64>,
+    /// Clip the global gradient norm to this (0: off). Gradient units.
+    pub grad_clip_norm: f64,
+}
+
+impl Default for DqnConfig {
+    fn default() -> DqnConfig {
+        DqnConfig {
+            gamma: 0.9,
+            batch_size: 128,
+            lr: 1e-4,
+            huber_delta: 1.0,
+            polyak: 0.95,
+            eps_start: 1.0,
+            eps_decay: 0.993,
+            eps_min: 0.1,
+            target_min: None,
+            target_max: None,
+            grad_clip_norm: 0.0,
+        }
+    }
+}
+
+impl DqnConfig {
+    /// The target's clipping interval.
+    pub fn clip(&self) -> (f64, f64) {
+        let b = 1.0 / (1.0 - self.gamma);
+        (self.target_min.unwrap_or(-b), self.target_max.unwrap_or(b))
+    }
+
+    /// Checks the values; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let in01 = |x: f64| (0.0..=1.0).contains(&x);
+        if !(0.0..1.0).contains(&self.gamma) {
+            return Err(format!("dqn.gamma = {} must be in [0, 1)", self.gamma));
+        }
+        if self.batch_size == 0 {
+            return Err("dqn.batch_size must be at least 1".into());
+        }
+        if !(self.lr > 0.0) {
+            return Err(format!("dqn.lr = {} must be positive", self.lr));
+        }
+        if !(self.huber_delta > 0.0) {
+            return Err(format!("dqn.huber_delta = {} must be positive", self.huber_delta));
+        }
+        for (name, v) in [("polyak", self.polyak), ("eps_start", self.eps_start), ("eps_decay", self.eps_decay), ("eps_min", self.eps_min)] {
+            if !in01(v) {
+                return Err(format!("dqn.{name} = {v} must be in [0, 1]"));
+            }
+        }
+        let (lo, hi) = self.clip();
+        if !(lo < hi) {
+            return Err(format!("dqn target clip [{lo}, {hi}] is empty"));
+        }
+        Ok(())
+    }
+}
+
+/// The double-DQN target y (see the module docs), without gradient.
+///
+/// `q_next_online` and `q_next_target` are `[B, A]`; `rewards` and
+/// `terminated` are `[B]`.
+pub fn double_dqn_target(
+    rewards: &Tensor,
+    terminated: &Tensor,
+    q_next_online: &Tensor,
+    q_next_target: &Tensor,
+    gamma: f64,
+    clip: (f64, f64),
+) -> Tensor {
+    tch::no_grad(|| {
+        let a = q_next_online.argmax(1, true);
+        let q = q_next_target.gather(1, &a, false).squeeze_dim(1);
+        let not_done: Tensor = 1.0 - terminated;
+        (rewards + not_done * q * gamma).clamp(clip.0, clip.1)
+    })
+}
+
+/// What one update reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateStats {
+    /// Huber loss
+    pub loss: f64,
+    /// mean Q_online(s, a) of the batch
+    pub q_mean: f64,
+    /// mean target
+    pub target_mean: f64,
+}
+
+/// The learner: online and target networks, Adam, ε.
+pub struct Agent {
+    /// online network weights
+    pub online_vs: nn::VarStore,
+    /// target network weights
+    pub target_vs: nn::VarStore,
+    /// online network
+    pub online: QNet,
+    /// target network
+    pub target: QNet,
+    opt: nn::Optimizer,
+    cfg: DqnConfig,
+    /// current exploration rate
+    pub epsilon: f64,
+    /// updates done
+    pub updates: u64,
+}
+
+impl std::fmt::Debug for Agent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Agent").field("epsilon", &self.epsilon).field("updates", &self.updates).finish()
+    }
+}
+
+impl Agent {
+    /// An agent whose networks `build` makes (called twice, once per var
+    /// store); the target starts as a copy of the online network.
+    pub fn new(cfg: DqnConfig, build: impl Fn(&nn::Path) -> QNet) -> Result<Agent, tch::TchError> {
+        let online_vs = nn::VarStore::new(DEVICE);
+        let online = build(&online_vs.root());
+        let mut target_vs = nn::VarStore::new(DEVICE);
+        let target = build(&target_vs.root());
+        target_vs.copy(&online_vs)?;
+        let opt = nn::Adam::default().build(&online_vs, cfg.lr)?;
+        let epsilon = cfg.eps_start;
+        Ok(Agent { online_vs, target_vs, online, target, opt, cfg, epsilon, updates: 0 })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DqnConfig {
+        &self.cfg
+    }
+
+    /// Greedy actions for `states` (`[B, width]` flat) under `goals`.
+    pub fn greedy(&self, states: &[f32], goals: &[u32], rng: &mut ChaCha8Rng) -> Vec<usize> {
+        let b = goals.len() as i64;
+        tch::no_grad(|| {
+            let s = Tensor::from_slice(states).view([b, -1]);
+            let g = self.online.encoder.prepare(goals, rng);
+            let q = self.online.forward(&s, &g, false);
+            Vec::<i64>::try_from(q.argmax(1, false)).expect("int64 argmax").into_iter().map(|a| a as usize).collect()
+        })
+    }
+
+    /// ε-greedy actions with the current ε among `num_actions`.
+    pub fn act(&self, states: &[f32], goals: &[u32], num_actions: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+        self.act_with(states, goals, num_actions, self.epsilon, rng)
+    }
+
+    /// ε-greedy actions with a given ε.
+    pub fn act_with(
+        &self,
+        states: &[f32],
+        goals: &[u32],
+        num_actions: usize,
+        epsilon: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<usize> {
+        let explore: Vec<bool> = goals.iter().map(|_| rng.random::<f64>() < epsilon).collect();
+        let mut out: Vec<usize> = if explore.iter().all(|&e| e) { vec![0; goals.len()] } else { self.greedy(states, goals, rng) };
+        for (a, &e) in out.iter_mut().zip(&explore) {
+            if e {
+                *a = rng.random_range(0..num_actions);
+            }
+        }
+        out
+    }
+
+    /// One gradient step on `batch`.
+    pub fn update(&mut self, batch: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
+        let b = batch.len() as i64;
+        let s = Tensor::from_slice(&batch.states).view([b, -1]);
+        let s2 = Tensor::from_slice(&batch.next_states).view([b, -1]);
+        let a = Tensor::from_slice(&batch.actions.iter().map(|&a| a as i64).collect::<Vec<_>>()).view([b, 1]);
+        let r = Tensor::from_slice(&batch.rewards);
+        let done = Tensor::from_slice(&batch.terminated);
+        let goals: Prepared = self.online.encoder.prepare(&batch.goals, rng);
+        let y = tch::no_grad(|| {
+            let qn_on = self.online.forward(&s2, &goals, false);
+            let qn_tg = self.target.forward(&s2, &goals, false);
+            double_dqn_target(&r, &done, &qn_on, &qn_tg, self.cfg.gamma, self.cfg.clip())
+        });
+        let q = self.online.forward(&s, &goals, true).gather(1, &a, false).squeeze_dim(1);
+        let loss = q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta);
+        self.opt.zero_grad();
+        loss.backward();
+        if self.cfg.grad_clip_norm > 0.0 {
+            self.opt.clip_grad_norm(self.cfg.grad_clip_norm);
+        }
+        self.opt.step();
+        self.updates += 1;
+        UpdateStats {
+            loss: loss.double_value(&[]),
+            q_mean: q.mean(Kind::Float).double_value(&[]),
+            target_mean: y.mean(Kind::Float).double_value(&[]),
+        }
+    }
+
+    /// The beginning of a cycle: Polyak target update and ε decay.
+    pub fn start_cycle(&mut self) {
+        self.polyak_update(self.cfg.polyak);
+        self.epsilon = (self.epsilon * self.cfg.eps_decay).max(self.cfg.eps_min);
+    }
+
+    /// target ← τ·target + (1 − τ)·online.
+    pub fn polyak_update(&mut self, tau: f64) {
+        let src = self.online_vs.variables();
+        tch::no_grad(|| {
+            for (name, mut t) in self.target_vs.variables() {
+                let o = &src[&name];
+                t.copy_(&(&t * tau + o * (1.0 - tau)));
+            }
+        });
+    }
+
+    /// Writes the online and target weights to `dir/{online,target}.safetensors`
+    /// atomically (temporary file + rename each).
+    pub fn save(&self, dir: &std::path::Path) -> Result<(), tch::TchError> {
+        for (name, vs) in [("online", &self.online_vs), ("target", &self.target_vs)] {
+            let tmp = dir.join(format!(".{name}.tmp.safetensors"));
+            vs.save(&tmp)?;
+            std::fs::rename(&tmp, dir.join(format!("{name}.safetensors")))?;
+        }
+        Ok(())
+    }
+
+    /// Reads weights written by [`Self::save`]. Adam's moments are not saved:
+    /// a resumed run restarts them.
+    pub fn load(&mut self, dir: &std::path::Path) -> Result<(), tch::TchError> {
+        self.online_vs.load(dir.join("online.safetensors"))?;
+        self.target_vs.load(dir.join("target.safetensors"))?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::encoder::{GoalTexts, GruEncoder};
+    use crate::learn::qnet::NetConfig;
+    use crate::learn::replay::{Label, ReplayBuffer};
+    use rand::SeedableRng;
+
+    #[test]
+    fn double_dqn_target_by_hand() {
+        // Two next-state rows over three actions.
+        // row 0: online argmax is action 2; target value there 4.0 → 0 + 0.9·4 = 3.6
+        // row 1: online argmax is action 0; target value there 20 → 1 + 0.9·20 = 19 → clipped to 10
+        // row 2: terminated: only the reward 1.0 (although target values are large)
+        // row 3: online argmax action 1, target −30 → 0.5 − 27 = −26.5 → clipped to −10
+        let on = Tensor::from_slice(&[1.0f32, 2.0, 3.0, 9.0, 1.0, 0.0, 5.0, 0.0, 0.0, 0.0, 1.0, 0.0]).view([4, 3]);
+        let tg = Tensor::from_slice(&[7.0f32, 7.0, 4.0, 20.0, 0.0, 0.0, 9.0, 9.0, 9.0, 0.0, -30.0, 50.0]).view([4, 3]);
+        let r = Tensor::from_slice(&[0.0f32, 1.0, 1.0, 0.5]);
+        let done = Tensor::from_slice(&[0.0f32, 0.0, 1.0, 0.0]);
+        let cfg = DqnConfig::default();
+        assert_eq!(cfg.clip(), (-10.000000000000002, 10.000000000000002));
+        let y = Vec::<f32>::try_from(double_dqn_target(&r, &done, &on, &tg, 0.9, cfg.clip())).unwrap();
+        let want = [3.6f32, 10.0, 1.0, -10.0];
+        for (a, b) in y.iter().zip(want) {
+            assert!((a - b).abs() < 1e-5, "{y:?} vs {want:?}");
+        }
+        // plain DQN would have used max of the target row 0 (7.0): double DQN does not
+        assert!((y[0] - 0.9 * 7.0).abs() > 1.0);
+    }
+
+    #[test]
+    fn config_validation_names_the_field() {
+        let bad = DqnConfig { gamma: 1.0, ..DqnConfig::default() };
+        assert!(bad.validate().unwrap_err().contains("dqn.gamma"));
+        let bad = DqnConfig { eps_decay: 1.5, ..DqnConfig::default() };
+        assert!(bad.validate().unwrap_err().contains("dqn.eps_decay"));
+        DqnConfig::default().validate().unwrap();
+    }
+
+    fn agent(seed: i64) -> Agent {
+        tch::manual_seed(seed);
+        let goals = GoalTexts::new(vec![vec!["go left".into()], vec!["go right".into()]]).unwrap();
+        let cfg = NetConfig { pair: vec![16, 16], head: vec![16], gru_hidden: 16, word_embed: 8, ..NetConfig::default() };
+        Agent::new(DqnConfig { lr: 3e-3, batch_size: 32, ..DqnConfig::default() }, |p| {
+            let enc = GruEncoder::new(&(p / "enc"), &goals, cfg.word_embed, cfg.gru_hidden);
+            QNet::new(&(p / "q"), 2, &cfg, Box::new(enc))
+        })
+        .unwrap()
+    }
+
+    /// A one-step bandit: goal 0 rewards action 3, goal 1 rewards action 12;
+    /// every step is terminal; the objects are told apart by a marker feature. The loss falls and the greedy policy learns it.
+    #[test]
+    fn learns_a_goal_conditioned_bandit_and_is_seeded() {
+        let mut buf = ReplayBuffer::new(10_000, 4).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        for _ in 0..400 {
+            // object 0 is marked 1 in its first feature, object 1 is marked −1
+            let s: Vec<f32> = vec![1.0, rng.random_range(-1.0..1.0), -1.0, rng.random_range(-1.0..1.0)];
+            let a: u32 = rng.random_range(0..16);
+            let labels = [
+                Label { goal: 0, reward: (a == 3) as u8 as f32, terminated: true },
+                Label { goal: 1, reward: (a == 12) as u8 as f32, terminated: true },
+            ];
+            buf.push_step(&s, a, &s, false, &labels).unwrap();
+        }
+        let run = |seed| {
+            let mut ag = agent(seed);
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            let mut losses = Vec::new();
+            for i in 0..300 {
+                let b = buf.sample(32, &mut rng).unwrap();
+                losses.push(ag.update(&b, &mut rng).loss);
+                if i % 50 == 0 {
+                    ag.start_cycle();
+                }
+            }
+            (ag, losses)
+        };
+        let (ag, losses) = run(3);
+        let first: f64 = losses[..20].iter().sum::<f64>() / 20.0;
+        let last: f64 = losses[losses.len() - 20..].iter().sum::<f64>() / 20.0;
+        assert!(last < first * 0.5, "loss {first} -> {last}");
+        let s = [1.0f32, -0.2, -1.0, 0.0, 1.0, 0.5, -1.0, 0.3];
+        assert_eq!(ag.greedy(&s, &[0, 1], &mut rng), vec![3, 12]);
+        assert!(ag.epsilon < 1.0 && ag.epsilon >= 0.1);
+        // same seeds → bit-identical losses
+        assert_eq!(losses, run(3).1);
+    }
+
+    #[test]
+    fn polyak_moves_the_target_by_one_minus_tau() {
+        let mut ag = agent(5);
+        let name = ag.online_vs.variables().keys().next().unwrap().clone();
+        tch::no_grad(|| {
+            let mut o = ag.online_vs.variables()[&name].shallow_clone();
+            let mut t = ag.target_vs.variables()[&name].shallow_clone();
+            o.copy_(&o.ones_like());
+            t.copy_(&t.zeros_like());
+        });
+        ag.polyak_update(0.95);
+        let t = ag.target_vs.variables()[&name].mean(Kind::Float).double_value(&[]);
+        assert!((t - 0.05).abs() < 1e-6, "{t}");
+    }
+
+    #[test]
+    fn save_and_load_restore_the_weights() {
+        let dir = std::env::temp_dir().join(format!("hal-agent-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let a = agent(7);
+        a.save(&dir).unwrap();
+        let mut b = agent(8);
+        b.load(&dir).unwrap();
+        for (n, t) in a.online_vs.variables() {
+            assert!(t.equal(&b.online_vs.variables()[&n]), "{n}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
