@@ -4,3 +4,4 @@ pub mod encoder;
 pub mod hir;
 pub mod qnet;
 pub mod replay;
+pub mod train;
