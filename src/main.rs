@@ -50,6 +50,12 @@ enum Format {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Train a low-level policy, or measure the learner (feature `learn`).
+    #[cfg(feature = "learn")]
+    Train {
+        #[command(subcommand)]
+        command: hal::learn::cli::TrainCommand,
+    },
     /// Parse an instruction: print its program, or a located diagnostic.
     Parse {
         /// the instruction
@@ -295,6 +301,8 @@ fn main() -> Result<()> {
         }
         Command::Family { command } => family_command(command, &mut out)?,
         Command::Bench { seconds } => bench(seconds, &mut out)?,
+        #[cfg(feature = "learn")]
+        Command::Train { command } => hal::learn::cli::train(command, &mut out)?,
     }
     out.flush().into_diagnostic()
 }

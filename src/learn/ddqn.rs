@@ -150,6 +150,9 @@ pub struct Agent {
     pub epsilon: f64,
     /// updates done
     pub updates: u64,
+    /// the target encoder's embedding of every prepared id (the target is
+    /// fixed between Polyak updates, so this saves a GRU pass per update)
+    target_table: Tensor,
 }
 
 impl std::fmt::Debug for Agent {
@@ -169,7 +172,23 @@ impl Agent {
         target_vs.copy(&online_vs)?;
         let opt = nn::Adam::default().build(&online_vs, cfg.lr)?;
         let epsilon = cfg.eps_start;
-        Ok(Agent { online_vs, target_vs, online, target, opt, cfg, epsilon, updates: 0 })
+        let target_table = Tensor::zeros([1], (Kind::Float, DEVICE));
+        let mut a = Agent { online_vs, target_vs, online, target, opt, cfg, epsilon, updates: 0, target_table };
+        a.refresh_target_table();
+        Ok(a)
+    }
+
+    /// Recomputes the cached target goal embeddings (after the target changed).
+    fn refresh_target_table(&mut self) {
+        let ids = Tensor::arange(self.target.encoder.rows(), (Kind::Int64, DEVICE));
+        self.target_table = tch::no_grad(|| self.target.encoder.forward(&Prepared(ids), false)).detach();
+    }
+
+    /// Restrict the paraphrases both networks draw (see
+    /// [`super::encoder::InstructionEncoder::restrict_texts`]).
+    pub fn restrict_texts(&mut self, allowed: &[bool]) {
+        self.online.encoder.restrict_texts(allowed);
+        self.target.encoder.restrict_texts(allowed);
     }
 
     /// The configuration.
@@ -221,12 +240,15 @@ impl Agent {
         let r = Tensor::from_slice(&batch.rewards);
         let done = Tensor::from_slice(&batch.terminated);
         let goals: Prepared = self.online.encoder.prepare(&batch.goals, rng);
+        // one online encoder pass serves Q(s, ·) (with gradient) and the argmax at s′
+        let g = self.online.encoder.forward(&goals, true);
         let y = tch::no_grad(|| {
-            let qn_on = self.online.forward(&s2, &goals, false);
-            let qn_tg = self.target.forward(&s2, &goals, false);
+            let qn_on = self.online.forward_embedded(&s2, &g.detach());
+            let g_tg = self.target_table.index_select(0, &goals.0);
+            let qn_tg = self.target.forward_embedded(&s2, &g_tg);
             double_dqn_target(&r, &done, &qn_on, &qn_tg, self.cfg.gamma, self.cfg.clip())
         });
-        let q = self.online.forward(&s, &goals, true).gather(1, &a, false).squeeze_dim(1);
+        let q = self.online.forward_embedded(&s, &g).gather(1, &a, false).squeeze_dim(1);
         let loss = q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta);
         self.opt.zero_grad();
         loss.backward();
@@ -257,6 +279,7 @@ impl Agent {
                 t.copy_(&(&t * tau + o * (1.0 - tau)));
             }
         });
+        self.refresh_target_table();
     }
 
     /// Writes the online and target weights to `dir/{online,target}.safetensors`
@@ -275,6 +298,7 @@ impl Agent {
     pub fn load(&mut self, dir: &std::path::Path) -> Result<(), tch::TchError> {
         self.online_vs.load(dir.join("online.safetensors"))?;
         self.target_vs.load(dir.join("target.safetensors"))?;
+        self.refresh_target_table();
         Ok(())
     }
 }
@@ -367,6 +391,17 @@ mod tests {
         assert!(ag.epsilon < 1.0 && ag.epsilon >= 0.1);
         // same seeds → bit-identical losses
         assert_eq!(losses, run(3).1);
+    }
+
+    #[test]
+    fn cached_target_embeddings_equal_the_target_encoder() {
+        let mut ag = agent(4);
+        ag.polyak_update(0.0); // target := online, refreshes the cache
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let p = ag.target.encoder.prepare(&[1, 0, 1], &mut rng);
+        let direct = ag.target.encoder.forward(&p, false);
+        let cached = ag.target_table.index_select(0, &p.0);
+        assert!((direct - cached).abs().max().double_value(&[]) < 1e-6);
     }
 
     #[test]

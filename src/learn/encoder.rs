@@ -158,11 +158,19 @@ pub trait InstructionEncoder: std::fmt::Debug + Send {
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared;
     /// The embeddings of prepared inputs (`train` switches dropout on).
     fn forward(&self, input: &Prepared, train: bool) -> Tensor;
+    /// Number of distinct prepared ids (texts, or one-hot rows): a prepared
+    /// input is a vector of ids in `0..rows()`, and `forward` of it equals
+    /// the rows of `forward` over all ids (the target network caches that).
+    fn rows(&self) -> i64;
+    /// Restrict the paraphrases drawn to texts with `allowed[text]`
+    /// ([`TokenTable::restrict`]); encoders that do not read texts (one-hot)
+    /// have nothing to restrict.
+    fn restrict_texts(&mut self, allowed: &[bool]);
 }
 
 /// Which encoder, as given on the command line (`language`, `onehot:N`, `bow`, `autoencoder`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase", tag = "kind", deny_unknown_fields)]
+#[serde(try_from = "String", into = "String")]
 pub enum EncoderKind {
     /// GRU over tokens
     Language,
@@ -196,6 +204,19 @@ impl std::str::FromStr for EncoderKind {
     }
 }
 
+impl TryFrom<String> for EncoderKind {
+    type Error = EncoderError;
+    fn try_from(s: String) -> Result<Self, EncoderError> {
+        s.parse()
+    }
+}
+
+impl From<EncoderKind> for String {
+    fn from(k: EncoderKind) -> String {
+        k.to_string()
+    }
+}
+
 impl std::fmt::Display for EncoderKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -222,6 +243,8 @@ pub struct TokenTable {
     pub vocab: i64,
     /// longest text
     pub max_len: i64,
+    /// per goal, the text indices paraphrases are drawn from (all by default)
+    pub pool: Vec<Vec<i64>>,
 }
 
 impl TokenTable {
@@ -235,7 +258,11 @@ impl TokenTable {
         for (i, t) in toks.iter().enumerate() {
             flat[i * max_len as usize..i * max_len as usize + t.len()].copy_from_slice(t);
         }
+        let pool = (0..goals.len())
+            .map(|g| (first[g]..first[g] + goals.texts(g).len()).map(|i| i as i64).collect())
+            .collect();
         TokenTable {
+            pool,
             tokens: Tensor::from_slice(&flat).reshape([toks.len() as i64, max_len]),
             lengths: toks.iter().map(|t| t.len() as i64).collect(),
             first,
@@ -245,13 +272,28 @@ impl TokenTable {
         }
     }
 
+    /// Draw paraphrases only among texts with `allowed[text]` (in
+    /// [`GoalTexts::flat`] order); a goal without allowed text keeps all of its
+    /// texts. Used to keep a split's test texts out of training.
+    pub fn restrict(&mut self, allowed: &[bool]) {
+        for g in 0..self.first.len() {
+            let all: Vec<i64> = (self.first[g]..self.first[g] + self.count[g]).map(|i| i as i64).collect();
+            let some: Vec<i64> = all.iter().copied().filter(|&i| allowed.get(i as usize).copied().unwrap_or(false)).collect();
+            self.pool[g] = if some.is_empty() { all } else { some };
+        }
+    }
+
     /// A text index for each goal: a paraphrase drawn uniformly.
     pub fn draw(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Vec<i64> {
         goals
             .iter()
             .map(|&g| {
-                let g = g as usize;
-                (self.first[g] + if self.count[g] > 1 { rng.random_range(0..self.count[g]) } else { 0 }) as i64
+                let p = &self.pool[g as usize];
+                if p.len() > 1 {
+                    p[rng.random_range(0..p.len())]
+                } else {
+                    p[0]
+                }
             })
             .collect()
     }
@@ -277,11 +319,17 @@ impl GruEncoder {
 }
 
 impl InstructionEncoder for GruEncoder {
+    fn rows(&self) -> i64 {
+        self.table.lengths.len() as i64
+    }
     fn dim(&self) -> i64 {
         self.hidden
     }
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
         Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
+    }
+    fn restrict_texts(&mut self, allowed: &[bool]) {
+        self.table.restrict(allowed);
     }
     fn forward(&self, input: &Prepared, _train: bool) -> Tensor {
         let idx = &input.0;
@@ -320,6 +368,9 @@ impl OneHotEncoder {
 }
 
 impl InstructionEncoder for OneHotEncoder {
+    fn rows(&self) -> i64 {
+        self.embed.ws.size()[0]
+    }
     fn dim(&self) -> i64 {
         self.out.ws.size()[0]
     }
@@ -329,6 +380,9 @@ impl InstructionEncoder for OneHotEncoder {
             .map(|&g| (g as usize * self.bins + if self.bins > 1 { rng.random_range(0..self.bins) } else { 0 }) as i64)
             .collect();
         Prepared(Tensor::from_slice(&rows))
+    }
+    fn restrict_texts(&mut self, _allowed: &[bool]) {
+        // one row per (goal, bin): no texts are read
     }
     fn forward(&self, input: &Prepared, _train: bool) -> Tensor {
         (self.embed.forward(&input.0) + &self.bias).relu().apply(&self.out).relu()
@@ -366,11 +420,17 @@ impl BowEncoder {
 }
 
 impl InstructionEncoder for BowEncoder {
+    fn rows(&self) -> i64 {
+        self.table.lengths.len() as i64
+    }
     fn dim(&self) -> i64 {
         self.l2.ws.size()[0]
     }
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
         Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
+    }
+    fn restrict_texts(&mut self, allowed: &[bool]) {
+        self.table.restrict(allowed);
     }
     fn forward(&self, input: &Prepared, _train: bool) -> Tensor {
         self.bow.index_select(0, &input.0).apply(&self.l1).relu().apply(&self.l2).relu()
@@ -398,11 +458,17 @@ impl LatentEncoder {
 }
 
 impl InstructionEncoder for LatentEncoder {
+    fn rows(&self) -> i64 {
+        self.table.lengths.len() as i64
+    }
     fn dim(&self) -> i64 {
         self.latents.size()[1]
     }
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
         Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
+    }
+    fn restrict_texts(&mut self, allowed: &[bool]) {
+        self.table.restrict(allowed);
     }
     fn forward(&self, input: &Prepared, _train: bool) -> Tensor {
         self.latents.index_select(0, &input.0).detach()
@@ -463,6 +529,11 @@ mod tests {
         // paraphrases of goal 1 are both drawn
         let idx: Vec<i64> = Vec::try_from(enc.prepare(&[1; 64], &mut rng).0).unwrap();
         assert!(idx.contains(&1) && idx.contains(&2) && idx.iter().all(|&i| i == 1 || i == 2));
+        // restricted to text 2, goal 1 only draws text 2; goal 0 (no allowed text) keeps its own
+        let mut enc = enc;
+        enc.restrict_texts(&[false, false, true, false]);
+        let idx: Vec<i64> = Vec::try_from(enc.prepare(&[1, 1, 1, 0, 2], &mut rng).0).unwrap();
+        assert_eq!(idx, vec![2, 2, 2, 0, 3]);
     }
 
     #[test]

@@ -1,7 +1,69 @@
-//! Learning (feature `learn`).
+//! Learning the low-level, instruction-following policy π_l(a | s, g)
+//! (feature `learn`, tch on libtorch 2.13): paper Section 4.2, 5.1 and
+//! Appendices E–G.
+//!
+//! | module | what | paper |
+//! |---|---|---|
+//! | [`replay`] | ring replay buffer, compact, atomic save/load | App. F |
+//! | [`hir`] | hindsight instruction relabeling | Alg. 1, Alg. 3 |
+//! | [`ddqn`] | double DQN: target, Huber, Adam, Polyak, ε-greedy | §4.3, App. F |
+//! | [`encoder`] | instruction encoders: GRU, one-hot bins, bag of words, frozen latents | App. E, G |
+//! | [`autoencoder`] | the non-compositional Seq2Seq auto-encoder | App. G.2 |
+//! | [`qnet`] | goal-conditioned self-attention UVFA | App. E |
+//! | [`train`] | cycles/episodes/updates, checkpoints, metrics | Alg. 1, App. F |
+
+//! | [`bench`] | update throughput | issue 4 |
+//!
+//! Everything runs on the CPU; the random numbers come from ChaCha8 streams
+//! derived from the run's seed, and libtorch's own generator (weight
+//! initialisation) is seeded with it too, so a run is reproducible.
+//!
+//! ```no_run
+//! use hal::learn::{hir::{EpisodeStep, Relabel, store_episode}, replay::ReplayBuffer};
+//! use rand::SeedableRng;
+//! let mut buffer = ReplayBuffer::new(2_000_000, 65).unwrap();
+//! let episode: Vec<EpisodeStep> = Vec::new(); // recorded from an environment
+//! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+//! store_episode(&mut buffer, &episode, &Relabel::default(), 0.9, &mut rng).unwrap();
+//! ```
+
+pub mod autoencoder;
+pub mod bench;
+pub mod cli;
 pub mod ddqn;
 pub mod encoder;
 pub mod hir;
 pub mod qnet;
 pub mod replay;
 pub mod train;
+
+use encoder::{BowEncoder, EncoderKind, GoalTexts, GruEncoder, InstructionEncoder, LatentEncoder, OneHotEncoder};
+use qnet::{NetConfig, QNet};
+
+/// Builds the Q-network with the encoder `kind` under `p`. `latents` (from
+/// [`autoencoder::train`]) is required for [`EncoderKind::Autoencoder`].
+///
+/// # Panics
+/// With `Autoencoder` and no latents, or zero one-hot bins: callers check
+/// both when they read the configuration.
+pub fn build_qnet(
+    p: &tch::nn::Path,
+    features: usize,
+    net: &NetConfig,
+    kind: EncoderKind,
+    goals: &GoalTexts,
+    latents: Option<&tch::Tensor>,
+) -> QNet {
+    let e = p / "encoder";
+    let enc: Box<dyn InstructionEncoder> = match kind {
+        EncoderKind::Language => Box::new(GruEncoder::new(&e, goals, net.word_embed, net.gru_hidden)),
+        EncoderKind::OneHot { bins } => {
+            Box::new(OneHotEncoder::new(&e, goals.len(), bins, net.mlp_hidden).expect("bins checked by the caller"))
+        }
+        EncoderKind::Bow => Box::new(BowEncoder::new(&e, goals, net.mlp_hidden)),
+        EncoderKind::Autoencoder => {
+            Box::new(LatentEncoder::new(&e, goals, latents.expect("autoencoder latents given by the caller")))
+        }
+    };
+    QNet::new(&(p / "q"), features, net, enc)
+}
