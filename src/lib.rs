@@ -24,10 +24,13 @@
 #![allow(clippy::result_large_err)]
 
 pub mod bench;
+pub mod env;
 pub mod family;
 pub mod lang;
 #[cfg(feature = "learn")]
 pub mod learn;
 pub mod program;
+pub mod rollout;
 pub mod scene;
 pub mod supervisor;
+pub mod world;
