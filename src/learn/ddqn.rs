@@ -123,6 +123,9 @@ pub fn double_dqn_target(
     })
 }
 
+/// Largest number of encoder ids whose target embeddings are cached.
+pub const TARGET_CACHE_ROWS: i64 = 8192;
+
 /// What one update reports.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateStats {
@@ -178,10 +181,25 @@ impl Agent {
         Ok(a)
     }
 
-    /// Recomputes the cached target goal embeddings (after the target changed).
+    /// Recomputes the cached target goal embeddings (after the target
+    /// changed); encoders with more than [`TARGET_CACHE_ROWS`] ids (e.g. all
+    /// 57,600 paraphrases) are run per batch instead.
     fn refresh_target_table(&mut self) {
-        let ids = Tensor::arange(self.target.encoder.rows(), (Kind::Int64, DEVICE));
-        self.target_table = tch::no_grad(|| self.target.encoder.forward(&Prepared(ids), false)).detach();
+        let rows = self.target.encoder.rows();
+        self.target_table = if rows <= TARGET_CACHE_ROWS {
+            let ids = Tensor::arange(rows, (Kind::Int64, DEVICE));
+            tch::no_grad(|| self.target.encoder.forward(&Prepared(ids), false)).detach()
+        } else {
+            Tensor::zeros([0], (Kind::Float, DEVICE))
+        };
+    }
+
+    fn target_goals(&self, goals: &Prepared) -> Tensor {
+        if self.target_table.numel() > 0 {
+            self.target_table.index_select(0, &goals.0)
+        } else {
+            self.target.encoder.forward(goals, false)
+        }
     }
 
     /// Restrict the paraphrases both networks draw (see
@@ -244,7 +262,7 @@ impl Agent {
         let g = self.online.encoder.forward(&goals, true);
         let y = tch::no_grad(|| {
             let qn_on = self.online.forward_embedded(&s2, &g.detach());
-            let g_tg = self.target_table.index_select(0, &goals.0);
+            let g_tg = self.target_goals(&goals);
             let qn_tg = self.target.forward_embedded(&s2, &g_tg);
             double_dqn_target(&r, &done, &qn_on, &qn_tg, self.cfg.gamma, self.cfg.clip())
         });
@@ -400,7 +418,8 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let p = ag.target.encoder.prepare(&[1, 0, 1], &mut rng);
         let direct = ag.target.encoder.forward(&p, false);
-        let cached = ag.target_table.index_select(0, &p.0);
+        let cached = ag.target_goals(&p);
+        assert!(ag.target_table.numel() > 0);
         assert!((direct - cached).abs().max().double_value(&[]) < 1e-6);
     }
 

@@ -12,6 +12,8 @@
 //! | [`qnet`] | goal-conditioned self-attention UVFA | App. E |
 //! | [`train`] | cycles/episodes/updates, checkpoints, metrics | Alg. 1, App. F |
 
+//! | [`env`] | the low-level environment as a [`train::GoalEnv`], config, splits | §5.1 |
+//! | [`cli`] | `hal train …`, `hal eval …` | issue 4 |
 //! | [`bench`] | update throughput | issue 4 |
 //!
 //! Everything runs on the CPU; the random numbers come from ChaCha8 streams
@@ -32,6 +34,7 @@ pub mod bench;
 pub mod cli;
 pub mod ddqn;
 pub mod encoder;
+pub mod env;
 pub mod hir;
 pub mod qnet;
 pub mod replay;
