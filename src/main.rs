@@ -58,6 +58,12 @@ enum Command {
         #[command(subcommand)]
         command: hal::learn::cli::TrainCommand,
     },
+    /// Evaluate a trained policy (feature `learn`).
+    #[cfg(feature = "learn")]
+    Eval {
+        #[command(subcommand)]
+        command: hal::learn::cli::EvalCommand,
+    },
     /// Parse an instruction: print its program, or a located diagnostic.
     Parse {
         /// the instruction
@@ -312,6 +318,8 @@ fn main() -> Result<()> {
         Command::Bench { seconds, suite } => bench(seconds, suite, &mut out)?,
         #[cfg(feature = "learn")]
         Command::Train { command } => hal::learn::cli::train(command, &mut out)?,
+        #[cfg(feature = "learn")]
+        Command::Eval { command } => hal::learn::cli::eval(command, &mut out)?,
     }
     out.flush().into_diagnostic()
 }

@@ -130,7 +130,8 @@ pub fn train(goals: &GoalTexts, cfg: &AutoencoderConfig, seed: i64) -> Result<Tr
         let z = m.latent(tokens, &lengths).dropout(cfg.dropout, true);
         let logits = m.decode_teacher(&z, tokens);
         let v = logits.size()[2];
-        let ce = logits.view([-1, v]).cross_entropy_loss::<Tensor>(&tokens.view([-1]), None, tch::Reduction::None, 0, 0.0);
+        let ce =
+            logits.view([-1, v]).cross_entropy_loss::<Tensor>(&tokens.view([-1]), None, tch::Reduction::None, 0, 0.0);
         let loss = (ce * mask.view([-1]).to_kind(Kind::Float)).sum(Kind::Float) / n_real as f64;
         opt.backward_step(&loss);
         loss_v = loss.double_value(&[]);

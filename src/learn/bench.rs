@@ -48,7 +48,11 @@ pub fn measure(
     for _ in 0..1024 {
         let s: Vec<f32> = (0..width).map(|_| rng.random_range(-0.5..0.5)).collect();
         let s2: Vec<f32> = (0..width).map(|_| rng.random_range(-0.5..0.5)).collect();
-        let label = Label { goal: rng.random_range(0..goals.len() as u32), reward: rng.random_range(0..2) as f32, terminated: false };
+        let label = Label {
+            goal: rng.random_range(0..goals.len() as u32),
+            reward: rng.random_range(0..2) as f32,
+            terminated: false,
+        };
         buf.push_step(&s, rng.random_range(0..(8 * objects) as u32), &s2, false, &[label])?;
     }
     let mut times = Vec::new();

@@ -3,14 +3,84 @@
 
 use super::bench;
 use super::encoder::{EncoderKind, GoalTexts};
+use super::env::{self as lenv, BackendKind, LowConfig, Part, Preset, Setup, SplitChoice};
 use super::qnet::NetConfig;
-use clap::Subcommand;
-use miette::{IntoDiagnostic, Result};
+use super::train::{self, append_metrics, mean_std, GoalEnv, Trainer};
+use clap::{Args, Subcommand};
+use miette::{miette, IntoDiagnostic, Result};
 use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `hal train low`.
+#[derive(Debug, Args)]
+pub struct TrainLowArgs {
+    /// configuration file (TOML; default: the built-in defaults = configs/low_state.toml)
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// a named schedule applied over the configuration
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
+    /// physics backend
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendKind>,
+    /// instruction encoder: language, onehot:N, bow, autoencoder
+    #[arg(long)]
+    pub encoder: Option<EncoderKind>,
+    /// turn hindsight instruction relabeling off (the "no HIR" ablation)
+    #[arg(long)]
+    pub no_hir: bool,
+    /// instruction split
+    #[arg(long, value_enum)]
+    pub split: Option<SplitChoice>,
+    /// seed
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// total cycles (overrides the schedule)
+    #[arg(long)]
+    pub cycles: Option<usize>,
+    /// run directory (default runs/<name>__<seed>__<time>); an existing run there is resumed
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// no progress bar (log one line per cycle instead)
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Arguments of `hal eval low`.
+#[derive(Debug, Args)]
+pub struct EvalLowArgs {
+    /// a run directory (or its checkpoint/ directory)
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// episodes
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// which instructions of the run's split
+    #[arg(long, value_enum, default_value = "train")]
+    pub split: Part,
+    /// ε of the evaluation policy (1: the random baseline)
+    #[arg(long, default_value_t = 0.05)]
+    pub epsilon: f64,
+    /// seed of the first episode
+    #[arg(long, default_value_t = 1_000_000)]
+    pub seed: u64,
+    /// physics backend (default: the run's)
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendKind>,
+}
+
+/// `hal eval …`
+#[derive(Debug, Subcommand)]
+pub enum EvalCommand {
+    /// Evaluate a low-level policy: goals per episode, mean ± std.
+    Low(EvalLowArgs),
+}
 
 /// `hal train …`
 #[derive(Debug, Subcommand)]
 pub enum TrainCommand {
+    /// Train the low-level policy π_l(a | s, g) with HIR and double DQN.
+    Low(TrainLowArgs),
     /// Measure double-DQN updates per second for the default and the reference widths.
     Bench {
         /// minibatch size
@@ -34,12 +104,15 @@ pub enum TrainCommand {
 /// Runs `hal train …`.
 pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
     match cmd {
+        TrainCommand::Low(args) => train_low(&args, out),
         TrainCommand::Bench { batch, updates, rounds, threads, encoder } => {
             if threads > 0 {
                 tch::set_num_threads(threads);
             }
             if matches!(encoder, EncoderKind::Autoencoder) {
-                return Err(miette::miette!("bench: the autoencoder encoder needs a trained auto-encoder; bench `language` instead"));
+                return Err(miette::miette!(
+                    "bench: the autoencoder encoder needs a trained auto-encoder; bench `language` instead"
+                ));
             }
             let set = crate::family::Family::shipped("clevr_standard")
                 .expect("shipped family")
@@ -47,7 +120,8 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
                 .map_err(miette::Report::new)?;
             let goals = GoalTexts::of_set(&set).map_err(miette::Report::new)?;
             writeln!(out, "double-DQN update throughput, batch {batch}, 5 objects × 13 features, encoder {encoder}, {} libtorch threads", tch::get_num_threads()).into_diagnostic()?;
-            writeln!(out, "{:<34} {:>10} {:>12} {:>12}", "widths", "params", "updates/s", "acts/s").into_diagnostic()?;
+            writeln!(out, "{:<34} {:>10} {:>12} {:>12}", "widths", "params", "updates/s", "acts/s")
+                .into_diagnostic()?;
             for (label, net) in [
                 ("ours: pair 64-64, head 64-64", NetConfig::default()),
                 ("reference: pair 512-256-64, head 512-512", NetConfig::reference()),
@@ -60,4 +134,223 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn report(e: train::TrainError) -> miette::Report {
+    miette::Report::new(e)
+}
+
+/// Seconds since the Unix epoch as `YYYYMMDD-HHMMSS` (UTC).
+fn timestamp() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    // civil-from-days (H. Hinnant)
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + (m <= 2) as i64;
+    format!("{y:04}{m:02}{d:02}-{:02}{:02}{:02}", rem / 3600, rem / 60 % 60, rem % 60)
+}
+
+fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
+    // a run directory with a checkpoint is resumed with its frozen config
+    let resume = args.out.as_ref().filter(|d| Trainer::<lenv::AnyEnv>::checkpoint_dir(d).is_some()).cloned();
+    let cfg = if let Some(dir) = &resume {
+        let c = LowConfig::load(&dir.join("config.toml")).map_err(report)?;
+        let c = LowConfig {
+            schedule: train::Schedule { cycles: args.cycles.unwrap_or(c.schedule.cycles), ..c.schedule },
+            ..c
+        };
+        writeln!(out, "resuming {} (its frozen config.toml; other flags are ignored)", dir.display())
+            .into_diagnostic()?;
+        c
+    } else {
+        let mut c = match &args.config {
+            Some(p) => LowConfig::load(p).map_err(report)?,
+            None => LowConfig::default(),
+        };
+        if let Some(p) = args.preset {
+            c.apply_preset(p);
+        }
+        if let Some(b) = args.backend {
+            c.backend = b;
+        }
+        if let Some(e) = args.encoder {
+            c.encoder = e;
+            if e == EncoderKind::Autoencoder && c.texts_per_meaning == 0 {
+                c.texts_per_meaning = 8;
+            }
+        }
+        if args.no_hir {
+            c.hir.enabled = false;
+        }
+        if let Some(s) = args.split {
+            c.split = s;
+        }
+        if let Some(s) = args.seed {
+            c.seed = s;
+        }
+        if let Some(n) = args.cycles {
+            c.schedule.cycles = n;
+        }
+        c
+    };
+    cfg.validate().map_err(report)?;
+    tch::set_num_threads(cfg.threads);
+    let dir = match (&resume, &args.out) {
+        (Some(d), _) | (None, Some(d)) => d.clone(),
+        (None, None) => PathBuf::from("runs").join(format!("{}__{}__{}", cfg.name, cfg.seed, timestamp())),
+    };
+    std::fs::create_dir_all(&dir).into_diagnostic().map_err(|e| e.wrap_err(format!("creating {}", dir.display())))?;
+    if resume.is_none() {
+        let p = dir.join("config.toml");
+        std::fs::write(&p, cfg.to_toml())
+            .into_diagnostic()
+            .map_err(|e| e.wrap_err(format!("writing {}", p.display())))?;
+    }
+    let setup = Setup::new(&cfg).map_err(report)?;
+    let (pool, texts) = setup.part(Part::Train);
+    let env = lenv::make_env(&cfg, &setup.set, pool).map_err(report)?;
+    let features = env.features();
+    let latents = if cfg.encoder == EncoderKind::Autoencoder && resume.is_none() {
+        let t = std::time::Instant::now();
+        let ae = lenv::train_autoencoder(&cfg.autoencoder, &setup, cfg.seed).map_err(report)?;
+        writeln!(
+            out,
+            "auto-encoder: {} texts reconstructed exactly after {} epochs ({:.1} s)",
+            setup.set.len(),
+            ae.epochs,
+            t.elapsed().as_secs_f64()
+        )
+        .into_diagnostic()?;
+        Some(ae.latents)
+    } else {
+        None
+    };
+    let mut agent = lenv::make_agent(&cfg, &setup, features, latents.as_ref()).map_err(report)?;
+    agent.restrict_texts(texts);
+    let mut trainer = Trainer::new(env, agent, cfg.hir.clone(), cfg.schedule.clone(), cfg.seed).map_err(report)?;
+    if cfg.schedule.eval_episodes > 0 {
+        trainer.eval_env = Some(lenv::make_env(&cfg, &setup.set, pool).map_err(report)?);
+    }
+    let metrics = dir.join("metrics.csv");
+    if resume.is_some() {
+        trainer.load_checkpoint(&dir).map_err(report)?;
+        train::truncate_metrics(&metrics, trainer.state.next_cycle).map_err(report)?;
+    }
+    writeln!(
+        out,
+        "run {}: encoder {}, backend {:?}, split {:?} ({} training meanings, {} texts), HIR {}, {} actions, net {}",
+        dir.display(),
+        cfg.encoder,
+        cfg.backend,
+        cfg.split,
+        pool.len(),
+        texts.iter().filter(|&&t| t).count(),
+        if cfg.hir.enabled { "on" } else { "off" },
+        trainer.env.num_actions(),
+        lenv::describe_net(&cfg.net)
+    )
+    .into_diagnostic()?;
+    let epc = cfg.schedule.episodes_per_cycle as u64;
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(cfg.schedule.cycles as u64 * epc)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} episodes [{elapsed_precise}<{eta_precise}] {msg}",
+        )
+        .expect("a valid template"),
+    );
+    bar.set_position(trainer.state.next_cycle as u64 * epc);
+    let mut last = None;
+    while !trainer.finished() {
+        let c = trainer.state.next_cycle;
+        let (mut sum, mut n) = (0u64, 0u64);
+        let m = trainer
+            .run_cycle(|g| {
+                sum += g as u64;
+                n += 1;
+                bar.inc(1);
+                bar.set_message(format!("cycle {c}: {:.2} goals/episode", sum as f64 / n as f64));
+            })
+            .map_err(report)?;
+        append_metrics(&metrics, &m).map_err(report)?;
+        let line = format!(
+            "cycle {:>4}  goals/ep {:>6.2}  eval {:>6.2}  ε {:.3}  loss {:.5}  Q {:.3}  buffer {}  {:.0} env steps/s  {:.1} updates/s",
+            m.cycle, m.goals_per_episode, m.eval_goals_per_episode, m.epsilon, m.loss, m.q_mean, m.buffer_len, m.env_steps_per_s, m.updates_per_s
+        );
+        if args.quiet {
+            writeln!(out, "{line}").into_diagnostic()?;
+            out.flush().into_diagnostic()?;
+        } else {
+            bar.println(line);
+        }
+        if trainer.state.next_cycle % cfg.schedule.checkpoint_every == 0 || trainer.finished() {
+            trainer.save_checkpoint(&dir).map_err(report)?;
+        }
+        last = Some(m);
+    }
+    bar.finish_and_clear();
+    match last {
+        Some(m) => writeln!(
+            out,
+            "final goals per episode: {:.2} (last cycle, ε = {:.3}); {} env steps, {} updates, {:.0} s; run directory {}",
+            m.goals_per_episode, m.epsilon, m.env_steps, m.updates, m.wall_s, dir.display()
+        )
+        .into_diagnostic()?,
+        None => writeln!(out, "nothing to do: all {} cycles are done in {}", cfg.schedule.cycles, dir.display()).into_diagnostic()?,
+    }
+    Ok(())
+}
+
+/// Runs `hal eval …`.
+pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
+    let EvalCommand::Low(args) = cmd;
+    let dir: &Path = if args.checkpoint.join("state.json").exists() {
+        args.checkpoint.parent().ok_or_else(|| miette!("{} has no parent run directory", args.checkpoint.display()))?
+    } else {
+        &args.checkpoint
+    };
+    let cfg_path = dir.join("config.toml");
+    if !cfg_path.exists() {
+        return Err(miette!("{} is not a run directory (no config.toml)", dir.display()));
+    }
+    let mut cfg = LowConfig::load(&cfg_path).map_err(report)?;
+    if let Some(b) = args.backend {
+        cfg.backend = b;
+    }
+    if !(0.0..=1.0).contains(&args.epsilon) {
+        return Err(miette!("--epsilon {} must be in [0, 1]", args.epsilon));
+    }
+    tch::set_num_threads(cfg.threads);
+    let setup = Setup::new(&cfg).map_err(report)?;
+    let (pool, texts) = setup.part(args.split);
+    let mut env = lenv::make_env(&cfg, &setup.set, pool).map_err(report)?;
+    let mut agent = lenv::make_agent(&cfg, &setup, env.features(), None).map_err(report)?;
+    let ck =
+        Trainer::<lenv::AnyEnv>::checkpoint_dir(dir).ok_or_else(|| miette!("{} holds no checkpoint", dir.display()))?;
+    agent.load(&ck).into_diagnostic()?;
+    agent.restrict_texts(texts);
+    let t = std::time::Instant::now();
+    let g = train::evaluate(&mut env, &agent, args.episodes, args.epsilon, args.seed).map_err(report)?;
+    let (m, s) = mean_std(&g);
+    writeln!(
+        out,
+        "goals per episode: {m:.2} ± {s:.2} over {} episodes ({:?} instructions: {} meanings; ε = {}; backend {:?}; {:.1} s)",
+        args.episodes,
+        args.split,
+        pool.len(),
+        args.epsilon,
+        cfg.backend,
+        t.elapsed().as_secs_f64()
+    )
+    .into_diagnostic()
 }

@@ -90,7 +90,12 @@ impl DqnConfig {
         if !(self.huber_delta > 0.0) {
             return Err(format!("dqn.huber_delta = {} must be positive", self.huber_delta));
         }
-        for (name, v) in [("polyak", self.polyak), ("eps_start", self.eps_start), ("eps_decay", self.eps_decay), ("eps_min", self.eps_min)] {
+        for (name, v) in [
+            ("polyak", self.polyak),
+            ("eps_start", self.eps_start),
+            ("eps_decay", self.eps_decay),
+            ("eps_min", self.eps_min),
+        ] {
             if !in01(v) {
                 return Err(format!("dqn.{name} = {v} must be in [0, 1]"));
             }
@@ -240,7 +245,8 @@ impl Agent {
         rng: &mut ChaCha8Rng,
     ) -> Vec<usize> {
         let explore: Vec<bool> = goals.iter().map(|_| rng.random::<f64>() < epsilon).collect();
-        let mut out: Vec<usize> = if explore.iter().all(|&e| e) { vec![0; goals.len()] } else { self.greedy(states, goals, rng) };
+        let mut out: Vec<usize> =
+            if explore.iter().all(|&e| e) { vec![0; goals.len()] } else { self.greedy(states, goals, rng) };
         for (a, &e) in out.iter_mut().zip(&explore) {
             if e {
                 *a = rng.random_range(0..num_actions);
@@ -363,7 +369,8 @@ mod tests {
     fn agent(seed: i64) -> Agent {
         tch::manual_seed(seed);
         let goals = GoalTexts::new(vec![vec!["go left".into()], vec!["go right".into()]]).unwrap();
-        let cfg = NetConfig { pair: vec![16, 16], head: vec![16], gru_hidden: 16, word_embed: 8, ..NetConfig::default() };
+        let cfg =
+            NetConfig { pair: vec![16, 16], head: vec![16], gru_hidden: 16, word_embed: 8, ..NetConfig::default() };
         Agent::new(DqnConfig { lr: 3e-3, batch_size: 32, ..DqnConfig::default() }, |p| {
             let enc = GruEncoder::new(&(p / "enc"), &goals, cfg.word_embed, cfg.gru_hidden);
             QNet::new(&(p / "q"), 2, &cfg, Box::new(enc))

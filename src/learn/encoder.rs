@@ -258,9 +258,8 @@ impl TokenTable {
         for (i, t) in toks.iter().enumerate() {
             flat[i * max_len as usize..i * max_len as usize + t.len()].copy_from_slice(t);
         }
-        let pool = (0..goals.len())
-            .map(|g| (first[g]..first[g] + goals.texts(g).len()).map(|i| i as i64).collect())
-            .collect();
+        let pool =
+            (0..goals.len()).map(|g| (first[g]..first[g] + goals.texts(g).len()).map(|i| i as i64).collect()).collect();
         TokenTable {
             pool,
             tokens: Tensor::from_slice(&flat).reshape([toks.len() as i64, max_len]),
@@ -278,7 +277,8 @@ impl TokenTable {
     pub fn restrict(&mut self, allowed: &[bool]) {
         for g in 0..self.first.len() {
             let all: Vec<i64> = (self.first[g]..self.first[g] + self.count[g]).map(|i| i as i64).collect();
-            let some: Vec<i64> = all.iter().copied().filter(|&i| allowed.get(i as usize).copied().unwrap_or(false)).collect();
+            let some: Vec<i64> =
+                all.iter().copied().filter(|&i| allowed.get(i as usize).copied().unwrap_or(false)).collect();
             self.pool[g] = if some.is_empty() { all } else { some };
         }
     }
@@ -313,7 +313,8 @@ impl GruEncoder {
     pub fn new(p: &nn::Path, goals: &GoalTexts, embed: i64, hidden: i64) -> GruEncoder {
         let table = TokenTable::new(goals);
         let embed = nn::embedding(p / "embed", table.vocab, embed, Default::default());
-        let gru = nn::gru(p / "gru", embed.ws.size()[1], hidden, nn::RNNConfig { batch_first: true, ..Default::default() });
+        let gru =
+            nn::gru(p / "gru", embed.ws.size()[1], hidden, nn::RNNConfig { batch_first: true, ..Default::default() });
         GruEncoder { table, embed, gru, hidden }
     }
 }

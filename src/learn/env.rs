@@ -186,13 +186,17 @@ impl LowConfig {
         self.schedule.validate().map_err(c)?;
         self.dqn.validate().map_err(c)?;
         if self.hir.unary {
-            return Err(c("hir.unary = true: the state setting's instruction set has no object-name goals to relabel with".into()));
+            return Err(c(
+                "hir.unary = true: the state setting's instruction set has no object-name goals to relabel with".into(),
+            ));
         }
         if self.split != SplitChoice::None && self.env.goal_pool.is_some() {
             return Err(c("env.goal_pool is set by `split`; remove one of them".into()));
         }
         if self.encoder == EncoderKind::Autoencoder && self.texts_per_meaning == 0 {
-            return Err(c("encoder = autoencoder needs texts_per_meaning (e.g. 8): it must reconstruct every text exactly".into()));
+            return Err(c(
+                "encoder = autoencoder needs texts_per_meaning (e.g. 8): it must reconstruct every text exactly".into(),
+            ));
         }
         if self.threads < 1 {
             return Err(c(format!("threads = {} must be at least 1", self.threads)));
@@ -426,7 +430,10 @@ pub fn make_agent(
     let zeros;
     let latents = match (cfg.encoder, latents) {
         (EncoderKind::Autoencoder, None) => {
-            zeros = tch::Tensor::zeros([setup.set.len() as i64, cfg.autoencoder.hidden], (tch::Kind::Float, tch::Device::Cpu));
+            zeros = tch::Tensor::zeros(
+                [setup.set.len() as i64, cfg.autoencoder.hidden],
+                (tch::Kind::Float, tch::Device::Cpu),
+            );
             Some(&zeros)
         }
         (_, l) => l,
@@ -435,7 +442,11 @@ pub fn make_agent(
 }
 
 /// Trains the auto-encoder on every text of the set (for encoder = `autoencoder`).
-pub fn train_autoencoder(cfg: &AutoencoderConfig, setup: &Setup, seed: u64) -> Result<autoencoder::Trained, TrainError> {
+pub fn train_autoencoder(
+    cfg: &AutoencoderConfig,
+    setup: &Setup,
+    seed: u64,
+) -> Result<autoencoder::Trained, TrainError> {
     autoencoder::train(&setup.goals, cfg, seed as i64).map_err(TrainError::Config)
 }
 
@@ -446,10 +457,7 @@ pub fn restrict(agent: &mut Agent, setup: &Setup, part: Part) {
 
 /// The network widths in use (for reports).
 pub fn describe_net(n: &NetConfig) -> String {
-    format!(
-        "pair {:?}, head {:?}, gru {}, word {}, mlp {}",
-        n.pair, n.head, n.gru_hidden, n.word_embed, n.mlp_hidden
-    )
+    format!("pair {:?}, head {:?}, gru {}, word {}, mlp {}", n.pair, n.head, n.gru_hidden, n.word_embed, n.mlp_hidden)
 }
 
 #[cfg(test)]

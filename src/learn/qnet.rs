@@ -114,10 +114,8 @@ impl QNet {
         let zbar = a.matmul(&z).squeeze_dim(1); // [B, Z]
         let gd = g.size()[1];
         let zd = zbar.size()[1];
-        let per = Tensor::cat(
-            &[o, g.unsqueeze(1).expand([b, k, gd], false), zbar.unsqueeze(1).expand([b, k, zd], false)],
-            2,
-        );
+        let per =
+            Tensor::cat(&[o, g.unsqueeze(1).expand([b, k, gd], false), zbar.unsqueeze(1).expand([b, k, zd], false)], 2);
         self.f3.forward(&per).view([b, k * DIRECTIONS])
     }
 }

@@ -473,7 +473,11 @@ impl<E: GoalEnv> Trainer<E> {
         if buffer.width() != self.env.state_width() {
             return Err(TrainError::Checkpoint {
                 path: ck.display().to_string(),
-                reason: format!("replay rows of {} numbers, the environment has {}", buffer.width(), self.env.state_width()),
+                reason: format!(
+                    "replay rows of {} numbers, the environment has {}",
+                    buffer.width(),
+                    self.env.state_width()
+                ),
             });
         }
         self.buffer = buffer;
@@ -504,7 +508,9 @@ pub fn truncate_metrics(path: &Path, next_cycle: usize) -> Result<(), TrainError
     let kept: Vec<&str> = text
         .lines()
         .enumerate()
-        .filter(|(i, l)| *i == 0 || l.split(',').next().and_then(|c| c.parse::<usize>().ok()).is_some_and(|c| c < next_cycle))
+        .filter(|(i, l)| {
+            *i == 0 || l.split(',').next().and_then(|c| c.parse::<usize>().ok()).is_some_and(|c| c < next_cycle)
+        })
         .map(|(_, l)| l)
         .collect();
     let tmp = super::replay::tmp_path(path);
