@@ -28,6 +28,7 @@ pub struct UpdateThroughput {
 }
 
 /// Times `rounds` rounds of `per_round` updates at `batch`, after one warm-up round.
+#[allow(clippy::too_many_arguments)] // a flat list of measurement knobs
 pub fn measure(
     label: &str,
     net: &NetConfig,

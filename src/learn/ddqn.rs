@@ -84,10 +84,10 @@ impl DqnConfig {
         if self.batch_size == 0 {
             return Err("dqn.batch_size must be at least 1".into());
         }
-        if !(self.lr > 0.0) {
+        if self.lr.is_nan() || self.lr <= 0.0 {
             return Err(format!("dqn.lr = {} must be positive", self.lr));
         }
-        if !(self.huber_delta > 0.0) {
+        if self.huber_delta.is_nan() || self.huber_delta <= 0.0 {
             return Err(format!("dqn.huber_delta = {} must be positive", self.huber_delta));
         }
         for (name, v) in [
@@ -101,7 +101,7 @@ impl DqnConfig {
             }
         }
         let (lo, hi) = self.clip();
-        if !(lo < hi) {
+        if lo.is_nan() || hi.is_nan() || lo >= hi {
             return Err(format!("dqn target clip [{lo}, {hi}] is empty"));
         }
         Ok(())

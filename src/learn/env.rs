@@ -359,10 +359,10 @@ impl<B: Backend> GoalEnv for LowGoalEnv<B> {
 
 /// The environment on either backend.
 pub enum AnyEnv {
-    /// on the kinematic backend
-    Kinematic(LowGoalEnv<KinematicBackend>),
+    /// on the kinematic backend (boxed, as the rapier one: environments are large)
+    Kinematic(Box<LowGoalEnv<KinematicBackend>>),
     /// on rapier
-    Rapier(LowGoalEnv<RapierBackend>),
+    Rapier(Box<LowGoalEnv<RapierBackend>>),
 }
 
 macro_rules! both {
@@ -408,11 +408,11 @@ pub fn make_env(cfg: &LowConfig, set: &InstructionSet, pool: &[usize]) -> Result
     Ok(match cfg.backend {
         BackendKind::Kinematic => {
             let w = World::new(KinematicBackend::new(KinematicConfig::default()), wc).map_err(werr)?;
-            AnyEnv::Kinematic(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool))
+            AnyEnv::Kinematic(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool)))
         }
         BackendKind::Rapier => {
             let w = World::new(RapierBackend::default(), wc).map_err(werr)?;
-            AnyEnv::Rapier(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool))
+            AnyEnv::Rapier(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool)))
         }
     })
 }

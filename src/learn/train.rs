@@ -382,7 +382,7 @@ impl<E: GoalEnv> Trainer<E> {
             }
             on_episode(reached);
         }
-        let eval = if self.schedule.eval_episodes > 0 && (c + 1) % self.schedule.eval_every == 0 {
+        let eval = if self.schedule.eval_episodes > 0 && (c + 1).is_multiple_of(self.schedule.eval_every) {
             let seed = self.seed ^ 0xE7A1 ^ (c as u64) << 32;
             let eps = self.schedule.eval_epsilon;
             let n = self.schedule.eval_episodes;
