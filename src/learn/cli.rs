@@ -300,12 +300,28 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
     }
     bar.finish_and_clear();
     match last {
-        Some(m) => writeln!(
-            out,
-            "final goals per episode: {:.2} (last cycle, ε = {:.3}); {} env steps, {} updates, {:.0} s; run directory {}",
-            m.goals_per_episode, m.epsilon, m.env_steps, m.updates, m.wall_s, dir.display()
-        )
-        .into_diagnostic()?,
+        Some(m) => {
+            // the learned policy next to the random one, on the same episodes
+            let n = 20;
+            let eps = cfg.schedule.eval_epsilon;
+            let seed = 7_000_000 + cfg.seed;
+            let learned = train::evaluate(&mut trainer.env, &trainer.agent, n, eps, seed).map_err(report)?;
+            let random = train::evaluate(&mut trainer.env, &trainer.agent, n, 1.0, seed).map_err(report)?;
+            let ((lm, ls), (rm, rs)) = (mean_std(&learned), mean_std(&random));
+            writeln!(
+                out,
+                "final goals per episode: {lm:.2} ± {ls:.2} (policy, ε = {eps}) vs {rm:.2} ± {rs:.2} (random), {n} episodes; \
+                 training cycle {}: {:.2} at ε = {:.3}; {} env steps, {} updates, {:.0} s; run directory {}",
+                m.cycle,
+                m.goals_per_episode,
+                m.epsilon,
+                m.env_steps,
+                m.updates,
+                m.wall_s,
+                dir.display()
+            )
+            .into_diagnostic()?
+        }
         None => writeln!(out, "nothing to do: all {} cycles are done in {}", cfg.schedule.cycles, dir.display()).into_diagnostic()?,
     }
     Ok(())

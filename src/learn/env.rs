@@ -161,7 +161,7 @@ impl LowConfig {
                 self.schedule = Schedule {
                     cycles: 24,
                     episodes_per_cycle: 8,
-                    updates_per_episode: 25,
+                    updates_per_episode: 30,
                     warmup_cycles: 2,
                     buffer_capacity: 200_000,
                     checkpoint_every: 4,

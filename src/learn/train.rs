@@ -290,14 +290,29 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 pub struct RunState {
     /// next cycle to run
     pub next_cycle: usize,
-    /// ε at that point
+    /// ε at that point (written as exact text: a resumed run continues bit for bit)
+    #[serde(with = "exact_f64")]
     pub epsilon: f64,
     /// updates done
     pub updates: u64,
     /// environment steps done
     pub env_steps: u64,
     /// wall-clock seconds spent so far
+    #[serde(with = "exact_f64")]
     pub wall_s: f64,
+}
+
+/// f64 as its shortest round-trip decimal text (serde_json's default float
+/// parser may be off by one ulp).
+mod exact_f64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&x.to_string())
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        let t = String::deserialize(d)?;
+        t.parse().map_err(|_| serde::de::Error::custom(format!("`{t}` is not a number")))
+    }
 }
 
 /// A training run over an environment.
