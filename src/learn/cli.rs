@@ -293,8 +293,10 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
         } else {
             bar.println(line);
         }
-        if trainer.state.next_cycle % cfg.schedule.checkpoint_every == 0 || trainer.finished() {
+        if trainer.state.next_cycle.is_multiple_of(cfg.schedule.checkpoint_every) || trainer.finished() {
             trainer.save_checkpoint(&dir).map_err(report)?;
+            let title = format!("{}: encoder {}, seed {}", cfg.name, cfg.encoder, cfg.seed);
+            train::write_learning_curve(&metrics, &dir.join("learning_curve.svg"), &title).map_err(report)?;
         }
         last = Some(m);
     }
@@ -322,7 +324,8 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
             )
             .into_diagnostic()?
         }
-        None => writeln!(out, "nothing to do: all {} cycles are done in {}", cfg.schedule.cycles, dir.display()).into_diagnostic()?,
+        None => writeln!(out, "nothing to do: all {} cycles are done in {}", cfg.schedule.cycles, dir.display())
+            .into_diagnostic()?,
     }
     Ok(())
 }

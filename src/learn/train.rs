@@ -12,6 +12,7 @@
 //! runs/<name>__<seed>__<time>/
 //!   config.toml        the frozen configuration
 //!   metrics.csv        one row per cycle (names in METRICS_HEADER)
+//!   learning_curve.svg goals per episode vs environment steps
 //!   checkpoint/        weights (safetensors), replay buffer, state.json
 //! ```
 //!
@@ -684,6 +685,21 @@ mod tests {
     }
 
     #[test]
+    fn learning_curve_svg_is_written() {
+        let dir = std::env::temp_dir().join(format!("hal-svg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut t = trainer(4, Relabel::default());
+        for _ in 0..2 {
+            let m = t.run_cycle(|_| {}).unwrap();
+            append_metrics(&dir.join("metrics.csv"), &m).unwrap();
+        }
+        write_learning_curve(&dir.join("metrics.csv"), &dir.join("c.svg"), "toy").unwrap();
+        let svg = std::fs::read_to_string(dir.join("c.svg")).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("polyline") && svg.contains("toy"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn no_hir_stores_one_transition_per_step() {
         let mut t = trainer(2, Relabel { enabled: false, ..Relabel::default() });
         let m = t.run_cycle(|_| {}).unwrap();
@@ -716,4 +732,51 @@ mod tests {
         assert!(Trainer::<Toy>::checkpoint_dir(&dir).is_some());
         std::fs::remove_dir_all(&dir).unwrap();
     }
+}
+
+/// Writes an SVG learning curve of a metrics CSV: goals per episode (ε-greedy
+/// training, and greedy evaluation where present) against environment steps.
+/// Plain SVG, so no plotting dependency; written atomically.
+pub fn write_learning_curve(csv: &Path, svg: &Path, title: &str) -> Result<(), TrainError> {
+    let text = std::fs::read_to_string(csv).map_err(io_err(csv))?;
+    let mut train = Vec::new();
+    let mut eval = Vec::new();
+    for l in text.lines().skip(1) {
+        let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        if f.len() >= 10 {
+            train.push((f[1], f[4]));
+            if f[9].is_finite() {
+                eval.push((f[1], f[9]));
+            }
+        }
+    }
+    let (w, h, m) = (640.0, 400.0, 50.0);
+    let xmax = train.iter().map(|p| p.0).fold(1.0, f64::max);
+    let ymax = train.iter().chain(&eval).map(|p| p.1).filter(|y| y.is_finite()).fold(1.0, f64::max).ceil();
+    let px = |x: f64| m + x / xmax * (w - 2.0 * m);
+    let py = |y: f64| h - m - y / ymax * (h - 2.0 * m);
+    let line = |pts: &[(f64, f64)]| {
+        pts.iter().map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y))).collect::<Vec<_>>().join(" ")
+    };
+    let mut out = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <text x=\"{m}\" y=\"20\">{title}</text>\n\
+         <line x1=\"{m}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"black\"/><line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{b}\" stroke=\"black\"/>\n\
+         <text x=\"{r}\" y=\"{lb}\" text-anchor=\"end\">environment steps ({xmax:.0})</text>\n\
+         <text x=\"5\" y=\"{m}\">{ymax}</text><text x=\"5\" y=\"{b}\">0</text><text x=\"5\" y=\"{mid}\">goals/ep</text>\n",
+        b = h - m,
+        r = w - m,
+        lb = h - m + 30.0,
+        mid = h / 2.0,
+    );
+    out += &format!("<polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"1.5\" points=\"{}\"/>\n", line(&train));
+    out += &format!("<polyline fill=\"none\" stroke=\"#d62728\" stroke-width=\"2\" points=\"{}\"/>\n", line(&eval));
+    out += &format!(
+        "<text x=\"{x}\" y=\"40\" fill=\"#1f77b4\">training (ε-greedy)</text><text x=\"{x}\" y=\"56\" fill=\"#d62728\">evaluation</text>\n</svg>\n",
+        x = w - 200.0
+    );
+    let tmp = super::replay::tmp_path(svg);
+    std::fs::write(&tmp, out).map_err(io_err(&tmp))?;
+    std::fs::rename(&tmp, svg).map_err(io_err(svg))
 }
