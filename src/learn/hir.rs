@@ -22,7 +22,9 @@
 //! 4. with unary relabeling on, one tuple per unary goal of the step
 //!    (the name of a moved object) with reward 1.
 //!
-//! With relabeling off (the "no HIR" ablation) only (1) is stored.
+//! With relabeling off (the "no HIR" ablation) only (1) is stored. The
+//! option `success_terminal` (off by default, as the reference) marks every
+//! rewarded tuple terminal.
 //! Relabeled tuples keep the step's `terminated` flag: termination in this
 //! environment does not depend on the goal.
 //!
@@ -77,17 +79,28 @@ pub struct Relabel {
     pub future_k: usize,
     /// Unary relabeling (Appendix F): a reward-1 tuple per moved object's name.
     pub unary: bool,
+    /// Mark every rewarded tuple (r > 0) terminal: reaching the instruction ends
+    /// it (the environment then draws another), so its value is the reward itself
+    /// and a future relabel's γ^(f−t) is its discounted return. Off = the reference,
+    /// which always bootstraps (and clips the target to ±1/(1−γ)).
+    pub success_terminal: bool,
 }
 
 impl Default for Relabel {
     fn default() -> Relabel {
-        Relabel { enabled: true, future_k: 4, unary: false }
+        Relabel { enabled: true, future_k: 4, unary: false, success_terminal: false }
     }
 }
 
 /// The labels (goal, reward, terminated) stored for step `t` of `episode`,
 /// in the order of the module docs. `gamma` discounts the future strategy.
 pub fn relabel(episode: &[EpisodeStep], t: usize, cfg: &Relabel, gamma: f32, rng: &mut ChaCha8Rng) -> Vec<Label> {
+    if cfg.success_terminal {
+        // applied to every label on return
+        let mut labels = relabel(episode, t, &Relabel { success_terminal: false, ..cfg.clone() }, gamma, rng);
+        labels.iter_mut().for_each(|l| l.terminated |= l.reward > 0.0);
+        return labels;
+    }
     let s = &episode[t];
     let terminated = s.terminated;
     let mut out = vec![Label { goal: s.goal, reward: s.reward, terminated }];
@@ -168,7 +181,7 @@ mod tests {
     #[test]
     fn no_hir_stores_only_the_original() {
         let ep = episode();
-        let cfg = Relabel { enabled: false, future_k: 4, unary: true };
+        let cfg = Relabel { enabled: false, future_k: 4, unary: true, success_terminal: false };
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         for (t, s) in ep.iter().enumerate() {
             assert_eq!(relabel(&ep, t, &cfg, 0.9, &mut rng), vec![l(s.goal, s.reward)]);
@@ -178,7 +191,7 @@ mod tests {
     #[test]
     fn achieved_set_relabels_with_reward_one() {
         let ep = episode();
-        let cfg = Relabel { enabled: true, future_k: 0, unary: false };
+        let cfg = Relabel { enabled: true, future_k: 0, unary: false, success_terminal: false };
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         assert_eq!(relabel(&ep, 1, &cfg, 0.9, &mut rng), vec![l(3, 1.0), l(7, 1.0), l(3, 1.0)]);
         assert_eq!(relabel(&ep, 2, &cfg, 0.9, &mut rng), vec![l(8, 0.0)]);
@@ -188,7 +201,7 @@ mod tests {
     #[test]
     fn future_strategy_draws_only_later_non_empty_steps() {
         let ep = episode();
-        let cfg = Relabel { enabled: true, future_k: 4, unary: false };
+        let cfg = Relabel { enabled: true, future_k: 4, unary: false, success_terminal: false };
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let g = 0.9f32;
         // t = 2: the only later step with a non-empty set is 3 → four copies of (5, γ^1)
@@ -217,9 +230,20 @@ mod tests {
     }
 
     #[test]
+    fn success_terminal_marks_exactly_the_rewarded_tuples() {
+        let ep = episode();
+        let cfg = Relabel { success_terminal: true, ..Relabel::default() };
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let labels = relabel(&ep, 1, &cfg, 0.9, &mut rng);
+        assert_eq!(labels.len(), 1 + 2 + 4);
+        assert!(labels.iter().all(|l| l.terminated == (l.reward > 0.0)));
+        assert_eq!(relabel(&ep, 4, &cfg, 0.9, &mut rng), vec![l(8, 0.0)]);
+    }
+
+    #[test]
     fn unary_relabeling_comes_last() {
         let ep = episode();
-        let cfg = Relabel { enabled: true, future_k: 0, unary: true };
+        let cfg = Relabel { enabled: true, future_k: 0, unary: true, success_terminal: false };
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         assert_eq!(relabel(&ep, 3, &cfg, 0.9, &mut rng), vec![l(8, 0.0), l(5, 1.0), l(22, 1.0), l(23, 1.0)]);
     }
