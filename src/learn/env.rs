@@ -129,7 +129,8 @@ impl Default for LowConfig {
 /// Named presets (`--preset`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
-    /// a few minutes on two CPU cores that visibly learns
+    /// a few minutes on two CPU cores that visibly learns (short cycles, fast ε
+    /// decay, lr 1e-3, rewarded tuples terminal)
     Quick,
     /// the paper's Appendix F schedule (50 episodes per cycle, 100 updates per episode)
     Paper,
@@ -159,19 +160,21 @@ impl LowConfig {
             Preset::Quick => {
                 self.name = "quick".into();
                 self.schedule = Schedule {
-                    cycles: 24,
-                    episodes_per_cycle: 8,
-                    updates_per_episode: 30,
+                    cycles: 36,
+                    episodes_per_cycle: 10,
+                    updates_per_episode: 40,
                     warmup_cycles: 2,
-                    buffer_capacity: 200_000,
+                    buffer_capacity: 300_000,
                     checkpoint_every: 4,
                     eval_episodes: 0,
                     eval_every: 8,
                     eval_epsilon: 0.05,
                 };
-                self.dqn.eps_decay = 0.85;
+                self.dqn.eps_decay = 0.9;
                 self.dqn.polyak = 0.8;
                 self.dqn.lr = 1e-3;
+                // measured: without it 1.80 vs 1.75 random after 5k updates, with it 2.60
+                self.hir.success_terminal = true;
             }
             Preset::Paper => {
                 self.schedule = Schedule::default();

@@ -310,9 +310,18 @@ mod exact_f64 {
     pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str(&x.to_string())
     }
+    /// Text, or a plain JSON number (checkpoints written before the text form).
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Either {
+        Text(String),
+        Number(f64),
+    }
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-        let t = String::deserialize(d)?;
-        t.parse().map_err(|_| serde::de::Error::custom(format!("`{t}` is not a number")))
+        match Either::deserialize(d)? {
+            Either::Text(t) => t.parse().map_err(|_| serde::de::Error::custom(format!("`{t}` is not a number"))),
+            Either::Number(x) => Ok(x),
+        }
     }
 }
 
