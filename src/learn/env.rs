@@ -492,7 +492,8 @@ mod tests {
         let c = LowConfig::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/low_state.toml")))
             .unwrap();
         c.validate().unwrap();
-        assert_eq!(c.dqn, DqnConfig::default());
+        // the shipped file spells out exactly the built-in defaults
+        assert_eq!(c, LowConfig::default());
     }
 
     #[test]
