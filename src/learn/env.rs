@@ -140,7 +140,7 @@ impl LowConfig {
     /// Reads a TOML file; errors name the file and the offending key.
     pub fn load(path: &std::path::Path) -> Result<LowConfig, TrainError> {
         let text = std::fs::read_to_string(path)
-            .map_err(|source| TrainError::Io { path: path.display().to_string(), source })?;
+            .map_err(|error| TrainError::Io { path: path.display().to_string(), error })?;
         LowConfig::parse(&text).map_err(|e| TrainError::Config(format!("{}: {e}", path.display())))
     }
 

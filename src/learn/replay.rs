@@ -93,12 +93,12 @@ pub enum ReplayError {
     #[error("replay buffer: cannot sample from an empty buffer")]
     Empty,
     /// File input/output.
-    #[error("replay buffer file {path}: {source}")]
+    #[error("replay buffer file {path}: {error}")]
     Io {
         /// the file
         path: String,
         /// the cause
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file that is not a replay buffer or is damaged.
     #[error("replay buffer file {path}: {reason}")]
@@ -338,7 +338,7 @@ impl ReplayBuffer {
 
     /// Write the buffer to `path` atomically (temporary file + rename).
     pub fn save(&self, path: &Path) -> Result<(), ReplayError> {
-        let io = |source| ReplayError::Io { path: path.display().to_string(), source };
+        let io = |error| ReplayError::Io { path: path.display().to_string(), error };
         let tmp = tmp_path(path);
         {
             let f = std::fs::File::create(&tmp).map_err(io)?;
@@ -372,7 +372,7 @@ impl ReplayBuffer {
     /// Read a buffer written by [`Self::save`].
     pub fn load(path: &Path) -> Result<ReplayBuffer, ReplayError> {
         let p = path.display().to_string();
-        let io = |source| ReplayError::Io { path: p.clone(), source };
+        let io = |error| ReplayError::Io { path: p.clone(), error };
         let bad = |reason: String| ReplayError::Format { path: p.clone(), reason };
         let f = std::fs::File::open(path).map_err(io)?;
         let file_len = f.metadata().map_err(io)?.len();

@@ -144,12 +144,12 @@ pub enum TrainError {
     #[error("tch: {0}")]
     Tch(#[from] tch::TchError),
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// the file
         path: String,
         /// the cause
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A checkpoint that cannot be resumed.
     #[error("checkpoint {path}: {reason}")]
@@ -162,7 +162,7 @@ pub enum TrainError {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
-    move |source| TrainError::Io { path: path.display().to_string(), source }
+    move |error| TrainError::Io { path: path.display().to_string(), error }
 }
 
 /// The random stream of one cycle (`stream` separates uses).
