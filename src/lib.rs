@@ -28,6 +28,8 @@ pub mod clevr;
 pub mod env;
 pub mod family;
 pub mod lang;
+#[cfg(feature = "learn")]
+pub mod learn;
 pub mod program;
 pub mod render;
 pub mod rollout;

@@ -52,6 +52,18 @@ enum Format {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Train a low-level policy, or measure the learner (feature `learn`).
+    #[cfg(feature = "learn")]
+    Train {
+        #[command(subcommand)]
+        command: hal::learn::cli::TrainCommand,
+    },
+    /// Evaluate a trained policy (feature `learn`).
+    #[cfg(feature = "learn")]
+    Eval {
+        #[command(subcommand)]
+        command: hal::learn::cli::EvalCommand,
+    },
     /// Parse an instruction: print its program, or a located diagnostic.
     Parse {
         /// the instruction
@@ -389,6 +401,10 @@ fn main() -> Result<()> {
             )
             .into_diagnostic()?;
         }
+        #[cfg(feature = "learn")]
+        Command::Train { command } => hal::learn::cli::train(command, &mut out)?,
+        #[cfg(feature = "learn")]
+        Command::Eval { command } => hal::learn::cli::eval(command, &mut out)?,
     }
     out.flush().into_diagnostic()
 }
