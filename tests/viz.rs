@@ -209,9 +209,11 @@ fn shape_sizes_default_and_small() {
     let s = ShapeSizes::default();
     assert_eq!(s.half_extents(Shape::Sphere, Size::Large), nalgebra::Vector3::repeat(0.13));
     assert_eq!(s.half_extents(Shape::Cube, Size::Large), nalgebra::Vector3::repeat(0.11));
-    assert_eq!(s.half_extents(Shape::Cylinder, Size::Small), nalgebra::Vector3::new(0.065, 0.065, 0.065));
+    // small objects: CLEVR-Robot's small ball has radius 0.07 against 0.13
+    let close = |a: nalgebra::Vector3<f64>, b: nalgebra::Vector3<f64>| (a - b).norm() < 1e-12;
+    assert!(close(s.half_extents(Shape::Cylinder, Size::Small), nalgebra::Vector3::repeat(0.07)));
     let small_cube = diverse_scene().objects[3];
-    assert_eq!(s.half_extents(small_cube.shape, small_cube.size), nalgebra::Vector3::repeat(0.055));
+    assert!(close(s.half_extents(small_cube.shape, small_cube.size), nalgebra::Vector3::repeat(0.11 * 0.07 / 0.13)));
 }
 
 #[cfg(feature = "rerun")]
