@@ -454,11 +454,8 @@ impl<B: Backend> LowLevelEnv<B> {
     /// The action `oracle` chooses for the current goal (`None` when the goal
     /// is not a conjunction of relation goals). The state is left unchanged.
     pub fn oracle_action(&mut self, oracle: &oracle::Oracle) -> Option<usize> {
-        let program = match &self.goal {
-            Goal::Meaning(m) => &self.sup.instructions().meanings()[*m].program,
-            Goal::Fixed { program, .. } => program,
-        };
-        oracle.choose(&mut self.world, program)
+        let program = self.goal_program().clone();
+        oracle.choose(&mut self.world, &program)
     }
 
     /// Takes action `action`.
