@@ -2,18 +2,12 @@
 //! graphical handler without colours. Each must name the problem and point
 //! at the offending word.
 
+mod common;
+
+use common::render;
 use hal::family::{Family, FamilyError};
 use hal::lang;
 use hal::scene::Scene;
-
-fn render(e: &dyn miette::Diagnostic) -> String {
-    let mut s = String::new();
-    miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor())
-        .with_width(100)
-        .render_report(&mut s, e)
-        .unwrap();
-    s
-}
 
 fn instruction(name: &str, text: &str) {
     let e = lang::parse(text).expect_err(text);

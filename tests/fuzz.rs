@@ -2,6 +2,9 @@
 //! shuffles of their own vocabulary. None may panic; errors must be located
 //! inside the input and render without panicking.
 
+mod common;
+
+use common::render;
 use hal::family::Family;
 use hal::lang::{self, Problem};
 use hal::program::Program;
@@ -302,15 +305,6 @@ fn shuffled(vocab: &'static [&'static str], sep: &'static [&'static str]) -> Box
 
 fn instruction_text() -> BoxedStrategy<String> {
     prop_oneof![any::<String>(), "\\PC{0,60}", shuffled(INSTRUCTION_VOCAB, &[" ", " ", " ", "", "  "]),].boxed()
-}
-
-fn render(e: &dyn miette::Diagnostic) -> String {
-    let mut s = String::new();
-    miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor())
-        .with_width(100)
-        .render_report(&mut s, e)
-        .unwrap();
-    s
 }
 
 fn spans(p: &Problem) -> Vec<(usize, usize)> {
