@@ -11,7 +11,7 @@
 //! - parse → CLEVR JSON → `Program::from_clevr_json` (run-program) = the direct answer,
 //!   and hal's CLEVR JSON run by `hal::clevr`'s own executor gives the same answer.
 
-use hal::clevr::{clevr_templates, mask, parse_program_json, QuestionGenerator, SceneConfig, SceneView};
+use hal::clevr::{clevr_templates, mask, parse_program_json, Question, QuestionGenerator, SceneConfig, SceneView};
 use hal::lang;
 use hal::program::{Program, Value};
 use hal::scene::{AttrValue, Attribute, Relation, RelationGraph, RelationRule, Scene};
@@ -28,6 +28,19 @@ fn scene(seed: u64) -> (Scene, ChaCha8Rng) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let s = SceneConfig::default().generate(&mut rng).expect("default config");
     (s, rng)
+}
+
+/// A question of `family` generated on the scene of `seed` (`None` when the
+/// family has no valid question there), with its parsed program; a question
+/// the grammar cannot read fails the property.
+fn generated(seed: u64, family: usize) -> Result<Option<(Scene, ChaCha8Rng, Question, Program)>, TestCaseError> {
+    let (s, mut rng) = scene(seed);
+    let mut gen = QuestionGenerator::new(clevr_templates());
+    gen.balance_answers = false;
+    gen.max_states = 5_000;
+    let Some(q) = gen.instantiate(family, &s, &mut rng) else { return Ok(None) };
+    let p = lang::parse(&q.text).map_err(|e| TestCaseError::fail(format!("{:?}: {e}", q.text)))?;
+    Ok(Some((s, rng, q, p)))
 }
 
 fn graph(s: &Scene) -> RelationGraph {
@@ -125,12 +138,7 @@ proptest! {
     /// gives the same program, hence the same answer.
     #[test]
     fn synonym_substitution_keeps_the_meaning(seed in any::<u64>(), family in 0usize..90) {
-        let (s, mut rng) = scene(seed);
-        let mut gen = QuestionGenerator::new(clevr_templates());
-        gen.balance_answers = false;
-        gen.max_states = 5_000;
-        let Some(q) = gen.instantiate(family, &s, &mut rng) else { return Ok(()) };
-        let Ok(p) = lang::parse(&q.text) else { return Ok(()) }; // grammar gaps: tests/clevr_generated.rs
+        let Some((s, mut rng, q, p)) = generated(seed, family)? else { return Ok(()) };
         for _ in 0..3 {
             let t = q.render(&clevr_templates().synonyms, &mut rng);
             let p2 = lang::parse(&t).map_err(|e| TestCaseError::fail(format!("{t:?} (from {:?}): {e}", q.text)))?;
@@ -249,12 +257,7 @@ proptest! {
     /// and `hal::clevr`'s own executor runs hal's JSON to the same answer.
     #[test]
     fn parse_to_clevr_json_and_back_answers_the_same(seed in any::<u64>(), family in 0usize..90) {
-        let (s, mut rng) = scene(seed);
-        let mut gen = QuestionGenerator::new(clevr_templates());
-        gen.balance_answers = false;
-        gen.max_states = 5_000;
-        let Some(q) = gen.instantiate(family, &s, &mut rng) else { return Ok(()) };
-        let Ok(p) = lang::parse(&q.text) else { return Ok(()) }; // grammar gaps: tests/clevr_generated.rs
+        let Some((s, _, q, p)) = generated(seed, family)? else { return Ok(()) };
         let g = graph(&s);
         let direct = p.eval(&g);
         let json = p.to_clevr_json().to_string();
