@@ -176,6 +176,8 @@ enum Command {
     /// Run a scripted policy (random or the oracle) in the low-level
     /// environment and print goals per episode.
     Rollout(cli::rollout::RolloutArgs),
+    /// Plot goals per episode of one or more training runs (their metrics.csv) to a PNG or SVG.
+    Plot(cli::plot::PlotArgs),
     /// Measure the speed figures (language, renderer, world) and print them beside the reference's.
     Bench {
         /// measuring time per figure, in seconds
@@ -386,6 +388,7 @@ fn main() -> Result<()> {
             writeln!(out, "wrote {}", output.display()).into_diagnostic()?;
         }
         Command::Rollout(args) => cli::rollout::run(&args, &mut out)?,
+        Command::Plot(args) => cli::plot::run(&args, &mut out)?,
         Command::Bench { seconds, suite } => bench(seconds, suite, &mut out)?,
         Command::Clevr { command: ClevrCommand::Generate { scenes, seed, questions_per_scene, out: dir } } => {
             let cfg = hal::clevr::DatasetConfig { scenes, seed, questions_per_scene, ..Default::default() };

@@ -9,7 +9,9 @@
 use crate::env::oracle::Oracle;
 use crate::env::{EnvError, LowLevelEnv, Observation, Step};
 use crate::scene::Scene;
+use crate::viz::{ImageView, Logger, PushView, ShapeSizes, StepRecord, TableView, VizError};
 use hal_physics::Backend;
+use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -101,13 +103,40 @@ pub fn run<B: Backend, E>(
     episodes: u64,
     seed: u64,
     goal: Option<&str>,
+    observe: impl FnMut(&Event<'_>) -> Result<(), E>,
+) -> Result<Vec<EpisodeSummary>, E>
+where
+    E: From<EnvError>,
+{
+    let oracle = Oracle::new(*env.supervisor().rule());
+    run_with(
+        env,
+        |env, _| match policy {
+            Policy::Oracle => env.oracle_action(&oracle),
+            Policy::Random => None,
+        },
+        episodes,
+        seed,
+        goal,
+        observe,
+    )
+}
+
+/// [`run`] with any policy: `act` sees the environment before each step and
+/// returns an action, or `None` for a uniform random one drawn from the
+/// rollout's generator (the second argument, seeded with `seed`).
+pub fn run_with<B: Backend, E>(
+    env: &mut LowLevelEnv<B>,
+    mut act: impl FnMut(&mut LowLevelEnv<B>, &mut ChaCha8Rng) -> Option<usize>,
+    episodes: u64,
+    seed: u64,
+    goal: Option<&str>,
     mut observe: impl FnMut(&Event<'_>) -> Result<(), E>,
 ) -> Result<Vec<EpisodeSummary>, E>
 where
     E: From<EnvError>,
 {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let oracle = Oracle::new(*env.supervisor().rule());
     let mut out = Vec::new();
     for episode in 0..episodes {
         let s = seed.wrapping_add(episode);
@@ -124,11 +153,7 @@ where
         })?;
         let mut summary = EpisodeSummary { episode, seed: s, goals: 0, reward: 0.0, steps: 0 };
         loop {
-            let action = match policy {
-                Policy::Oracle => env.oracle_action(&oracle),
-                Policy::Random => None,
-            }
-            .unwrap_or_else(|| rng.random_range(0..env.num_actions()));
+            let action = act(env, &mut rng).unwrap_or_else(|| rng.random_range(0..env.num_actions()));
             let goal = env.goal_text().to_string();
             let step = env.step(action)?;
             summary.steps += 1;
@@ -144,6 +169,67 @@ where
         out.push(summary);
     }
     Ok(out)
+}
+
+/// Turns rollout [`Event`]s into [`Logger`] calls: an episode per reset, a
+/// step record per step (scene, push, instruction, reward, V_t, image), and
+/// `charts/goals_per_episode` at the end of each episode. Steps are numbered
+/// globally, `episode × steps_per_episode + t − 1`.
+pub struct Recorder<'l> {
+    log: &'l mut dyn Logger,
+    table: TableView,
+    sizes: ShapeSizes,
+    steps_per_episode: u64,
+}
+
+impl<'l> Recorder<'l> {
+    /// A recorder for rollouts of `env` into `log`.
+    pub fn new<B: Backend>(env: &LowLevelEnv<B>, log: &'l mut dyn Logger) -> Recorder<'l> {
+        let c = env.world().config();
+        Recorder {
+            log,
+            table: TableView { x: (c.table.x_min, c.table.x_max), y: (c.table.y_min, c.table.y_max) },
+            sizes: c.sizes,
+            steps_per_episode: u64::from(env.config().max_steps),
+        }
+    }
+
+    /// Logs one event.
+    pub fn observe(&mut self, e: &Event<'_>) -> Result<(), VizError> {
+        match e {
+            Event::EpisodeStart { episode, .. } => self.log.begin_episode(*episode, &self.table),
+            Event::Step { episode, step, scene, goal, achieved, .. } => {
+                let global = episode * self.steps_per_episode + u64::from(step.info.t) - 1;
+                let image =
+                    step.obs.image.as_ref().map(|i| ImageView { width: i.width(), height: i.height(), rgb: i.data() });
+                let push = step.info.push.map(|p| PushView {
+                    start: Point3::new(p.start.x, p.start.y, self.sizes.sphere_radius),
+                    direction: p.direction,
+                    object: step.info.object,
+                });
+                self.log.log_step(&StepRecord {
+                    episode: *episode,
+                    step: global,
+                    scene,
+                    sizes: self.sizes,
+                    push,
+                    instruction: goal,
+                    reward: f64::from(step.reward),
+                    achieved,
+                    image,
+                })?;
+                if step.truncated || step.terminated {
+                    self.log.log_scalar("charts/goals_per_episode", global, f64::from(step.info.goals_reached))?;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Flushes the logger.
+    pub fn flush(&mut self) -> Result<(), VizError> {
+        self.log.flush()
+    }
 }
 
 /// Mean and (population) standard deviation of the goals per episode.

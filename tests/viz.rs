@@ -284,6 +284,36 @@ mod rerun_recording {
         assert!(rec.keys().any(|k| k.starts_with("charts/goals_per_episode")), "{:?}", rec.keys());
     }
 
+    /// `hal eval low --rerun` records the evaluation episodes of a trained
+    /// checkpoint, and prints the same figure as without the recording.
+    #[cfg(feature = "learn")]
+    #[test]
+    fn hal_eval_low_records_its_episodes() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        let hal = |args: &[&str], extra: &[&std::path::Path]| {
+            let out = std::process::Command::new(env!("CARGO_BIN_EXE_hal")).args(args).args(extra).output().unwrap();
+            assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+            String::from_utf8_lossy(&out.stdout).into_owned()
+        };
+        hal(&["train", "low", "--preset", "quick", "--cycles", "3", "--quiet", "--out"], &[&run]);
+        let eval = ["eval", "low", "--episodes", "2", "--epsilon", "0.3", "--checkpoint"];
+        let plain = hal(&eval, &[&run]);
+        let rrd = dir.path().join("eval.rrd");
+        let recorded = hal(&[&eval[..], &[run.to_str().unwrap(), "--rerun"]].concat(), &[&rrd]);
+        let figure = |s: &str| {
+            s.lines().find(|l| l.starts_with("goals per episode")).unwrap().split(" (").next().unwrap().to_string()
+        };
+        assert_eq!(figure(&plain), figure(&recorded), "{plain}\n{recorded}");
+        assert!(recorded.contains("recorded 2 episodes to"), "{recorded}");
+        let rec = read_rrd(&rrd);
+        for entity in ["world/objects/spheres", "instruction", "reward"] {
+            let e = rec.get(entity).unwrap_or_else(|| panic!("{entity} missing from {:?}", rec.keys()));
+            assert_eq!(e.steps, (0..200).collect::<BTreeSet<i64>>(), "{entity}");
+            assert_eq!(e.episodes, BTreeSet::from([0, 1]), "{entity}");
+        }
+    }
+
     #[test]
     fn recording_reads_back_with_entities_and_steps() {
         let dir = tempfile::tempdir().unwrap();

@@ -1,3 +1,4 @@
 //! Subcommands of the `hal` binary that drive worlds and environments.
 
+pub mod plot;
 pub mod rollout;

@@ -4,16 +4,15 @@
 use clap::{Args, ValueEnum};
 use hal::env::{EnvError, ImageConfig, LowLevelConfig, LowLevelEnv};
 use hal::family::{Family, InstructionSet};
-use hal::rollout::{self, Event, Policy};
+use hal::rollout::{self, Policy};
 use hal::scene::RelationRule;
 use hal::supervisor::Supervisor;
-use hal::viz::{ImageView, Logger, PushView, StepRecord, TableView, VizError};
+use hal::viz::{Logger, VizError};
 use hal::world::{Setting, World, WorldConfig};
 use hal_kinematic::{KinematicBackend, KinematicConfig};
 use hal_physics::Backend;
 use hal_rapier::RapierBackend;
 use miette::{IntoDiagnostic, Result};
-use nalgebra::Point3;
 use std::io::Write;
 
 /// Which physics backend.
@@ -121,44 +120,13 @@ fn run_on<B: Backend>(backend: B, args: &RolloutArgs, out: &mut impl Write) -> R
     let config = LowLevelConfig { max_steps: args.steps, image, ..LowLevelConfig::default() };
     let mut env = LowLevelEnv::new(world, sup, config);
     let mut log = loggers(args)?;
-    let table = {
-        let t = env.world().config().table;
-        TableView { x: (t.x_min, t.x_max), y: (t.y_min, t.y_max) }
-    };
-    let sizes = env.world().config().sizes;
-    let steps_per_episode = u64::from(args.steps);
+    let mut rec = rollout::Recorder::new(&env, &mut log);
     let summaries = rollout::run(&mut env, args.policy, args.episodes, args.seed, args.goal.as_deref(), |e| {
-        match e {
-            Event::EpisodeStart { episode, .. } => log.begin_episode(*episode, &table)?,
-            Event::Step { episode, step, scene, goal, achieved, .. } => {
-                let global = episode * steps_per_episode + u64::from(step.info.t) - 1;
-                let image =
-                    step.obs.image.as_ref().map(|i| ImageView { width: i.width(), height: i.height(), rgb: i.data() });
-                let push = step.info.push.map(|p| PushView {
-                    start: Point3::new(p.start.x, p.start.y, sizes.sphere_radius),
-                    direction: p.direction,
-                    object: step.info.object,
-                });
-                log.log_step(&StepRecord {
-                    episode: *episode,
-                    step: global,
-                    scene,
-                    sizes,
-                    push,
-                    instruction: goal,
-                    reward: f64::from(step.reward),
-                    achieved,
-                    image,
-                })?;
-                if step.truncated {
-                    log.log_scalar("charts/goals_per_episode", global, f64::from(step.info.goals_reached))?;
-                }
-            }
-        }
+        rec.observe(e)?;
         Ok::<(), CliError>(())
     })
     .map_err(|e| e.0)?;
-    log.flush().map_err(miette::Report::new)?;
+    rec.flush().map_err(miette::Report::new)?;
     for s in &summaries {
         writeln!(
             out,

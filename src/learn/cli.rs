@@ -67,6 +67,11 @@ pub struct EvalLowArgs {
     /// physics backend (default: the run's)
     #[arg(long, value_enum)]
     pub backend: Option<BackendKind>,
+    /// also record the evaluation episodes to this rerun file (.rrd); the
+    /// figures are the same as without it
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "FILE")]
+    pub rerun: Option<PathBuf>,
 }
 
 /// `hal eval …`
@@ -296,7 +301,7 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
         if trainer.state.next_cycle.is_multiple_of(cfg.schedule.checkpoint_every) || trainer.finished() {
             trainer.save_checkpoint(&dir).map_err(report)?;
             let title = format!("{}: encoder {}, seed {}", cfg.name, cfg.encoder, cfg.seed);
-            train::write_learning_curve(&metrics, &dir.join("learning_curve.svg"), &title).map_err(report)?;
+            train::write_learning_curve(&metrics, &dir, &title).map_err(report)?;
         }
         last = Some(m);
     }
@@ -359,6 +364,20 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
     agent.load(&ck).into_diagnostic()?;
     agent.restrict_texts(texts);
     let t = std::time::Instant::now();
+    #[cfg(feature = "rerun")]
+    let g = match &args.rerun {
+        Some(path) => {
+            let mut log = crate::viz::RerunLogger::save(path).map_err(miette::Report::new)?;
+            let g = match &mut env {
+                lenv::AnyEnv::Kinematic(e) => evaluate_recorded(&mut e.env, &agent, &args, &mut log)?,
+                lenv::AnyEnv::Rapier(e) => evaluate_recorded(&mut e.env, &agent, &args, &mut log)?,
+            };
+            writeln!(out, "recorded {} episodes to {}", args.episodes, path.display()).into_diagnostic()?;
+            g
+        }
+        None => train::evaluate(&mut env, &agent, args.episodes, args.epsilon, args.seed).map_err(report)?,
+    };
+    #[cfg(not(feature = "rerun"))]
     let g = train::evaluate(&mut env, &agent, args.episodes, args.epsilon, args.seed).map_err(report)?;
     let (m, s) = mean_std(&g);
     writeln!(
@@ -372,4 +391,32 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
         t.elapsed().as_secs_f64()
     )
     .into_diagnostic()
+}
+
+/// [`train::evaluate`] through [`crate::rollout::run_with`], logging every
+/// step. The agent draws from the stream `train::evaluate` uses and the
+/// episodes have the same seeds, so the actions and figures are the same.
+#[cfg(feature = "rerun")]
+fn evaluate_recorded<B: hal_physics::Backend>(
+    env: &mut crate::env::LowLevelEnv<B>,
+    agent: &super::ddqn::Agent,
+    args: &EvalLowArgs,
+    log: &mut dyn crate::viz::Logger,
+) -> Result<Vec<f64>> {
+    let mut rng = train::cycle_rng(args.seed, 3, 0);
+    let n = env.num_actions();
+    let mut rec = crate::rollout::Recorder::new(env, log);
+    let summaries = crate::rollout::run_with(
+        env,
+        |env, _| {
+            let goal = env.goal().unwrap_or(0) as u32;
+            Some(agent.act_with(&env.observation().state, &[goal], n, args.epsilon, &mut rng)[0])
+        },
+        args.episodes as u64,
+        args.seed,
+        None,
+        |e| rec.observe(e).map_err(miette::Report::new),
+    )?;
+    rec.flush().map_err(miette::Report::new)?;
+    Ok(summaries.iter().map(|s| f64::from(s.goals)).collect())
 }

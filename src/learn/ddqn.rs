@@ -13,13 +13,14 @@
 //!
 //! The defaults of [`DqnConfig`] are the paper's Appendix B/F values.
 
+use super::adam::Adam;
 use super::encoder::{Prepared, DEVICE};
 use super::qnet::QNet;
 use super::replay::Batch;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use tch::nn::{self, OptimizerConfig};
+use tch::nn;
 use tch::{Kind, Tensor};
 
 /// Double-DQN hyper-parameters (the `[dqn]` table).
@@ -152,7 +153,7 @@ pub struct Agent {
     pub online: QNet,
     /// target network
     pub target: QNet,
-    opt: nn::Optimizer,
+    opt: Adam,
     cfg: DqnConfig,
     /// current exploration rate
     pub epsilon: f64,
@@ -178,7 +179,7 @@ impl Agent {
         let mut target_vs = nn::VarStore::new(DEVICE);
         let target = build(&target_vs.root());
         target_vs.copy(&online_vs)?;
-        let opt = nn::Adam::default().build(&online_vs, cfg.lr)?;
+        let opt = Adam::new(&online_vs, cfg.lr);
         let epsilon = cfg.eps_start;
         let target_table = Tensor::zeros([1], (Kind::Float, DEVICE));
         let mut a = Agent { online_vs, target_vs, online, target, opt, cfg, epsilon, updates: 0, target_table };
@@ -307,21 +308,30 @@ impl Agent {
     }
 
     /// Writes the online and target weights to `dir/{online,target}.safetensors`
-    /// atomically (temporary file + rename each).
+    /// and Adam's moments to `dir/adam.safetensors`, atomically (temporary
+    /// file + rename each).
     pub fn save(&self, dir: &std::path::Path) -> Result<(), tch::TchError> {
         for (name, vs) in [("online", &self.online_vs), ("target", &self.target_vs)] {
             let tmp = dir.join(format!(".{name}.tmp.safetensors"));
             vs.save(&tmp)?;
             std::fs::rename(&tmp, dir.join(format!("{name}.safetensors")))?;
         }
+        let tmp = dir.join(".adam.tmp.safetensors");
+        self.opt.save(&tmp)?;
+        std::fs::rename(&tmp, dir.join("adam.safetensors"))?;
         Ok(())
     }
 
-    /// Reads weights written by [`Self::save`]. Adam's moments are not saved:
-    /// a resumed run restarts them.
+    /// Reads weights and Adam's moments written by [`Self::save`]. A
+    /// checkpoint from before the moments were saved (no `adam.safetensors`)
+    /// loads with fresh moments.
     pub fn load(&mut self, dir: &std::path::Path) -> Result<(), tch::TchError> {
         self.online_vs.load(dir.join("online.safetensors"))?;
         self.target_vs.load(dir.join("target.safetensors"))?;
+        let adam = dir.join("adam.safetensors");
+        if adam.exists() {
+            self.opt.load(&adam)?;
+        }
         self.refresh_target_table();
         Ok(())
     }

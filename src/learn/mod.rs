@@ -29,6 +29,7 @@
 //! store_episode(&mut buffer, &episode, &Relabel::default(), 0.9, &mut rng).unwrap();
 //! ```
 
+pub mod adam;
 pub mod autoencoder;
 pub mod bench;
 pub mod cli;

@@ -12,16 +12,16 @@
 //! runs/<name>__<seed>__<time>/
 //!   config.toml        the frozen configuration
 //!   metrics.csv        one row per cycle (names in METRICS_HEADER)
-//!   learning_curve.svg goals per episode vs environment steps
-//!   checkpoint/        weights (safetensors), replay buffer, state.json
+//!   learning_curve.png goals per episode vs environment steps (also .svg)
+//!   checkpoint/        weights and Adam's moments (safetensors), replay buffer, state.json
 //! ```
 //!
 //! Checkpoints are written to `checkpoint.new/`, then swapped in by renames,
 //! so a kill leaves either the old or the new one whole. Resuming reads the
 //! checkpoint and continues at the next cycle. Every cycle draws its random
-//! numbers from its own ChaCha8 stream (seed, cycle), so the random choices of
-//! a resumed run are those of an uninterrupted one; only Adam's moment
-//! estimates restart (tch does not expose them).
+//! numbers from its own ChaCha8 stream (seed, cycle), and the checkpoint holds
+//! Adam's moments ([`super::adam`]), so a resumed run continues bit for bit as
+//! the uninterrupted one would have.
 
 use super::ddqn::{Agent, DqnConfig, UpdateStats};
 use super::hir::{store_episode, EpisodeStep, Relabel};
@@ -151,6 +151,9 @@ pub enum TrainError {
         /// the cause
         error: std::io::Error,
     },
+    /// A chart could not be written.
+    #[error(transparent)]
+    Plot(#[from] crate::viz::plot::PlotError),
     /// A checkpoint that cannot be resumed.
     #[error("checkpoint {path}: {reason}")]
     Checkpoint {
@@ -694,7 +697,7 @@ mod tests {
     }
 
     #[test]
-    fn learning_curve_svg_is_written() {
+    fn learning_curve_png_and_svg_are_written() {
         let dir = std::env::temp_dir().join(format!("hal-svg-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let mut t = trainer(4, Relabel::default());
@@ -702,9 +705,10 @@ mod tests {
             let m = t.run_cycle(|_| {}).unwrap();
             append_metrics(&dir.join("metrics.csv"), &m).unwrap();
         }
-        write_learning_curve(&dir.join("metrics.csv"), &dir.join("c.svg"), "toy").unwrap();
-        let svg = std::fs::read_to_string(dir.join("c.svg")).unwrap();
+        write_learning_curve(&dir.join("metrics.csv"), &dir, "toy").unwrap();
+        let svg = std::fs::read_to_string(dir.join("learning_curve.svg")).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("polyline") && svg.contains("toy"));
+        assert!(std::fs::read(dir.join("learning_curve.png")).unwrap().starts_with(b"\x89PNG"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -738,54 +742,38 @@ mod tests {
         // the same progress counters as the uninterrupted run
         assert_eq!((mb.cycle, mb.env_steps, mb.updates), (m.cycle, m.env_steps, m.updates));
         assert_eq!(mb.epsilon, m.epsilon);
+        // weights, Adam's moments, buffer and random streams all came back: the same cycle, bit for bit
+        assert_eq!(mb.loss.to_bits(), m.loss.to_bits());
+        let w = |t: &Trainer<Toy>| {
+            let mut v: Vec<_> = t.agent.online_vs.variables().into_iter().collect();
+            v.sort_by(|x, y| x.0.cmp(&y.0));
+            v.iter().flat_map(|(_, t)| Vec::<f32>::try_from(t.flatten(0, -1)).unwrap()).collect::<Vec<f32>>()
+        };
+        assert_eq!(w(&a), w(&b));
         assert!(Trainer::<Toy>::checkpoint_dir(&dir).is_some());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
 
-/// Writes an SVG learning curve of a metrics CSV: goals per episode (ε-greedy
-/// training, and greedy evaluation where present) against environment steps.
-/// Plain SVG, so no plotting dependency; written atomically.
-pub fn write_learning_curve(csv: &Path, svg: &Path, title: &str) -> Result<(), TrainError> {
-    let text = std::fs::read_to_string(csv).map_err(io_err(csv))?;
-    let mut train = Vec::new();
-    let mut eval = Vec::new();
-    for l in text.lines().skip(1) {
-        let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
-        if f.len() >= 10 {
-            train.push((f[1], f[4]));
-            if f[9].is_finite() {
-                eval.push((f[1], f[9]));
-            }
-        }
+/// Writes the learning curve of a metrics CSV to `dir/learning_curve.png` and
+/// `.svg`: goals per episode of the ε-greedy training episodes, and of the
+/// evaluation episodes where there are any, against environment steps.
+pub fn write_learning_curve(csv: &Path, dir: &Path, title: &str) -> Result<(), TrainError> {
+    use crate::viz::plot::{read_metrics, Chart, Series};
+    let m = read_metrics(csv)?;
+    let pts = |y: &[f64]| m.env_steps.iter().copied().zip(y.iter().copied()).filter(|p| p.1.is_finite()).collect();
+    let mut series = vec![Series::line("training (ε-greedy)", pts(&m.goals_per_episode))];
+    let eval: Vec<(f64, f64)> = pts(&m.eval_goals_per_episode);
+    if !eval.is_empty() {
+        series.push(Series::dots("evaluation", eval));
     }
-    let (w, h, m) = (640.0, 400.0, 50.0);
-    let xmax = train.iter().map(|p| p.0).fold(1.0, f64::max);
-    let ymax = train.iter().chain(&eval).map(|p| p.1).filter(|y| y.is_finite()).fold(1.0, f64::max).ceil();
-    let px = |x: f64| m + x / xmax * (w - 2.0 * m);
-    let py = |y: f64| h - m - y / ymax * (h - 2.0 * m);
-    let line = |pts: &[(f64, f64)]| {
-        pts.iter().map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y))).collect::<Vec<_>>().join(" ")
+    let chart = Chart {
+        title: title.to_string(),
+        x_label: "environment steps".into(),
+        y_label: "goals per episode".into(),
+        series,
     };
-    let mut out = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <text x=\"{m}\" y=\"20\">{title}</text>\n\
-         <line x1=\"{m}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"black\"/><line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{b}\" stroke=\"black\"/>\n\
-         <text x=\"{r}\" y=\"{lb}\" text-anchor=\"end\">environment steps ({xmax:.0})</text>\n\
-         <text x=\"5\" y=\"{m}\">{ymax}</text><text x=\"5\" y=\"{b}\">0</text><text x=\"5\" y=\"{mid}\">goals/ep</text>\n",
-        b = h - m,
-        r = w - m,
-        lb = h - m + 30.0,
-        mid = h / 2.0,
-    );
-    out += &format!("<polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"1.5\" points=\"{}\"/>\n", line(&train));
-    out += &format!("<polyline fill=\"none\" stroke=\"#d62728\" stroke-width=\"2\" points=\"{}\"/>\n", line(&eval));
-    out += &format!(
-        "<text x=\"{x}\" y=\"40\" fill=\"#1f77b4\">training (ε-greedy)</text><text x=\"{x}\" y=\"56\" fill=\"#d62728\">evaluation</text>\n</svg>\n",
-        x = w - 200.0
-    );
-    let tmp = super::replay::tmp_path(svg);
-    std::fs::write(&tmp, out).map_err(io_err(&tmp))?;
-    std::fs::rename(&tmp, svg).map_err(io_err(svg))
+    chart.write(&dir.join("learning_curve.png"), 720, 440)?;
+    chart.write(&dir.join("learning_curve.svg"), 720, 440)?;
+    Ok(())
 }

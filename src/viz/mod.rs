@@ -50,6 +50,7 @@
 //! ```
 
 mod csv;
+pub mod plot;
 #[cfg(feature = "rerun")]
 mod rerun;
 

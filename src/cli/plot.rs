@@ -1,0 +1,139 @@
+//! `hal plot`: goals per episode of several runs on one chart (the paper's
+//! Fig. 4 form), from their `metrics.csv`, as PNG or SVG.
+
+use clap::{Args, ValueEnum};
+use hal::viz::plot::{read_metrics, smooth, Chart, Metrics, Series};
+use miette::{miette, IntoDiagnostic, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Which goals-per-episode figure of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Column {
+    /// the ε-greedy training episodes of each cycle
+    Train,
+    /// the evaluation episodes (cycles with `schedule.eval_episodes`)
+    Eval,
+}
+
+/// The x axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum XAxis {
+    /// environment steps
+    EnvSteps,
+    /// gradient updates
+    Updates,
+    /// training wall-clock seconds
+    Wall,
+}
+
+/// Arguments of `hal plot`.
+#[derive(Args, Debug)]
+pub struct PlotArgs {
+    /// run directories (or their metrics.csv files)
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// the chart to write: .png or .svg
+    #[arg(short, long)]
+    pub out: PathBuf,
+    /// legend labels, one per run, comma-separated (default: the run directory names)
+    #[arg(long, value_delimiter = ',')]
+    pub labels: Vec<String>,
+    /// which figure to plot
+    #[arg(long, value_enum, default_value = "train")]
+    pub column: Column,
+    /// the x axis
+    #[arg(long, value_enum, default_value = "env-steps")]
+    pub x: XAxis,
+    /// centred moving average over this many points (1: none)
+    #[arg(long, default_value_t = 1)]
+    pub smooth: usize,
+    /// a horizontal reference line, LABEL=Y (repeatable), e.g. "random=1.21"
+    #[arg(long, value_name = "LABEL=Y")]
+    pub hline: Vec<String>,
+    /// chart title
+    #[arg(long, default_value = "goals per episode")]
+    pub title: String,
+    /// width in pixels
+    #[arg(long, default_value_t = 800)]
+    pub width: u32,
+    /// height in pixels
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+}
+
+fn metrics_path(run: &Path) -> PathBuf {
+    if run.is_dir() {
+        run.join("metrics.csv")
+    } else {
+        run.to_path_buf()
+    }
+}
+
+fn label_of(run: &Path) -> String {
+    let p = if run.is_dir() { run } else { run.parent().unwrap_or(run) };
+    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
+}
+
+fn series_of(m: &Metrics, args: &PlotArgs, path: &Path) -> Result<Vec<(f64, f64)>> {
+    let x = match args.x {
+        XAxis::EnvSteps => &m.env_steps,
+        XAxis::Updates => &m.updates,
+        XAxis::Wall => &m.wall_s,
+    };
+    if x.len() != m.env_steps.len() {
+        return Err(miette!("{}: no column for the x axis {:?}", path.display(), args.x));
+    }
+    let y = match args.column {
+        Column::Train => smooth(&m.goals_per_episode, args.smooth),
+        Column::Eval => {
+            if m.eval_goals_per_episode.iter().all(|v| !v.is_finite()) {
+                return Err(miette!(
+                    "{}: no evaluation figures (the run had schedule.eval_episodes = 0); use --column train",
+                    path.display()
+                ));
+            }
+            // evaluations are sparse: smooth over the evaluated cycles only
+            let (xs, ys): (Vec<f64>, Vec<f64>) =
+                x.iter().zip(&m.eval_goals_per_episode).filter(|p| p.1.is_finite()).map(|(a, b)| (*a, *b)).unzip();
+            return Ok(xs.into_iter().zip(smooth(&ys, args.smooth)).collect());
+        }
+    };
+    Ok(x.iter().copied().zip(y).collect())
+}
+
+/// Runs `hal plot`.
+pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
+    if !args.labels.is_empty() && args.labels.len() != args.runs.len() {
+        return Err(miette!("--labels has {} names for {} runs", args.labels.len(), args.runs.len()));
+    }
+    let mut series = Vec::new();
+    for (i, run) in args.runs.iter().enumerate() {
+        let path = metrics_path(run);
+        let m = read_metrics(&path).map_err(|e| miette!("{e}"))?;
+        let pts = series_of(&m, args, &path)?;
+        let label = args.labels.get(i).cloned().unwrap_or_else(|| label_of(run));
+        series.push(if args.column == Column::Eval { Series::dots(label, pts) } else { Series::line(label, pts) });
+    }
+    let xmax = series.iter().flat_map(|s: &Series| &s.points).map(|p| p.0).fold(0.0, f64::max);
+    for h in &args.hline {
+        let (label, y) =
+            h.rsplit_once('=').ok_or_else(|| miette!("--hline {h:?}: expected LABEL=Y, e.g. random=1.21"))?;
+        let y: f64 = y.trim().parse().map_err(|_| miette!("--hline {h:?}: {y:?} is not a number"))?;
+        let mut s = Series::line(label, vec![(0.0, y), (xmax, y)]);
+        s.color = Some([110, 110, 110]);
+        series.push(s);
+    }
+    let x_label = match args.x {
+        XAxis::EnvSteps => "environment steps",
+        XAxis::Updates => "gradient updates",
+        XAxis::Wall => "training wall-clock [s]",
+    };
+    let y_label = match args.column {
+        Column::Train => "goals per episode (training, ε-greedy)",
+        Column::Eval => "goals per episode (evaluation)",
+    };
+    let chart = Chart { title: args.title.clone(), x_label: x_label.into(), y_label: y_label.into(), series };
+    chart.write(&args.out, args.width, args.height).map_err(|e| miette!("{e}"))?;
+    writeln!(out, "wrote {} ({} runs)", args.out.display(), args.runs.len()).into_diagnostic()
+}

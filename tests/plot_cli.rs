@@ -1,0 +1,76 @@
+//! `hal plot` end to end: several runs' metrics on one PNG or SVG chart, and
+//! errors that name the file, line and column at fault.
+
+use std::path::Path;
+use std::process::Command;
+
+fn metrics(dir: &Path, name: &str, slope: f64) -> std::path::PathBuf {
+    let run = dir.join(name);
+    std::fs::create_dir_all(&run).unwrap();
+    let mut text = String::from(
+        "cycle,charts/env_steps,charts/updates,charts/goals_per_episode,charts/eval_goals_per_episode,perf/wall_s\n",
+    );
+    for c in 0..20 {
+        let eval = if c % 5 == 4 { format!("{}", slope * c as f64) } else { "NaN".into() };
+        text += &format!("{c},{},{},{},{eval},{}\n", 1000 * (c + 1), 400 * c, 1.0 + slope * c as f64, 10 * c);
+    }
+    std::fs::write(run.join("metrics.csv"), text).unwrap();
+    run
+}
+
+fn hal(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_hal")).args(args).output().unwrap()
+}
+
+#[test]
+fn plots_several_runs_to_png_and_svg() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = metrics(dir.path(), "language", 0.5);
+    let b = metrics(dir.path(), "onehot", 0.1);
+    let png = dir.path().join("fig.png");
+    let (a, b, p) = (a.to_str().unwrap(), b.to_str().unwrap(), png.to_str().unwrap());
+    let out =
+        hal(&["plot", a, b, "--out", p, "--smooth", "3", "--hline", "random=1.2", "--labels", "language,one-hot"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("(2 runs)"));
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let info = dec.read_info().unwrap().info().clone();
+    assert_eq!((info.width, info.height), (800, 480));
+
+    let svg = dir.path().join("fig.svg");
+    let out = hal(&["plot", a, "--column", "eval", "--x", "updates", "--out", svg.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains(">language<") && text.contains("gradient updates"), "{text}");
+    assert_eq!(text.matches("<circle").count(), 4, "four evaluated cycles");
+}
+
+#[test]
+fn bad_inputs_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = metrics(dir.path(), "language", 0.5);
+    let a = a.to_str().unwrap();
+    let err = |args: &[&str]| {
+        let out = hal(args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        // miette wraps long messages: compare without whitespace and frame characters
+        String::from_utf8_lossy(&out.stderr).chars().filter(|c| !c.is_whitespace() && *c != '│').collect::<String>()
+    };
+    let has = |e: &str, want: &str| {
+        let want: String = want.chars().filter(|c| !c.is_whitespace()).collect();
+        assert!(e.contains(&want), "{e} lacks {want}");
+    };
+    let out = dir.path().join("x.png");
+    let out = out.to_str().unwrap();
+    has(&err(&["plot", a, "--out", out, "--labels", "a,b"]), "--labels has 2 names for 1 runs");
+    has(&err(&["plot", a, "--out", out, "--hline", "random"]), "expected LABEL=Y");
+    has(&err(&["plot", a, "--out", &out.replace(".png", ".jpg")]), "must end in .png or .svg");
+    let bad = dir.path().join("bad");
+    std::fs::create_dir_all(&bad).unwrap();
+    std::fs::write(bad.join("metrics.csv"), "charts/env_steps,charts/goals_per_episode\n100,1\n200,oops\n").unwrap();
+    let e = err(&["plot", bad.to_str().unwrap(), "--out", out]);
+    has(&e, "metrics.csv:3: `oops` in column `charts/goals_per_episode` is not a number");
+    std::fs::write(bad.join("metrics.csv"), "charts/env_steps,charts/goals_per_episode\n100,1\n200,2\n").unwrap();
+    let e = err(&["plot", bad.to_str().unwrap(), "--column", "eval", "--out", out]);
+    has(&e, "no evaluation figures");
+}
