@@ -239,7 +239,9 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
     };
     let mut agent = lenv::make_agent(&cfg, &setup, features, latents.as_ref()).map_err(report)?;
     agent.restrict_texts(texts);
-    let mut trainer = Trainer::new(env, agent, cfg.hir.clone(), cfg.schedule.clone(), cfg.seed).map_err(report)?;
+    let mut trainer = Trainer::new(env, agent, cfg.hir.clone(), cfg.schedule.clone(), cfg.seed)
+        .and_then(|t| t.with_prioritized(&cfg.replay))
+        .map_err(report)?;
     if cfg.schedule.eval_episodes > 0 {
         trainer.eval_env = Some(lenv::make_env(&cfg, &setup.set, pool).map_err(report)?);
     }

@@ -258,6 +258,19 @@ impl Agent {
 
     /// One gradient step on `batch`.
     pub fn update(&mut self, batch: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
+        self.update_weighted(batch, None, rng).0
+    }
+
+    /// One gradient step on `batch`, each tuple's Huber loss scaled by its
+    /// importance weight when `weights` are given (prioritized replay,
+    /// [`super::per`]); returns the statistics and, with weights, every
+    /// tuple's |Q(s, a) − y| for its new priority.
+    pub fn update_weighted(
+        &mut self,
+        batch: &Batch,
+        weights: Option<&[f32]>,
+        rng: &mut ChaCha8Rng,
+    ) -> (UpdateStats, Vec<f32>) {
         let b = batch.len() as i64;
         let s = Tensor::from_slice(&batch.states).view([b, -1]);
         let s2 = Tensor::from_slice(&batch.next_states).view([b, -1]);
@@ -274,7 +287,13 @@ impl Agent {
             double_dqn_target(&r, &done, &qn_on, &qn_tg, self.cfg.gamma, self.cfg.clip())
         });
         let q = self.online.forward_embedded(&s, &g).gather(1, &a, false).squeeze_dim(1);
-        let loss = q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta);
+        let loss = match weights {
+            None => q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta),
+            Some(w) => {
+                assert_eq!(w.len(), batch.len(), "one weight per tuple");
+                (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * Tensor::from_slice(w)).mean(Kind::Float)
+            }
+        };
         self.opt.zero_grad();
         loss.backward();
         if self.cfg.grad_clip_norm > 0.0 {
@@ -282,11 +301,16 @@ impl Agent {
         }
         self.opt.step();
         self.updates += 1;
-        UpdateStats {
+        let td = match weights {
+            None => Vec::new(),
+            Some(_) => Vec::<f32>::try_from((q.detach() - &y).abs()).expect("f32 TD errors"),
+        };
+        let stats = UpdateStats {
             loss: loss.double_value(&[]),
             q_mean: q.mean(Kind::Float).double_value(&[]),
             target_mean: y.mean(Kind::Float).double_value(&[]),
-        }
+        };
+        (stats, td)
     }
 
     /// The beginning of a cycle: Polyak target update and ε decay.
@@ -426,6 +450,41 @@ mod tests {
         assert!(ag.epsilon < 1.0 && ag.epsilon >= 0.1);
         // same seeds → bit-identical losses
         assert_eq!(losses, run(3).1);
+    }
+
+    #[test]
+    fn unit_weights_give_the_plain_update_and_td_errors_match_the_target() {
+        let mut buf = ReplayBuffer::new(100, 4).unwrap();
+        for a in 0..20u32 {
+            let s = [1.0, a as f32 / 20.0, -1.0, 0.0];
+            buf.push_step(
+                &s,
+                a % 16,
+                &s,
+                false,
+                &[Label { goal: a % 2, reward: (a % 3 == 0) as u8 as f32, terminated: a % 4 == 0 }],
+            )
+            .unwrap();
+        }
+        let b = buf.sample(16, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+        let (mut x, mut y) = (agent(9), agent(9));
+        let plain = x.update(&b, &mut ChaCha8Rng::seed_from_u64(1));
+        let (weighted, td) = y.update_weighted(&b, Some(&[1.0; 16]), &mut ChaCha8Rng::seed_from_u64(1));
+        assert!((plain.loss - weighted.loss).abs() < 1e-7, "{} vs {}", plain.loss, weighted.loss);
+        assert_eq!(td.len(), 16);
+        // with |δ| ≤ δ_Huber everywhere, the Huber loss is the mean of δ²/2
+        if td.iter().all(|&d| d <= 1.0) {
+            let half_sq = td.iter().map(|&d| 0.5 * (d as f64).powi(2)).sum::<f64>() / 16.0;
+            assert!((half_sq - weighted.loss).abs() < 1e-6, "{half_sq} vs {}", weighted.loss);
+        }
+        // zero weights: zero gradients, and Adam leaves the weights as they were
+        let mut z = agent(9);
+        let name = z.online_vs.variables().keys().next().unwrap().clone();
+        let w = |z: &Agent| Vec::<f32>::try_from(z.online_vs.variables()[&name].flatten(0, -1)).unwrap();
+        let before = w(&z);
+        let (zs, _) = z.update_weighted(&b, Some(&[0.0; 16]), &mut ChaCha8Rng::seed_from_u64(1));
+        assert_eq!(zs.loss, 0.0);
+        assert_eq!(w(&z), before);
     }
 
     #[test]

@@ -22,6 +22,7 @@ use super::autoencoder::{self, AutoencoderConfig};
 use super::ddqn::{Agent, DqnConfig};
 use super::encoder::{EncoderKind, GoalTexts};
 use super::hir::Relabel;
+use super::per::PerConfig;
 use super::qnet::NetConfig;
 use super::train::{EnvStep, GoalEnv, Schedule, TrainError};
 use crate::env::{LowLevelConfig, LowLevelEnv};
@@ -101,6 +102,8 @@ pub struct LowConfig {
     pub net: NetConfig,
     /// The non-compositional auto-encoder (encoder = `autoencoder`).
     pub autoencoder: AutoencoderConfig,
+    /// Minibatch sampling: uniform (the paper) or prioritized.
+    pub replay: PerConfig,
 }
 
 impl Default for LowConfig {
@@ -122,6 +125,7 @@ impl Default for LowConfig {
             hir: Relabel::default(),
             net: NetConfig::default(),
             autoencoder: AutoencoderConfig::default(),
+            replay: PerConfig::default(),
         }
     }
 }
@@ -188,6 +192,7 @@ impl LowConfig {
         let c = |s: String| TrainError::Config(s);
         self.schedule.validate().map_err(c)?;
         self.dqn.validate().map_err(c)?;
+        self.replay.validate().map_err(c)?;
         if self.hir.unary {
             return Err(c(
                 "hir.unary = true: the state setting's instruction set has no object-name goals to relabel with".into(),

@@ -37,6 +37,7 @@ pub mod ddqn;
 pub mod encoder;
 pub mod env;
 pub mod hir;
+pub mod per;
 pub mod qnet;
 pub mod replay;
 pub mod train;

@@ -311,7 +311,17 @@ impl ReplayBuffer {
         if self.is_empty() {
             return Err(ReplayError::Empty);
         }
+        let n = self.len();
+        let slots: Vec<usize> = (0..size).map(|_| rng.random_range(0..n)).collect();
+        Ok(self.gather(&slots))
+    }
+
+    /// The transitions in ring slots `slots` (each `< len()`) as a minibatch;
+    /// slots are what [`Self::last_slots`] names, and what prioritized
+    /// sampling ([`super::per`]) draws.
+    pub fn gather(&self, slots: &[usize]) -> Batch {
         let w = self.width;
+        let size = slots.len();
         let mut b = Batch {
             states: Vec::with_capacity(size * w),
             actions: Vec::with_capacity(size),
@@ -321,9 +331,7 @@ impl ReplayBuffer {
             terminated: Vec::with_capacity(size),
             truncated: Vec::with_capacity(size),
         };
-        let n = self.len();
-        for _ in 0..size {
-            let j = rng.random_range(0..n);
+        for &j in slots {
             let s = self.t_step[j] as usize;
             b.states.extend_from_slice(&self.states[s * w..(s + 1) * w]);
             b.next_states.extend_from_slice(&self.next_states[s * w..(s + 1) * w]);
@@ -333,7 +341,18 @@ impl ReplayBuffer {
             b.rewards.push(self.t_reward[j]);
             b.terminated.push(self.t_terminated[j] as f32);
         }
-        Ok(b)
+        b
+    }
+
+    /// The ring slots of the `k` transitions pushed last, oldest first (`k ≤ len()`).
+    pub fn last_slots(&self, k: usize) -> Vec<usize> {
+        let n = self.len();
+        assert!(k <= n, "{k} of {n} transitions");
+        if n < self.capacity {
+            (n - k..n).collect()
+        } else {
+            (0..k).map(|i| (self.t_head + self.capacity - k + i) % self.capacity).collect()
+        }
     }
 
     /// Write the buffer to `path` atomically (temporary file + rename).
@@ -473,6 +492,23 @@ mod tests {
             assert_eq!(t.truncated, t.action == 5);
             assert_eq!(t.label.terminated, t.label.goal % 2 == 1);
         }
+    }
+
+    #[test]
+    fn last_slots_name_the_newest_transitions_before_and_after_wrapping() {
+        let mut b = ReplayBuffer::new(5, 1).unwrap();
+        let push = |b: &mut ReplayBuffer, goals: &[u32]| {
+            let labels: Vec<Label> = goals.iter().map(|&g| lab(g)).collect();
+            b.push_step(&[0.0], 0, &[0.0], false, &labels).unwrap()
+        };
+        push(&mut b, &[1, 2, 3]);
+        let goals = |b: &ReplayBuffer, k| b.gather(&b.last_slots(k)).goals;
+        assert_eq!(goals(&b, 2), vec![2, 3]);
+        push(&mut b, &[4, 5]); // now full, head at 0
+        assert_eq!(goals(&b, 3), vec![3, 4, 5]);
+        push(&mut b, &[6, 7]); // wrapped: slots 0 and 1
+        assert_eq!(b.last_slots(2), vec![0, 1]);
+        assert_eq!(goals(&b, 4), vec![4, 5, 6, 7]);
     }
 
     #[test]

@@ -25,6 +25,7 @@
 
 use super::ddqn::{Agent, DqnConfig, UpdateStats};
 use super::hir::{store_episode, EpisodeStep, Relabel};
+use super::per::{PerConfig, Priorities};
 use super::qnet::NetConfig;
 use super::replay::{ReplayBuffer, ReplayError};
 use rand::SeedableRng;
@@ -348,6 +349,8 @@ pub struct Trainer<E: GoalEnv> {
     pub history: Vec<CycleMetrics>,
     /// evaluation environment (for `eval_episodes`), if any
     pub eval_env: Option<E>,
+    /// prioritized replay ([`Self::with_prioritized`]); `None` samples uniformly
+    pub priorities: Option<(PerConfig, Priorities)>,
 }
 
 impl<E: GoalEnv> std::fmt::Debug for Trainer<E> {
@@ -369,7 +372,25 @@ impl<E: GoalEnv> Trainer<E> {
         agent.config().validate().map_err(TrainError::Config)?;
         let buffer = ReplayBuffer::new(schedule.buffer_capacity, env.state_width())?;
         let state = RunState { next_cycle: 0, epsilon: agent.epsilon, updates: 0, env_steps: 0, wall_s: 0.0 };
-        Ok(Trainer { env, agent, buffer, relabel, schedule, seed, state, history: Vec::new(), eval_env: None })
+        Ok(Trainer {
+            env,
+            agent,
+            buffer,
+            relabel,
+            schedule,
+            seed,
+            state,
+            history: Vec::new(),
+            eval_env: None,
+            priorities: None,
+        })
+    }
+
+    /// Samples minibatches by priority ([`super::per`]) when `cfg.prioritized`.
+    pub fn with_prioritized(mut self, cfg: &PerConfig) -> Result<Trainer<E>, TrainError> {
+        cfg.validate().map_err(TrainError::Config)?;
+        self.priorities = cfg.prioritized.then(|| (cfg.clone(), Priorities::new(self.buffer.capacity(), cfg)));
+        Ok(self)
     }
 
     /// Whether all cycles are done.
@@ -396,15 +417,32 @@ impl<E: GoalEnv> Trainer<E> {
             let t0 = Instant::now();
             let env_seed = self.seed.wrapping_mul(1_000_003) ^ ((c as u64) << 20 | e as u64);
             let (episode, reached) = collect_episode(&mut self.env, &self.agent, epsilon, env_seed, &mut rng)?;
-            stored += store_episode(&mut self.buffer, &episode, &self.relabel, gamma, &mut rng)? as u64;
+            let n = store_episode(&mut self.buffer, &episode, &self.relabel, gamma, &mut rng)?;
+            if let Some((_, pr)) = &mut self.priorities {
+                pr.on_push(&self.buffer.last_slots(n.min(self.buffer.len())));
+            }
+            stored += n as u64;
             t_env += t0.elapsed().as_secs_f64();
             steps += episode.len() as u64;
             goals += reached as u64;
             if !warm {
                 let t1 = Instant::now();
                 for _ in 0..self.schedule.updates_per_episode {
-                    let b = self.buffer.sample(batch, &mut rng)?;
-                    stats.push(self.agent.update(&b, &mut rng));
+                    match &mut self.priorities {
+                        None => {
+                            let b = self.buffer.sample(batch, &mut rng)?;
+                            stats.push(self.agent.update(&b, &mut rng));
+                        }
+                        Some((cfg, pr)) => {
+                            let w = self.schedule.warmup_cycles;
+                            let progress = (c - w) as f64 / (self.schedule.cycles.saturating_sub(w + 1)).max(1) as f64;
+                            let (slots, weights) = pr.sample(&self.buffer, batch, cfg.beta(progress), &mut rng)?;
+                            let b = self.buffer.gather(&slots);
+                            let (st, td) = self.agent.update_weighted(&b, Some(&weights), &mut rng);
+                            pr.update(&slots, &td);
+                            stats.push(st);
+                        }
+                    }
                 }
                 t_upd += t1.elapsed().as_secs_f64();
             }
@@ -464,6 +502,9 @@ impl<E: GoalEnv> Trainer<E> {
         std::fs::create_dir_all(&new).map_err(io_err(&new))?;
         self.agent.save(&new)?;
         self.buffer.save(&new.join("replay.bin"))?;
+        if let Some((_, pr)) = &self.priorities {
+            pr.save(&new.join("priorities.bin"))?;
+        }
         let state = serde_json::to_string_pretty(&self.state).expect("state serializes");
         let sp = new.join("state.json");
         std::fs::write(&sp, state).map_err(io_err(&sp))?;
@@ -507,6 +548,16 @@ impl<E: GoalEnv> Trainer<E> {
                     self.env.state_width()
                 ),
             });
+        }
+        if let Some((_, pr)) = &mut self.priorities {
+            let p = ck.join("priorities.bin");
+            if !p.exists() {
+                return Err(TrainError::Checkpoint {
+                    path: ck.display().to_string(),
+                    reason: "replay.prioritized = true, but the checkpoint has no priorities.bin".into(),
+                });
+            }
+            *pr = Priorities::load(&p)?;
         }
         self.buffer = buffer;
         self.agent.epsilon = state.epsilon;
@@ -709,6 +760,43 @@ mod tests {
         let svg = std::fs::read_to_string(dir.join("learning_curve.svg")).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("polyline") && svg.contains("toy"));
         assert!(std::fs::read(dir.join("learning_curve.png")).unwrap().starts_with(b"\x89PNG"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn prioritized_replay_learns_and_resumes() {
+        let cfg = PerConfig { prioritized: true, ..PerConfig::default() };
+        let mut t = trainer(5, Relabel::default()).with_prioritized(&cfg).unwrap();
+        let dir = std::env::temp_dir().join(format!("hal-train-per-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        while t.state.next_cycle < 6 {
+            t.run_cycle(|_| {}).unwrap();
+        }
+        t.save_checkpoint(&dir).unwrap();
+        // priorities moved away from the initial max for replayed tuples
+        let pr = &t.priorities.as_ref().unwrap().1;
+        let w: Vec<f64> = (0..t.buffer.len()).map(|i| pr.weight(i)).collect();
+        let max = w.iter().copied().fold(0.0, f64::max);
+        assert!(w.iter().any(|&x| x < 0.5 * max), "priorities were updated from TD errors");
+        let mut r = trainer(5, Relabel::default()).with_prioritized(&cfg).unwrap();
+        r.load_checkpoint(&dir).unwrap();
+        assert_eq!(r.priorities.as_ref().unwrap().1, *pr);
+        let (ma, mb) = (t.run_cycle(|_| {}).unwrap(), r.run_cycle(|_| {}).unwrap());
+        assert_eq!(ma.loss.to_bits(), mb.loss.to_bits(), "a resumed prioritized run continues bit for bit");
+        while !t.finished() {
+            t.run_cycle(|_| {}).unwrap();
+        }
+        let greedy = evaluate(&mut Toy::new(), &t.agent, 20, 0.0, 99).unwrap();
+        let random = evaluate(&mut Toy::new(), &t.agent, 20, 1.0, 99).unwrap();
+        assert!(mean_std(&greedy).0 > mean_std(&random).0, "{greedy:?} vs {random:?}");
+        // a uniform run's checkpoint cannot be resumed as a prioritized one
+        let mut u = trainer(5, Relabel::default());
+        u.run_cycle(|_| {}).unwrap();
+        u.save_checkpoint(&dir).unwrap();
+        let mut p = trainer(5, Relabel::default()).with_prioritized(&cfg).unwrap();
+        let e = p.load_checkpoint(&dir).unwrap_err().to_string();
+        assert!(e.contains("no priorities.bin"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
