@@ -43,6 +43,10 @@ fn plots_several_runs_to_png_and_svg() {
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.contains(">language<") && text.contains("gradient updates"), "{text}");
     assert_eq!(text.matches("<circle").count(), 4, "four evaluated cycles");
+    let out = hal(&["plot", a, "--column", "eval", "--xmax", "12000", "--out", svg.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert_eq!(text.matches("<circle").count(), 2, "evaluations at 5,000 and 10,000 steps");
 }
 
 #[test]

@@ -48,6 +48,9 @@ pub struct PlotArgs {
     /// centred moving average over this many points (1: none)
     #[arg(long, default_value_t = 1)]
     pub smooth: usize,
+    /// plot only points with x at most this (e.g. the first 60,000 steps of a longer run)
+    #[arg(long)]
+    pub xmax: Option<f64>,
     /// a horizontal reference line, LABEL=Y (repeatable), e.g. "random=1.21"
     #[arg(long, value_name = "LABEL=Y")]
     pub hline: Vec<String>,
@@ -111,7 +114,10 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
     for (i, run) in args.runs.iter().enumerate() {
         let path = metrics_path(run);
         let m = read_metrics(&path).map_err(|e| miette!("{e}"))?;
-        let pts = series_of(&m, args, &path)?;
+        let mut pts = series_of(&m, args, &path)?;
+        if let Some(xmax) = args.xmax {
+            pts.retain(|p| p.0 <= xmax);
+        }
         let label = args.labels.get(i).cloned().unwrap_or_else(|| label_of(run));
         series.push(if args.column == Column::Eval { Series::dots(label, pts) } else { Series::line(label, pts) });
     }
