@@ -51,6 +51,16 @@ impl Adam {
         Adam { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, step: 0, slots }
     }
 
+    /// Sets the learning rate of the following steps.
+    pub fn set_lr(&mut self, lr: f64) {
+        self.lr = lr;
+    }
+
+    /// The learning rate.
+    pub fn lr(&self) -> f64 {
+        self.lr
+    }
+
     /// Steps taken.
     pub fn steps(&self) -> i64 {
         self.step

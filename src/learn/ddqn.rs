@@ -33,6 +33,9 @@ pub struct DqnConfig {
     pub batch_size: usize,
     /// Adam learning rate (paper: 1e-4). Per update.
     pub lr: f64,
+    /// Step changes of the learning rate: `[[cycle, lr], …]`, each from that
+    /// cycle on, cycles increasing (empty: `lr` throughout). Cycles, per update.
+    pub lr_schedule: Vec<(usize, f64)>,
     /// Huber loss threshold δ. Q units.
     pub huber_delta: f64,
     /// Polyak factor τ of the target update, target ← τ·target + (1−τ)·online (paper: 0.95). Unitless.
@@ -57,6 +60,7 @@ impl Default for DqnConfig {
             gamma: 0.9,
             batch_size: 128,
             lr: 1e-4,
+            lr_schedule: Vec::new(),
             huber_delta: 1.0,
             polyak: 0.95,
             eps_start: 1.0,
@@ -76,9 +80,22 @@ impl DqnConfig {
         (self.target_min.unwrap_or(-b), self.target_max.unwrap_or(b))
     }
 
+    /// The learning rate of cycle `cycle` (`lr`, then the schedule's steps).
+    pub fn lr_at(&self, cycle: usize) -> f64 {
+        self.lr_schedule.iter().take_while(|(c, _)| *c <= cycle).last().map_or(self.lr, |&(_, lr)| lr)
+    }
+
     /// Checks the values; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
         let in01 = |x: f64| (0.0..=1.0).contains(&x);
+        for (i, &(c, lr)) in self.lr_schedule.iter().enumerate() {
+            if lr.is_nan() || lr <= 0.0 {
+                return Err(format!("dqn.lr_schedule[{i}] = [{c}, {lr}]: the learning rate must be positive"));
+            }
+            if i > 0 && c <= self.lr_schedule[i - 1].0 {
+                return Err(format!("dqn.lr_schedule[{i}] = [{c}, {lr}]: cycles must increase"));
+            }
+        }
         if !(0.0..1.0).contains(&self.gamma) {
             return Err(format!("dqn.gamma = {} must be in [0, 1)", self.gamma));
         }
@@ -313,6 +330,11 @@ impl Agent {
         (stats, td)
     }
 
+    /// Sets Adam's learning rate.
+    pub fn set_lr(&mut self, lr: f64) {
+        self.opt.set_lr(lr);
+    }
+
     /// The beginning of a cycle: Polyak target update and ε decay.
     pub fn start_cycle(&mut self) {
         self.polyak_update(self.cfg.polyak);
@@ -485,6 +507,20 @@ mod tests {
         let (zs, _) = z.update_weighted(&b, Some(&[0.0; 16]), &mut ChaCha8Rng::seed_from_u64(1));
         assert_eq!(zs.loss, 0.0);
         assert_eq!(w(&z), before);
+    }
+
+    #[test]
+    fn the_learning_rate_follows_its_schedule() {
+        let c = DqnConfig { lr: 1e-3, lr_schedule: vec![(300, 2e-4), (600, 5e-5)], ..DqnConfig::default() };
+        assert!(c.validate().is_ok());
+        let at: Vec<f64> = [0, 299, 300, 599, 600, 10_000].iter().map(|&k| c.lr_at(k)).collect();
+        assert_eq!(at, vec![1e-3, 1e-3, 2e-4, 2e-4, 5e-5, 5e-5]);
+        let bad = DqnConfig { lr_schedule: vec![(300, 2e-4), (300, 1e-4)], ..DqnConfig::default() };
+        assert!(bad.validate().unwrap_err().contains("dqn.lr_schedule[1] = [300, 0.0001]: cycles must increase"));
+        let bad = DqnConfig { lr_schedule: vec![(3, 0.0)], ..DqnConfig::default() };
+        assert!(bad.validate().unwrap_err().contains("must be positive"));
+        let t: DqnConfig = toml::from_str("lr = 1e-3\nlr_schedule = [[300, 2e-4]]").unwrap();
+        assert_eq!(t.lr_at(301), 2e-4);
     }
 
     #[test]

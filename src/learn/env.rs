@@ -499,6 +499,20 @@ mod tests {
         c.validate().unwrap();
         // the shipped file spells out exactly the built-in defaults
         assert_eq!(c, LowConfig::default());
+        // and every other shipped config loads and validates
+        let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs"));
+        let mut n = 0;
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                let c = LowConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+                c.validate().unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+                n += 1;
+            }
+        }
+        assert!(n >= 4, "{n} configs");
+        let decay = LowConfig::load(&dir.join("long_language_decay.toml")).unwrap();
+        assert_eq!((decay.dqn.lr_at(299), decay.dqn.lr_at(300)), (1e-3, 2e-4));
     }
 
     #[test]

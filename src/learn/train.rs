@@ -406,6 +406,8 @@ impl<E: GoalEnv> Trainer<E> {
             // beginning of a learning cycle: Polyak target update, ε decay
             self.agent.start_cycle();
         }
+        let lr = self.agent.config().lr_at(c);
+        self.agent.set_lr(lr);
         let epsilon = if warm { 1.0 } else { self.agent.epsilon };
         let mut rng = cycle_rng(self.seed, 1, c as u64);
         let gamma = self.agent.config().gamma as f32;
