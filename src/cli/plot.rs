@@ -122,12 +122,12 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
         series.push(if args.column == Column::Eval { Series::dots(label, pts) } else { Series::line(label, pts) });
     }
     let xmax = series.iter().flat_map(|s: &Series| &s.points).map(|p| p.0).fold(0.0, f64::max);
-    for h in &args.hline {
+    for (i, h) in args.hline.iter().enumerate() {
         let (label, y) =
             h.rsplit_once('=').ok_or_else(|| miette!("--hline {h:?}: expected LABEL=Y, e.g. random=1.21"))?;
         let y: f64 = y.trim().parse().map_err(|_| miette!("--hline {h:?}: {y:?} is not a number"))?;
         let mut s = Series::line(label, vec![(0.0, y), (xmax, y)]);
-        s.color = Some([110, 110, 110]);
+        s.color = Some([[90, 90, 90], [0, 0, 0], [160, 160, 160]][i % 3]);
         series.push(s);
     }
     let x_label = match args.x {
