@@ -141,5 +141,6 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
     };
     let chart = Chart { title: args.title.clone(), x_label: x_label.into(), y_label: y_label.into(), series };
     chart.write(&args.out, args.width, args.height).map_err(|e| miette!("{e}"))?;
-    writeln!(out, "wrote {} ({} runs)", args.out.display(), args.runs.len()).into_diagnostic()
+    let n = args.runs.len();
+    writeln!(out, "wrote {} ({n} run{})", args.out.display(), if n == 1 { "" } else { "s" }).into_diagnostic()
 }
