@@ -275,3 +275,29 @@ fn image_observations_are_rendered_and_deterministic() {
         assert_ne!(sa.obs.image, oa.image, "a moved object changes the picture");
     }
 }
+
+/// The kinematic backend stands in for rapier during training, so its pushes
+/// must reach the statements rapier's reach: the drive model must agree with
+/// rapier clearly better than the first (transfer) model, and move the pushed
+/// object as far.
+#[test]
+fn drive_model_agrees_with_rapier_better_than_the_transfer_model() {
+    use hal::world::compare::compare;
+    let set = Family::shipped("clevr_standard").unwrap().instructions().unwrap();
+    let mut sup = Supervisor::new(set, Default::default());
+    let c = WorldConfig::default();
+    let drive = compare(RapierBackend::default(), kinematic(), &c, &mut sup, 300, 20, 7).unwrap();
+    let transfer =
+        compare(RapierBackend::default(), KinematicBackend::new(KinematicConfig::transfer()), &c, &mut sup, 300, 20, 7)
+            .unwrap();
+    assert_eq!(
+        (drive.a.displacement, drive.a.became_true),
+        (transfer.a.displacement, transfer.a.became_true),
+        "both compare against the same rapier pushes"
+    );
+    assert!((drive.b.displacement.median - drive.a.displacement.median).abs() < 0.02, "{drive:?}");
+    assert!((drive.b.free_cardinal - drive.a.free_cardinal).abs() < 0.01, "{drive:?}");
+    assert!(drive.same_became_true > transfer.same_became_true + 0.03, "{drive:?}\n{transfer:?}");
+    assert!(drive.became_true_recall > transfer.became_true_recall + 0.15, "{drive:?}\n{transfer:?}");
+    assert!(drive.became_true_recall > 0.8 && drive.became_true_precision > 0.75, "{drive:?}");
+}

@@ -20,8 +20,11 @@ use std::io::Write;
 pub enum BackendKind {
     /// rapier3d rigid-body physics (the default)
     Rapier,
-    /// the analytic push model: fast, exact
+    /// the analytic push model (its drive model): fast, exact
     Kinematic,
+    /// the kinematic backend's first push model (see hal_kinematic::PushModel)
+    #[value(name = "kinematic-transfer")]
+    KinematicTransfer,
 }
 
 /// Arguments of `hal rollout`.
@@ -109,6 +112,7 @@ pub fn run(args: &RolloutArgs, out: &mut impl Write) -> Result<()> {
     match args.backend {
         BackendKind::Rapier => run_on(RapierBackend::default(), args, out),
         BackendKind::Kinematic => run_on(KinematicBackend::new(KinematicConfig::default()), args, out),
+        BackendKind::KinematicTransfer => run_on(KinematicBackend::new(KinematicConfig::transfer()), args, out),
     }
 }
 

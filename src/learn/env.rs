@@ -38,10 +38,15 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
-    /// the analytic push model: fast, exact, deterministic
+    /// the analytic push model (its drive model): fast, exact, deterministic
     Kinematic,
     /// rapier3d rigid-body physics
     Rapier,
+    /// the kinematic backend's first push model, which the figures of
+    /// sessions 1–3 in docs/results used (see hal_kinematic::PushModel)
+    #[serde(rename = "kinematic-transfer")]
+    #[value(name = "kinematic-transfer")]
+    KinematicTransfer,
 }
 
 /// Which instruction split.
@@ -73,7 +78,8 @@ pub struct LowConfig {
     pub name: String,
     /// Seed of the run (weights, exploration, episodes, sampling).
     pub seed: u64,
-    /// Physics backend: `kinematic` or `rapier`.
+    /// Physics backend: `kinematic` (the drive push model), `rapier`, or `kinematic-transfer`
+    /// (the first kinematic push model, which the figures of sessions 1–3 used).
     pub backend: BackendKind,
     /// World objects: `standard` (5 spheres) or `diverse`.
     pub setting: Setting,
@@ -414,8 +420,12 @@ pub fn make_env(cfg: &LowConfig, set: &InstructionSet, pool: &[usize]) -> Result
     let ec = LowLevelConfig { goal_pool: Some(pool.to_vec()), ..cfg.env.clone() };
     let werr = |e: crate::world::WorldError| TrainError::Config(format!("world: {e}"));
     Ok(match cfg.backend {
-        BackendKind::Kinematic => {
-            let w = World::new(KinematicBackend::new(KinematicConfig::default()), wc).map_err(werr)?;
+        BackendKind::Kinematic | BackendKind::KinematicTransfer => {
+            let k = match cfg.backend {
+                BackendKind::KinematicTransfer => KinematicConfig::transfer(),
+                _ => KinematicConfig::default(),
+            };
+            let w = World::new(KinematicBackend::new(k), wc).map_err(werr)?;
             AnyEnv::Kinematic(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool)))
         }
         BackendKind::Rapier => {
@@ -488,6 +498,9 @@ mod tests {
         assert!(e.contains("bins"), "{e}");
         let c = LowConfig::parse("encoder = \"onehot:20\"\nbackend = \"rapier\"\n").unwrap();
         assert_eq!((c.encoder, c.backend), (EncoderKind::OneHot { bins: 20 }, BackendKind::Rapier));
+        let c = LowConfig::parse("backend = \"kinematic-transfer\"\n").unwrap();
+        assert_eq!(c.backend, BackendKind::KinematicTransfer);
+        assert_eq!(LowConfig::parse(&c.to_toml()).unwrap(), c);
         let bad = LowConfig { hir: Relabel { unary: true, ..Relabel::default() }, ..LowConfig::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("hir.unary"));
     }

@@ -3,32 +3,58 @@
 //! Every body is a disc in the table plane (radius
 //! [`BodyShape::bounding_radius`](hal_physics::BodyShape::bounding_radius) for
 //! contacts, [`wall_clearance`](hal_physics::BodyShape::wall_clearance) for
-//! walls); heights never change. Mass and friction are ignored. A push is
-//! quasi-static, so every velocity is always zero.
+//! walls); heights never change and masses are equal. Velocities are reported
+//! as zero: every push ends at rest.
 //!
-//! The model of one [`Push`] with direction `d` and duration `T`:
-//! 1. The pusher disc (radius 0.05) sweeps from `start` along `u = d/|d|` for
-//!    `D = pusher_speed · |d| · T` metres. With the default
-//!    [`KinematicConfig::pusher_speed`] of 0.55 m/s a reference push (0.4 s)
-//!    sweeps 0.22 m along E/N/W/S (the reference's median displacement is
-//!    0.217, the rapier backend's free push 0.22–0.23) and 0.249 m along the
-//!    diagonals, whose vectors have length 1.131. Because a blocked body
-//!    hands its travel on (step 3), the pushed object's own median
-//!    displacement over random reference scenes is lower (about 0.18).
-//! 2. The first body the swept disc touches while approaching it (a body the
-//!    pusher already overlaps at the start counts, if the pusher moves towards
-//!    its centre) is hit at sweep distance `t` and slides `D − t` along `u`.
-//!    The reference push starts 0.15·d behind the object's centre, inside the
-//!    contact distance, so it moves its object the full `D`.
-//! 3. A sliding body stops at the first wall it reaches (remaining travel is
-//!    lost), or at contact with another body: then the hit body slides the
-//!    remaining travel times `cos θ` along the line of centres (θ = angle
-//!    between the motion and that line; head-on hits transfer everything,
-//!    the tangential part is dropped). Chains are followed up to
-//!    [`KinematicConfig::max_transfers`] contacts.
+//! Two models of one [`Push`] with direction `d` and duration `T` (unit
+//! `u = d/|d|`), chosen by [`KinematicConfig::model`]:
 //!
-//! All arithmetic is plain `f64` with no randomness, so results are
-//! bit-reproducible; a push on five bodies takes well under a microsecond.
+//! **[`PushModel::Drive`] (the default): a driven pusher, then a coast.**
+//! 1. *Drive.* The pusher disc (radius 0.05) moves from `start` along `u` for
+//!    `pusher_speed · |d| · T` metres in substeps of at most
+//!    [`KinematicConfig::substep`]. After every substep the overlaps are
+//!    relaxed, quasi-statically and without friction. The pusher is
+//!    immovable: a body overlapping it is moved out along the line of centres
+//!    and becomes *driven*. A driven body that overlaps another pushes it
+//!    along their line of centres while itself sliding sideways along its
+//!    driver's surface only (the least motion of two equal masses under that
+//!    constraint, in closed form), so the pusher keeps driving its object, the
+//!    object drives whatever it meets, and an off-centre contact deflects
+//!    both. Bodies outside such a chain move apart half each, every body stays
+//!    inside the walls, and what a wall keeps one body from taking the other
+//!    gives way. A body pinned against a wall stops the pusher.
+//! 2. *Coast.* Each body leaves the drive with the velocity of its last
+//!    substep and slides `coast · v²` further along it (table friction), front
+//!    bodies first; a coasting body that meets another stops and hands it the
+//!    rest of its travel times `cos θ` (θ the angle between the motion and the
+//!    line of centres), and walls stop it.
+//!
+//! With the defaults (speed 0.44 m/s and the rapier backend's start overlap
+//! of 0.03) a free reference push moves its object as far as the rapier
+//! backend does, and random reference pushes agree with rapier's on which of
+//! the family's statements become true far more often than the transfer
+//! model's (see `hal physics`, which prints the figures).
+//!
+//! **[`PushModel::Transfer`] (this crate's first model, kept so that older
+//! figures can be reproduced): a sweep and a hand-over.** The pusher
+//! sweeps `D = pusher_speed · |d| · T` (speed 0.55: 0.22 m); the first body it
+//! touches at sweep distance `t` slides `D − t`; a sliding body stops at the
+//! first wall (the remaining travel is lost) or at contact with another body,
+//! which then slides the remaining travel times `cos θ` along the line of
+//! centres, for up to [`KinematicConfig::max_transfers`] contacts. The pushed
+//! object stops dead at its first contact, which makes pushes through a crowd
+//! much shorter than the reference's (median displacement 0.180 against
+//! 0.217, p10 0.041).
+//!
+//! All arithmetic is plain `f64` in a fixed order with no randomness, so
+//! results are bit-reproducible; a push on five bodies takes a few
+//! microseconds (drive) or well under one (transfer).
+//!
+//! Why a hand-written model next to rapier: it is two orders of magnitude
+//! faster, has no `f32` round-off, and its behaviour can be read off this
+//! page; the drive model follows rapier's mechanics (a heavy velocity-driven
+//! pusher, frictionless pusher contact, sliding bodies) closely enough that a
+//! policy trained on one scores alike on the other.
 //!
 //! ```
 //! use hal_kinematic::KinematicBackend;
@@ -39,29 +65,65 @@
 //! let ball = BodySpec::standard_sphere(Point2::new(0.0, 0.2));
 //! b.load(&TableSpec::default(), &[ball]).unwrap();
 //! b.push(&standard_push(ball.position, Direction::E)).unwrap();
-//! assert!((b.positions()[0].x - 0.22).abs() < 1e-12);
+//! let x = b.positions()[0].x;
+//! assert!(x > 0.2 && x < 0.24, "{x}");
+//! assert_eq!(b.positions()[0].y, 0.2);
 //! ```
 #![warn(missing_docs)]
 
 use hal_physics::{validate_positions, validate_scene, Backend, BodySpec, PhysicsError, Push, PusherSpec, TableSpec};
 use nalgebra::{Point3, Vector2, Vector3};
 
+/// Which push model a [`KinematicBackend`] runs (see the [crate docs](crate)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PushModel {
+    /// A driven pusher with quasi-static contact relaxation, then a coast.
+    #[default]
+    Drive,
+    /// A sweep whose first body stops at its first contact and hands its travel on.
+    Transfer,
+}
+
 /// Parameters of the kinematic push model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KinematicConfig {
+    /// The push model.
+    pub model: PushModel,
     /// The pusher.
     pub pusher: PusherSpec,
-    /// Pusher speed (m/s) per unit length of the push direction vector; the
-    /// sweep length is `pusher_speed · |d| · duration`. Default 0.55, so a
-    /// reference push sweeps 0.22 m.
+    /// Pusher speed (m/s) per unit length of the push direction; the pusher
+    /// travels `pusher_speed · |d| · duration`. Default 0.44 (the rapier
+    /// backend's) for [`PushModel::Drive`]; [`KinematicConfig::transfer`] uses 0.55.
     pub pusher_speed: f64,
-    /// Most body–body contacts followed in one push (chain length bound). Default 16.
+    /// Coasting distance per squared speed (m per (m/s)²), `1 / (2 μ g)` for
+    /// a sliding friction coefficient μ (drive model). Default 0.08.
+    pub coast: f64,
+    /// Longest pusher substep of the drive (m). Default 0.02.
+    pub substep: f64,
+    /// Most relaxation passes per substep (drive model). Default 8.
+    pub relax_iterations: usize,
+    /// Most body–body hand-overs followed in one slide (chain length bound). Default 16.
     pub max_transfers: usize,
 }
 
 impl Default for KinematicConfig {
     fn default() -> Self {
-        KinematicConfig { pusher: PusherSpec::default(), pusher_speed: 0.55, max_transfers: 16 }
+        KinematicConfig {
+            model: PushModel::Drive,
+            pusher: PusherSpec::default(),
+            pusher_speed: 0.44,
+            coast: 0.08,
+            substep: 0.02,
+            relax_iterations: 8,
+            max_transfers: 16,
+        }
+    }
+}
+
+impl KinematicConfig {
+    /// The transfer model with its original parameters (speed 0.55: a reference push sweeps 0.22 m).
+    pub fn transfer() -> Self {
+        KinematicConfig { model: PushModel::Transfer, pusher_speed: 0.55, ..Default::default() }
     }
 }
 
@@ -77,10 +139,29 @@ pub struct KinematicBackend {
     clearance: Vec<f64>,
     positions: Vec<Point3<f64>>,
     velocities: Vec<Vector3<f64>>,
+    /// Scratch of the drive: planar positions at the start of the last substep.
+    before: Vec<Vector2<f64>>,
+    /// Scratch of the drive: coasting order.
+    order: Vec<usize>,
+    /// Scratch of the drive: how often each body has moved during this push.
+    moves: Vec<u32>,
+    /// Scratch of the drive: per body pair (upper triangle, row-major), the
+    /// two bodies' `moves` when the pair was last found apart (a pair neither
+    /// of whose bodies has moved since cannot overlap, so it is not checked).
+    apart: Vec<(u32, u32)>,
+    /// Scratch of a substep: each body's place in the chain of contacts from
+    /// the pusher (0: touched by the pusher; `u32::MAX`: not driven).
+    rank: Vec<u32>,
+    /// Scratch of a substep: the contact normal from each driven body's driver to it.
+    driver_normal: Vec<Vector2<f64>>,
 }
 
-/// Below this sweep length, motion is ignored (m).
+/// Below this length, motion is ignored (m).
 const EPS: f64 = 1e-12;
+/// Overlaps below this are considered resolved (m).
+const OVERLAP_TOLERANCE: f64 = 1e-9;
+/// Most passes over the body pairs alone after the pusher's relaxation passes.
+const SEPARATION_PASSES: usize = 32;
 
 /// Entry distance along unit `u` at which a disc starting at `from` first
 /// touches a disc of combined radius `reach` centred at `c`, if it is
@@ -122,6 +203,17 @@ impl KinematicBackend {
         Vector2::new(self.positions[i].x, self.positions[i].y)
     }
 
+    /// Puts body `i` at planar `q`, kept inside the walls; returns where it went.
+    #[inline]
+    fn place(&mut self, i: usize, q: Vector2<f64>) -> Vector2<f64> {
+        let t = &self.table;
+        let c = self.clearance[i];
+        let pos = &mut self.positions[i];
+        pos.x = q.x.clamp(t.x_min + c, t.x_max - c);
+        pos.y = q.y.clamp(t.y_min + c, t.y_max - c);
+        Vector2::new(pos.x, pos.y)
+    }
+
     /// Distance body `i` may travel along unit `v` before its footprint meets a wall.
     #[inline]
     fn wall_limit(&self, i: usize, v: Vector2<f64>) -> f64 {
@@ -142,7 +234,7 @@ impl KinematicBackend {
         limit.max(0.0)
     }
 
-    /// Slides body `i` along unit `v` by up to `travel`, transferring to hit bodies.
+    /// Slides body `i` along unit `v` by up to `travel`, handing on to hit bodies.
     fn slide(&mut self, mut i: usize, mut v: Vector2<f64>, mut travel: f64) {
         for _ in 0..=self.config.max_transfers {
             if travel <= EPS {
@@ -164,13 +256,8 @@ impl KinematicBackend {
                     }
                 }
             }
-            let q = p + v * limit;
-            let t = &self.table;
-            let c = self.clearance[i];
-            // Clamp against rounding; a body that started across a wall is pulled inside.
-            let pos = &mut self.positions[i];
-            pos.x = q.x.clamp(t.x_min + c, t.x_max - c);
-            pos.y = q.y.clamp(t.y_min + c, t.y_max - c);
+            // The clamp guards against rounding; a body that started across a wall is pulled inside.
+            self.place(i, p + v * limit);
             match hit {
                 Some(j) => {
                     let n = self.xy(j) - self.xy(i);
@@ -187,11 +274,212 @@ impl KinematicBackend {
             }
         }
     }
+
+    /// The transfer model of one push (see the crate docs).
+    fn push_transfer(&mut self, start: Vector2<f64>, u: Vector2<f64>, sweep: f64) {
+        let mut first: Option<(usize, f64)> = None;
+        for j in 0..self.positions.len() {
+            let reach = self.config.pusher.radius + self.radius[j];
+            let max = first.map_or(sweep, |(_, t)| t);
+            if let Some(t) = sweep_hit(start, u, self.xy(j), reach, max) {
+                if first.is_none_or(|(_, best)| t < best) {
+                    first = Some((j, t));
+                }
+            }
+        }
+        if let Some((k, t)) = first {
+            self.slide(k, u, sweep - t);
+        }
+    }
+
+    /// Moves body `i` by `delta` (kept inside the walls); returns the motion achieved.
+    #[inline]
+    fn shift(&mut self, i: usize, delta: Vector2<f64>) -> Vector2<f64> {
+        let p = self.xy(i);
+        let q = self.place(i, p + delta);
+        if q != p {
+            self.moves[i] += 1;
+        }
+        q - p
+    }
+
+    /// How far discs of combined radius `reach` whose centres differ by `d`
+    /// overlap, if by more than the tolerance (the square root is taken only then).
+    #[inline]
+    fn overlap(d: Vector2<f64>, reach: f64) -> Option<(f64, f64)> {
+        let d2 = d.norm_squared();
+        if d2 >= reach * reach {
+            return None;
+        }
+        let dist = d2.sqrt();
+        let overlap = reach - dist;
+        (overlap > OVERLAP_TOLERANCE).then_some((overlap, dist))
+    }
+
+    /// Relaxes every overlap with the pusher disc at `pusher`; returns the
+    /// largest overlap left between the pusher and a body ahead of it (along `u`).
+    ///
+    /// Gauss–Seidel passes over the pusher contacts and the body pairs until
+    /// nothing overlaps (at most [`KinematicConfig::relax_iterations`]). The
+    /// pusher is immovable. A body it touches is *driven* and pushes the bodies
+    /// it meets as if it could only slide sideways along its own driver's
+    /// surface (the frictionless constraint, solved in closed form per contact),
+    /// and so on down the chain; two bodies outside a chain move apart half
+    /// each. When walls keep that from converging, further passes over the
+    /// pairs alone separate the bodies (giving way to the pusher instead).
+    fn relax(&mut self, pusher: Vector2<f64>, u: Vector2<f64>) -> f64 {
+        let n = self.positions.len();
+        let rp = self.config.pusher.radius;
+        self.rank.clear();
+        self.rank.resize(n, u32::MAX);
+        self.driver_normal.clear();
+        self.driver_normal.resize(n, Vector2::zeros());
+        let mut converged = false;
+        for _ in 0..self.config.relax_iterations {
+            let mut worst = 0.0f64;
+            for j in 0..n {
+                let d = self.xy(j) - pusher;
+                if let Some((overlap, dist)) = Self::overlap(d, rp + self.radius[j]) {
+                    let normal = if dist > EPS { d / dist } else { u };
+                    self.shift(j, normal * overlap);
+                    self.rank[j] = 0;
+                    self.driver_normal[j] = normal;
+                    worst = worst.max(overlap);
+                }
+            }
+            worst = worst.max(self.separate_pairs(u, true));
+            if worst <= OVERLAP_TOLERANCE {
+                converged = true;
+                break;
+            }
+        }
+        for _ in 0..if converged { 0 } else { SEPARATION_PASSES } {
+            if self.separate_pairs(u, false) <= OVERLAP_TOLERANCE {
+                break;
+            }
+        }
+        (0..n)
+            .filter(|&j| (self.xy(j) - pusher).dot(&u) > 0.0)
+            .filter_map(|j| Self::overlap(self.xy(j) - pusher, rp + self.radius[j]))
+            .fold(0.0, |worst, (overlap, _)| worst.max(overlap))
+    }
+
+    /// One pass over the body pairs, moving overlapping ones apart (along
+    /// their chains from the pusher when `chains`, else half each); returns the
+    /// largest overlap met.
+    fn separate_pairs(&mut self, u: Vector2<f64>, chains: bool) -> f64 {
+        let n = self.positions.len();
+        let mut worst = 0.0f64;
+        let mut pair = 0;
+        for i in 0..n {
+            for j in i + 1..n {
+                let seen = (self.moves[i], self.moves[j]);
+                pair += 1;
+                if self.apart[pair - 1] == seen {
+                    continue;
+                }
+                let d = self.xy(j) - self.xy(i);
+                let Some((overlap, dist)) = Self::overlap(d, self.radius[i] + self.radius[j]) else {
+                    self.apart[pair - 1] = seen;
+                    continue;
+                };
+                let normal = if dist > EPS { d / dist } else { u };
+                let (ri, rj) = (self.rank[i], self.rank[j]);
+                if chains && ri < rj {
+                    self.drive_contact(i, j, normal, overlap);
+                } else if chains && rj < ri {
+                    self.drive_contact(j, i, -normal, overlap);
+                } else {
+                    // Half each; what a wall keeps one from taking goes to the other.
+                    let by_j = self.shift(j, normal * (0.5 * overlap)).dot(&normal);
+                    let by_i = -self.shift(i, -normal * (overlap - by_j)).dot(&normal);
+                    let rest = overlap - by_j - by_i;
+                    if rest > OVERLAP_TOLERANCE {
+                        self.shift(j, normal * rest);
+                    }
+                }
+                worst = worst.max(overlap);
+            }
+        }
+        worst
+    }
+
+    /// Resolves an `overlap` between driven body `a` and body `b` (unit
+    /// `normal` from `a` to `b`): `a` may only slide along the tangent `t` of
+    /// its driver's contact, so the least motion (equal masses) that removes
+    /// the overlap is `b` by `o / (1 + τ²)` along the normal and `a` by
+    /// `o·τ / (1 + τ²)` along `−t`, with `τ = t·normal`. Whatever a wall keeps
+    /// `b` from taking, `a` gives way.
+    fn drive_contact(&mut self, a: usize, b: usize, normal: Vector2<f64>, overlap: f64) {
+        let c = self.driver_normal[a];
+        let t = Vector2::new(-c.y, c.x);
+        let tau = t.dot(&normal);
+        let k = overlap / (1.0 + tau * tau);
+        let by_b = self.shift(b, normal * k).dot(&normal);
+        let by_a = -self.shift(a, -t * (k * tau)).dot(&normal);
+        let rest = overlap - by_b - by_a;
+        if rest > OVERLAP_TOLERANCE {
+            self.shift(a, -normal * rest);
+        }
+        if self.rank[a] + 1 < self.rank[b] {
+            self.rank[b] = self.rank[a] + 1;
+            self.driver_normal[b] = normal;
+        }
+    }
+
+    /// The drive model of one push (see the crate docs).
+    fn push_drive(&mut self, start: Vector2<f64>, u: Vector2<f64>, distance: f64, duration: f64) {
+        let steps = (distance / self.config.substep).ceil().max(1.0) as usize;
+        let h = distance / steps as f64;
+        let dt = duration / steps as f64;
+        let n = self.positions.len();
+        let mut before = std::mem::take(&mut self.before);
+        self.moves.clear();
+        self.moves.resize(n, 0);
+        self.apart.clear();
+        self.apart.resize(n * n.saturating_sub(1) / 2, (u32::MAX, u32::MAX));
+        let mut pusher = start;
+        let mut moving = false;
+        for _ in 0..steps {
+            before.clear();
+            before.extend((0..n).map(|i| self.xy(i)));
+            pusher += u * h;
+            let blocked = self.relax(pusher, u);
+            moving = (0..n).any(|i| self.xy(i) != before[i]);
+            // A body held by a wall keeps the pusher from advancing further.
+            if blocked > 0.5 * h {
+                break;
+            }
+        }
+        if moving && self.config.coast > 0.0 {
+            // Front bodies first, so a train of bodies coasts together.
+            let mut order = std::mem::take(&mut self.order);
+            order.clear();
+            order.extend((0..n).filter(|&i| (self.xy(i) - before[i]).norm() > EPS));
+            let speed = |s: &Self, i: usize| (s.xy(i) - before[i]) / dt;
+            order.sort_by(|&a, &b| {
+                let (va, vb) = (speed(self, a), speed(self, b));
+                let fa = self.xy(a).dot(&va.normalize());
+                let fb = self.xy(b).dot(&vb.normalize());
+                fb.total_cmp(&fa).then(a.cmp(&b))
+            });
+            for &i in &order {
+                let v = speed(self, i);
+                let s = v.norm();
+                self.slide(i, v / s, self.config.coast * s * s);
+            }
+            self.order = order;
+        }
+        self.before = before;
+    }
 }
 
 impl Backend for KinematicBackend {
     fn name(&self) -> &'static str {
-        "kinematic"
+        match self.config.model {
+            PushModel::Drive => "kinematic",
+            PushModel::Transfer => "kinematic-transfer",
+        }
     }
 
     fn load(&mut self, table: &TableSpec, bodies: &[BodySpec]) -> Result<(), PhysicsError> {
@@ -223,20 +511,11 @@ impl Backend for KinematicBackend {
             return Ok(());
         }
         let u = push.direction / len;
-        let sweep = self.config.pusher_speed * len * push.duration;
+        let distance = self.config.pusher_speed * len * push.duration;
         let start = push.start.coords;
-        let mut first: Option<(usize, f64)> = None;
-        for j in 0..self.positions.len() {
-            let reach = self.config.pusher.radius + self.radius[j];
-            let max = first.map_or(sweep, |(_, t)| t);
-            if let Some(t) = sweep_hit(start, u, self.xy(j), reach, max) {
-                if first.is_none_or(|(_, best)| t < best) {
-                    first = Some((j, t));
-                }
-            }
-        }
-        if let Some((k, t)) = first {
-            self.slide(k, u, sweep - t);
+        match self.config.model {
+            PushModel::Drive => self.push_drive(start, u, distance, push.duration),
+            PushModel::Transfer => self.push_transfer(start, u, distance),
         }
         Ok(())
     }
