@@ -29,11 +29,12 @@
 //!    rest of its travel times `cos θ` (θ the angle between the motion and the
 //!    line of centres), and walls stop it.
 //!
-//! With the defaults (speed 0.44 m/s and the rapier backend's start overlap
-//! of 0.03) a free reference push moves its object as far as the rapier
-//! backend does, and random reference pushes agree with rapier's on which of
-//! the family's statements become true far more often than the transfer
-//! model's (see `hal physics`, which prints the figures).
+//! The defaults are the rapier backend's pusher speed (0.44 m/s) and a coast
+//! fitted so that a lone sphere moves as far as on rapier (0.221 m for a
+//! cardinal reference push, which starts the pusher 0.03 inside the sphere;
+//! 0.229 against 0.231 diagonally). Over random mid-episode pushes the drive
+//! model makes exactly rapier's newly true statements after about 82 % of
+//! pushes, the transfer model after 72 % (`hal physics` prints the figures).
 //!
 //! **[`PushModel::Transfer`] (this crate's first model, kept so that older
 //! figures can be reproduced): a sweep and a hand-over.** The pusher
@@ -52,9 +53,10 @@
 //!
 //! Why a hand-written model next to rapier: it is two orders of magnitude
 //! faster, has no `f32` round-off, and its behaviour can be read off this
-//! page; the drive model follows rapier's mechanics (a heavy velocity-driven
-//! pusher, frictionless pusher contact, sliding bodies) closely enough that a
-//! policy trained on one scores alike on the other.
+//! page. The drive model follows rapier's set-up (a heavy pusher driven at
+//! constant velocity that a pinned body stops, bodies that slide rather than
+//! roll, equal masses) but ignores friction between bodies and momentum, so
+//! it stays a stand-in: figures that matter are also measured on rapier.
 //!
 //! ```
 //! use hal_kinematic::KinematicBackend;
