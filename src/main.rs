@@ -538,7 +538,7 @@ fn bench(seconds: f64, suite: BenchSuite, out: &mut impl Write) -> Result<()> {
     write!(out, "{}", hal::bench::Report { figures }.table()).into_diagnostic()
 }
 
-/// `hal physics`: both kinematic models against rapier on the same scenes and pushes.
+/// `hal physics`: the kinematic models against rapier on the same scenes and pushes.
 fn physics_command(pushes: usize, walk: usize, seed: u64, out: &mut impl Write) -> Result<()> {
     use hal::world::compare::{compare, Agreement, Quantiles};
     use hal::world::WorldConfig;
@@ -558,15 +558,17 @@ fn physics_command(pushes: usize, walk: usize, seed: u64, out: &mut impl Write) 
             .map_err(miette::Report::new)
     };
     let drive = run(&mut sup, KinematicConfig::default())?;
+    let frictionless = run(&mut sup, KinematicConfig { friction: 0.0, ..Default::default() })?;
     let transfer = run(&mut sup, KinematicConfig::transfer())?;
     let q = |q: Quantiles| format!("{:.3} ({:.3}–{:.3})", q.median, q.p10, q.p90);
     let pct = |x: f64| format!("{:.1} %", 100.0 * x);
     let us = |s: f64| format!("{:.2} µs", s * 1e6);
     let row = |out: &mut dyn Write, name: &str, f: &dyn Fn(&Agreement) -> String, rapier: String| {
-        writeln!(out, "| {name} | {rapier} | {} | {} |", f(&drive), f(&transfer)).into_diagnostic()
+        writeln!(out, "| {name} | {rapier} | {} | {} | {} |", f(&drive), f(&frictionless), f(&transfer))
+            .into_diagnostic()
     };
     writeln!(out, "{pushes} random standard pushes (scenes walk up to {walk} pushes first, seed {seed}); reference figures: median displacement 0.217 m\n").into_diagnostic()?;
-    writeln!(out, "| figure | rapier | kinematic (drive) | kinematic (transfer) |\n|---|---|---|---|")
+    writeln!(out, "| figure | rapier | kinematic (drive) | kinematic (frictionless drive) | kinematic (transfer) |\n|---|---|---|---|---|")
         .into_diagnostic()?;
     row(out, "pushed object's displacement, m: median (p10–p90)", &|a| q(a.b.displacement), q(drive.a.displacement))?;
     row(
@@ -586,6 +588,18 @@ fn physics_command(pushes: usize, walk: usize, seed: u64, out: &mut impl Write) 
     row(out, "statements with rapier's truth value after the push", &|a| pct(a.truth), "—".into())?;
     row(out, "pushes leaving exactly rapier's true statements", &|a| pct(a.same_truth_set), "—".into())?;
     row(out, "pushes making exactly rapier's statements true", &|a| pct(a.same_became_true), "—".into())?;
+    row(
+        out,
+        "… of the pushes in which rapier moves only the pushed object",
+        &|a| pct(a.same_became_true_solo),
+        pct(1.0 - drive.contact_pushes),
+    )?;
+    row(
+        out,
+        "… of the pushes in which rapier moves others too (column 1: their share)",
+        &|a| pct(a.same_became_true_contact),
+        pct(drive.contact_pushes),
+    )?;
     row(out, "rapier's newly true statements also made true (recall)", &|a| pct(a.became_true_recall), "—".into())?;
     row(out, "newly true statements rapier also made true (precision)", &|a| pct(a.became_true_precision), "—".into())?;
     Ok(())

@@ -278,8 +278,8 @@ fn image_observations_are_rendered_and_deterministic() {
 
 /// The kinematic backend stands in for rapier during training, so its pushes
 /// must reach the statements rapier's reach: the drive model must agree with
-/// rapier clearly better than the first (transfer) model, and move the pushed
-/// object as far.
+/// rapier clearly better than the first (transfer) model and than itself
+/// without friction, and move the pushed object as far.
 #[test]
 fn drive_model_agrees_with_rapier_better_than_the_transfer_model() {
     use hal::world::compare::compare;
@@ -299,5 +299,21 @@ fn drive_model_agrees_with_rapier_better_than_the_transfer_model() {
     assert!((drive.b.free_cardinal - drive.a.free_cardinal).abs() < 0.01, "{drive:?}");
     assert!(drive.same_became_true > transfer.same_became_true + 0.03, "{drive:?}\n{transfer:?}");
     assert!(drive.became_true_recall > transfer.became_true_recall + 0.15, "{drive:?}\n{transfer:?}");
-    assert!(drive.became_true_recall > 0.8 && drive.became_true_precision > 0.75, "{drive:?}");
+    assert!(drive.became_true_recall > 0.9 && drive.became_true_precision > 0.85, "{drive:?}");
+    // Friction matters where bodies touch: the frictionless drive model agrees less there.
+    let frictionless = compare(
+        RapierBackend::default(),
+        KinematicBackend::new(KinematicConfig { friction: 0.0, ..Default::default() }),
+        &c,
+        &mut sup,
+        300,
+        20,
+        7,
+    )
+    .unwrap();
+    assert!(
+        drive.same_became_true_contact > frictionless.same_became_true_contact + 0.1,
+        "{drive:?}\n{frictionless:?}"
+    );
+    assert!(drive.same_became_true_solo > 0.9, "{drive:?}");
 }

@@ -25,6 +25,9 @@ pub enum BackendKind {
     /// the kinematic backend's first push model (see hal_kinematic::PushModel)
     #[value(name = "kinematic-transfer")]
     KinematicTransfer,
+    /// the drive model without friction (see hal_kinematic::KinematicConfig::friction)
+    #[value(name = "kinematic-frictionless")]
+    KinematicFrictionless,
 }
 
 /// Arguments of `hal rollout`.
@@ -113,6 +116,9 @@ pub fn run(args: &RolloutArgs, out: &mut impl Write) -> Result<()> {
         BackendKind::Rapier => run_on(RapierBackend::default(), args, out),
         BackendKind::Kinematic => run_on(KinematicBackend::new(KinematicConfig::default()), args, out),
         BackendKind::KinematicTransfer => run_on(KinematicBackend::new(KinematicConfig::transfer()), args, out),
+        BackendKind::KinematicFrictionless => {
+            run_on(KinematicBackend::new(KinematicConfig { friction: 0.0, ..Default::default() }), args, out)
+        }
     }
 }
 

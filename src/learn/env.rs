@@ -47,6 +47,23 @@ pub enum BackendKind {
     #[serde(rename = "kinematic-transfer")]
     #[value(name = "kinematic-transfer")]
     KinematicTransfer,
+    /// the drive model without friction, which session 4's first kinematic
+    /// figures used (see hal_kinematic::KinematicConfig::friction)
+    #[serde(rename = "kinematic-frictionless")]
+    #[value(name = "kinematic-frictionless")]
+    KinematicFrictionless,
+}
+
+impl BackendKind {
+    /// The kinematic backend's parameters for a kinematic kind, `None` for rapier.
+    pub fn kinematic_config(self) -> Option<KinematicConfig> {
+        match self {
+            BackendKind::Kinematic => Some(KinematicConfig::default()),
+            BackendKind::KinematicTransfer => Some(KinematicConfig::transfer()),
+            BackendKind::KinematicFrictionless => Some(KinematicConfig { friction: 0.0, ..Default::default() }),
+            BackendKind::Rapier => None,
+        }
+    }
 }
 
 /// Which instruction split.
@@ -78,8 +95,9 @@ pub struct LowConfig {
     pub name: String,
     /// Seed of the run (weights, exploration, episodes, sampling).
     pub seed: u64,
-    /// Physics backend: `kinematic` (the drive push model), `rapier`, or `kinematic-transfer`
-    /// (the first kinematic push model, which the figures of sessions 1–3 used).
+    /// Physics backend: `kinematic` (the drive push model), `rapier`, `kinematic-transfer`
+    /// (the first kinematic push model, which the figures of sessions 1–3 used) or
+    /// `kinematic-frictionless` (the drive model without friction, session 4's first figures).
     pub backend: BackendKind,
     /// World objects: `standard` (5 spheres) or `diverse`.
     pub setting: Setting,
@@ -419,16 +437,12 @@ pub fn make_env(cfg: &LowConfig, set: &InstructionSet, pool: &[usize]) -> Result
     let sup = || Supervisor::new(set.clone(), Default::default());
     let ec = LowLevelConfig { goal_pool: Some(pool.to_vec()), ..cfg.env.clone() };
     let werr = |e: crate::world::WorldError| TrainError::Config(format!("world: {e}"));
-    Ok(match cfg.backend {
-        BackendKind::Kinematic | BackendKind::KinematicTransfer => {
-            let k = match cfg.backend {
-                BackendKind::KinematicTransfer => KinematicConfig::transfer(),
-                _ => KinematicConfig::default(),
-            };
+    Ok(match cfg.backend.kinematic_config() {
+        Some(k) => {
             let w = World::new(KinematicBackend::new(k), wc).map_err(werr)?;
             AnyEnv::Kinematic(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool)))
         }
-        BackendKind::Rapier => {
+        None => {
             let w = World::new(RapierBackend::default(), wc).map_err(werr)?;
             AnyEnv::Rapier(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool)))
         }

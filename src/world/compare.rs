@@ -80,6 +80,12 @@ pub struct Agreement {
     pub became_true_recall: f64,
     /// precision of `b`'s newly true statements against `a`'s
     pub became_true_precision: f64,
+    /// share of pushes in which `a` moved other objects than the pushed one (by more than 1 mm)
+    pub contact_pushes: f64,
+    /// [`Self::same_became_true`] over the pushes in which `a` moved only the pushed object
+    pub same_became_true_solo: f64,
+    /// [`Self::same_became_true`] over the pushes in which `a` moved other objects too
+    pub same_became_true_contact: f64,
 }
 
 /// Distance a lone standard sphere at (0, 0.2) moves under a standard push along `d`.
@@ -113,6 +119,7 @@ pub fn compare<A: Backend, B: Backend>(
     let (mut truth_same, mut sets_same, mut became_same) = (0usize, 0usize, 0usize);
     let (mut count_a, mut count_b, mut both) = (0usize, 0usize, 0usize);
     let (mut time_a, mut time_b) = (0.0, 0.0);
+    let (mut contact, mut same_solo, mut same_contact) = (0usize, 0usize, 0usize);
     for _ in 0..pushes {
         wa.reset_with(&mut rng)?;
         let heights: Vec<f64> = wa.scene().objects.iter().map(|o| o.position.z).collect();
@@ -147,6 +154,12 @@ pub fn compare<A: Backend, B: Backend>(
         let became = |t: &MeaningSet| -> Vec<usize> { t.iter().filter(|&i| !before.contains(i)).collect() };
         let (ba, bb) = (became(&ta), became(&tb));
         became_same += usize::from(ba == bb);
+        if oa.displacement.iter().enumerate().any(|(i, &d)| i != k && d > 1e-3) {
+            contact += 1;
+            same_contact += usize::from(ba == bb);
+        } else {
+            same_solo += usize::from(ba == bb);
+        }
         count_a += ba.len();
         count_b += bb.len();
         both += ba.iter().filter(|i| bb.contains(i)).count();
@@ -170,6 +183,9 @@ pub fn compare<A: Backend, B: Backend>(
     out.truth = truth_same as f64 / (pushes * n).max(1) as f64;
     out.same_truth_set = per(sets_same);
     out.same_became_true = per(became_same);
+    out.contact_pushes = per(contact);
+    out.same_became_true_solo = same_solo as f64 / (pushes - contact).max(1) as f64;
+    out.same_became_true_contact = same_contact as f64 / contact.max(1) as f64;
     out.became_true_recall = if count_a == 0 { 1.0 } else { both as f64 / count_a as f64 };
     out.became_true_precision = if count_b == 0 { 1.0 } else { both as f64 / count_b as f64 };
     Ok(out)

@@ -15,14 +15,19 @@
 //!    [`KinematicConfig::substep`]. After every substep the overlaps are
 //!    relaxed, quasi-statically and without friction. The pusher is
 //!    immovable: a body overlapping it is moved out along the line of centres
-//!    and becomes *driven*. A driven body that overlaps another pushes it
-//!    along their line of centres while itself sliding sideways along its
-//!    driver's surface only (the least motion of two equal masses under that
-//!    constraint, in closed form), so the pusher keeps driving its object, the
-//!    object drives whatever it meets, and an off-centre contact deflects
-//!    both. Bodies outside such a chain move apart half each, every body stays
-//!    inside the walls, and what a wall keeps one body from taking the other
-//!    gives way. A body pinned against a wall stops the pusher.
+//!    and becomes *driven*: it keeps the pusher's course (the heavy pusher
+//!    holds it). A driven body that overlaps another pushes it with Coulomb
+//!    friction ([`KinematicConfig::friction`], 0.5): while the contact sticks
+//!    the other body is carried along the same course, otherwise it moves
+//!    along the edge of the friction cone, and it is driven in turn. So the
+//!    pusher keeps driving its object, the object drives whatever it meets,
+//!    and a glancing contact sends the other body off at an angle. (With
+//!    friction 0 the solve is frictionless instead: the driven body pushes
+//!    along the line of centres and itself slides sideways along its driver's
+//!    surface, the least motion of two equal masses, in closed form.) Bodies
+//!    outside such a chain move apart half each, every body stays inside the
+//!    walls, and what a wall keeps one body from taking the other gives way.
+//!    A body pinned against a wall stops the pusher.
 //! 2. *Coast.* Each body leaves the drive with the velocity of its last
 //!    substep and slides `coast · v²` further along it (table friction), front
 //!    bodies first; a coasting body that meets another stops and hands it the
@@ -97,6 +102,13 @@ pub struct KinematicConfig {
     /// travels `pusher_speed · |d| · duration`. Default 0.44 (the rapier
     /// backend's) for [`PushModel::Drive`]; [`KinematicConfig::transfer`] uses 0.55.
     pub pusher_speed: f64,
+    /// Coulomb friction coefficient of the contacts a driven body makes with
+    /// the bodies it pushes (drive model). Default 0.5, the rapier backend's
+    /// body friction. With friction a driven body moves with its driver (as
+    /// rapier's heavy pusher holds its ball) and drags the bodies it meets
+    /// along while the contact sticks; 0 gives the frictionless solve, in
+    /// which a driven body slides sideways along its driver.
+    pub friction: f64,
     /// Coasting distance per squared speed (m per (m/s)²), `1 / (2 μ g)` for
     /// a sliding friction coefficient μ (drive model). Default 0.08.
     pub coast: f64,
@@ -114,6 +126,7 @@ impl Default for KinematicConfig {
             model: PushModel::Drive,
             pusher: PusherSpec::default(),
             pusher_speed: 0.44,
+            friction: 0.5,
             coast: 0.08,
             substep: 0.02,
             relax_iterations: 8,
@@ -154,7 +167,8 @@ pub struct KinematicBackend {
     /// Scratch of a substep: each body's place in the chain of contacts from
     /// the pusher (0: touched by the pusher; `u32::MAX`: not driven).
     rank: Vec<u32>,
-    /// Scratch of a substep: the contact normal from each driven body's driver to it.
+    /// Scratch of a substep: for each driven body, the unit direction it is
+    /// driven in (with friction) or the contact normal from its driver (without).
     driver_normal: Vec<Vector2<f64>>,
 }
 
@@ -345,7 +359,7 @@ impl KinematicBackend {
                     let normal = if dist > EPS { d / dist } else { u };
                     self.shift(j, normal * overlap);
                     self.rank[j] = 0;
-                    self.driver_normal[j] = normal;
+                    self.driver_normal[j] = if self.config.friction > 0.0 { u } else { normal };
                     worst = worst.max(overlap);
                 }
             }
@@ -407,25 +421,59 @@ impl KinematicBackend {
     }
 
     /// Resolves an `overlap` between driven body `a` and body `b` (unit
-    /// `normal` from `a` to `b`): `a` may only slide along the tangent `t` of
-    /// its driver's contact, so the least motion (equal masses) that removes
-    /// the overlap is `b` by `o / (1 + τ²)` along the normal and `a` by
-    /// `o·τ / (1 + τ²)` along `−t`, with `τ = t·normal`. Whatever a wall keeps
-    /// `b` from taking, `a` gives way.
+    /// `normal` from `a` to `b`); whatever a wall keeps `b` from taking, `a`
+    /// gives way.
+    ///
+    /// With friction μ, `a` stays on its course `v` (its driver holds it) and
+    /// `b` moves so that the contact just closes: along `v` itself while the
+    /// contact sticks (the angle between `v` and the normal within the
+    /// friction cone, `|v − (v·n)n| ≤ μ·(v·n)`), else along the cone's edge
+    /// `n + μ·t̂` (t̂ the tangential part of `v`), the direction of the contact
+    /// force, as a quasi-static body with isotropic table friction moves.
+    ///
+    /// Without friction `a` may only slide along the tangent `t` of its
+    /// driver's contact, so the least motion (equal masses) that removes the
+    /// overlap is `b` by `o / (1 + τ²)` along the normal and `a` by
+    /// `o·τ / (1 + τ²)` along `−t`, with `τ = t·normal`.
     fn drive_contact(&mut self, a: usize, b: usize, normal: Vector2<f64>, overlap: f64) {
-        let c = self.driver_normal[a];
-        let t = Vector2::new(-c.y, c.x);
-        let tau = t.dot(&normal);
-        let k = overlap / (1.0 + tau * tau);
-        let by_b = self.shift(b, normal * k).dot(&normal);
-        let by_a = -self.shift(a, -t * (k * tau)).dot(&normal);
-        let rest = overlap - by_b - by_a;
+        let mu = self.config.friction;
+        let (by_a, step) = if mu > 0.0 {
+            let v = self.driver_normal[a];
+            let vn = v.dot(&normal);
+            let tangential = v - normal * vn;
+            let t = tangential.norm();
+            let step = if vn > EPS && t <= mu * vn {
+                v * (overlap / vn)
+            } else if t > EPS {
+                (normal + tangential * (mu / t)) * overlap
+            } else {
+                normal * overlap
+            };
+            (0.0, self.shift(b, step))
+        } else {
+            let c = self.driver_normal[a];
+            let t = Vector2::new(-c.y, c.x);
+            let tau = t.dot(&normal);
+            let k = overlap / (1.0 + tau * tau);
+            let step = self.shift(b, normal * k);
+            (-self.shift(a, -t * (k * tau)).dot(&normal), step)
+        };
+        let rest = overlap - step.dot(&normal) - by_a;
         if rest > OVERLAP_TOLERANCE {
             self.shift(a, -normal * rest);
         }
         if self.rank[a] + 1 < self.rank[b] {
             self.rank[b] = self.rank[a] + 1;
-            self.driver_normal[b] = normal;
+            self.driver_normal[b] = if mu > 0.0 {
+                let l = step.norm();
+                if l > EPS {
+                    step / l
+                } else {
+                    normal
+                }
+            } else {
+                normal
+            };
         }
     }
 
@@ -479,7 +527,8 @@ impl KinematicBackend {
 impl Backend for KinematicBackend {
     fn name(&self) -> &'static str {
         match self.config.model {
-            PushModel::Drive => "kinematic",
+            PushModel::Drive if self.config.friction > 0.0 => "kinematic",
+            PushModel::Drive => "kinematic-frictionless",
             PushModel::Transfer => "kinematic-transfer",
         }
     }
