@@ -165,20 +165,15 @@ pub fn compare<A: Backend, B: Backend>(
         both += ba.iter().filter(|i| bb.contains(i)).count();
     }
     let per = |x: usize| x as f64 / pushes.max(1) as f64;
-    out.a = BackendFigures {
-        displacement: Quantiles::of(&mut disp_a),
-        free_cardinal: a_card,
-        free_diagonal: a_diag,
-        became_true: per(count_a),
-        seconds_per_push: time_a / pushes.max(1) as f64,
+    let figures = |disp: &mut Vec<f64>, (card, diag): (f64, f64), count: usize, time: f64| BackendFigures {
+        displacement: Quantiles::of(disp),
+        free_cardinal: card,
+        free_diagonal: diag,
+        became_true: per(count),
+        seconds_per_push: time / pushes.max(1) as f64,
     };
-    out.b = BackendFigures {
-        displacement: Quantiles::of(&mut disp_b),
-        free_cardinal: b_card,
-        free_diagonal: b_diag,
-        became_true: per(count_b),
-        seconds_per_push: time_b / pushes.max(1) as f64,
-    };
+    out.a = figures(&mut disp_a, (a_card, a_diag), count_a, time_a);
+    out.b = figures(&mut disp_b, (b_card, b_diag), count_b, time_b);
     out.position_error = Quantiles::of(&mut err);
     out.truth = truth_same as f64 / (pushes * n).max(1) as f64;
     out.same_truth_set = per(sets_same);

@@ -72,10 +72,9 @@ fn drive_pushes_a_train_of_touching_balls_together() {
     assert!(overlaps(&b) < 1e-6);
 }
 
-#[test]
-fn drive_with_friction_carries_a_glancing_ball_along_while_the_contact_sticks() {
-    // Contact normal 22.6° off the push (tan 0.42 < μ 0.5): the hit ball is carried east.
-    let (dx, dy) = ((0.26f64 * 0.26 - 0.1 * 0.1).sqrt(), 0.1);
+/// A ball at (−0.3, 0.2) pushed east (default backend) into a touching ball `dy` north of its line.
+fn glancing_push(dy: f64) -> (KinematicBackend, [BodySpec; 2]) {
+    let dx = (0.26f64 * 0.26 - dy * dy).sqrt();
     let balls = [
         BodySpec::standard_sphere(Point2::new(-0.3, 0.2)),
         BodySpec::standard_sphere(Point2::new(-0.3 + dx, 0.2 + dy)),
@@ -83,6 +82,13 @@ fn drive_with_friction_carries_a_glancing_ball_along_while_the_contact_sticks() 
     let mut b = KinematicBackend::default();
     b.load(&TableSpec::default(), &balls).unwrap();
     b.push(&standard_push(balls[0].position, Direction::E)).unwrap();
+    (b, balls)
+}
+
+#[test]
+fn drive_with_friction_carries_a_glancing_ball_along_while_the_contact_sticks() {
+    // Contact normal 22.6° off the push (tan 0.42 < μ 0.5): the hit ball is carried east.
+    let (b, balls) = glancing_push(0.1);
     let p = b.positions();
     assert_eq!(p[0].y, 0.2, "the pushed ball keeps its course");
     // (the coast hands a little travel on along the line of centres: 1 mm)
@@ -94,14 +100,8 @@ fn drive_with_friction_carries_a_glancing_ball_along_while_the_contact_sticks() 
 #[test]
 fn drive_with_friction_sends_a_ball_off_along_the_friction_cone_when_it_slips() {
     // Contact normal 50° off the push (tan 1.19 > μ 0.5): the hit ball slips north-east.
-    let (dx, dy) = ((0.26f64 * 0.26 - 0.2 * 0.2).sqrt(), 0.2);
-    let balls = [
-        BodySpec::standard_sphere(Point2::new(-0.3, 0.2)),
-        BodySpec::standard_sphere(Point2::new(-0.3 + dx, 0.2 + dy)),
-    ];
-    let mut b = KinematicBackend::default();
-    b.load(&TableSpec::default(), &balls).unwrap();
-    b.push(&standard_push(balls[0].position, Direction::E)).unwrap();
+    let (b, balls) = glancing_push(0.2);
+    let (dx, dy) = (balls[1].position.x - balls[0].position.x, balls[1].position.y - balls[0].position.y);
     let p = b.positions();
     assert_eq!(p[0].y, 0.2, "the pushed ball keeps its course");
     let (mx, my) = (p[1].x - balls[1].position.x, p[1].y - balls[1].position.y);
