@@ -72,8 +72,9 @@
 //! let ball = BodySpec::standard_sphere(Point2::new(0.0, 0.2));
 //! b.load(&TableSpec::default(), &[ball]).unwrap();
 //! b.push(&standard_push(ball.position, Direction::E)).unwrap();
+//! // the pusher's 0.03 start overlap, 0.44 m/s for 0.4 s, then a coast of 0.08 · 0.44²
 //! let x = b.positions()[0].x;
-//! assert!(x > 0.2 && x < 0.24, "{x}");
+//! assert!((x - (0.03 + 0.176 + 0.08 * 0.44 * 0.44)).abs() < 1e-9, "{x}");
 //! assert_eq!(b.positions()[0].y, 0.2);
 //! ```
 #![warn(missing_docs)]
