@@ -170,7 +170,7 @@ pub struct KinematicBackend {
     rank: Vec<u32>,
     /// Scratch of a substep: for each driven body, the unit direction it is
     /// driven in (with friction) or the contact normal from its driver (without).
-    driver_normal: Vec<Vector2<f64>>,
+    drive_dir: Vec<Vector2<f64>>,
 }
 
 /// Below this length, motion is ignored (m).
@@ -339,18 +339,17 @@ impl KinematicBackend {
     /// Gauss–Seidel passes over the pusher contacts and the body pairs until
     /// nothing overlaps (at most [`KinematicConfig::relax_iterations`]). The
     /// pusher is immovable. A body it touches is *driven* and pushes the bodies
-    /// it meets as if it could only slide sideways along its own driver's
-    /// surface (the frictionless constraint, solved in closed form per contact),
-    /// and so on down the chain; two bodies outside a chain move apart half
-    /// each. When walls keep that from converging, further passes over the
+    /// it meets ([`Self::drive_contact`]: with friction or without), which are
+    /// driven in turn, down the chain; two bodies outside a chain move apart
+    /// half each. When walls keep that from converging, further passes over the
     /// pairs alone separate the bodies (giving way to the pusher instead).
     fn relax(&mut self, pusher: Vector2<f64>, u: Vector2<f64>) -> f64 {
         let n = self.positions.len();
         let rp = self.config.pusher.radius;
         self.rank.clear();
         self.rank.resize(n, u32::MAX);
-        self.driver_normal.clear();
-        self.driver_normal.resize(n, Vector2::zeros());
+        self.drive_dir.clear();
+        self.drive_dir.resize(n, Vector2::zeros());
         let mut converged = false;
         for _ in 0..self.config.relax_iterations {
             let mut worst = 0.0f64;
@@ -360,7 +359,7 @@ impl KinematicBackend {
                     let normal = if dist > EPS { d / dist } else { u };
                     self.shift(j, normal * overlap);
                     self.rank[j] = 0;
-                    self.driver_normal[j] = if self.config.friction > 0.0 { u } else { normal };
+                    self.drive_dir[j] = if self.config.friction > 0.0 { u } else { normal };
                     worst = worst.max(overlap);
                 }
             }
@@ -390,14 +389,14 @@ impl KinematicBackend {
         let mut pair = 0;
         for i in 0..n {
             for j in i + 1..n {
-                let seen = (self.moves[i], self.moves[j]);
+                let (k, seen) = (pair, (self.moves[i], self.moves[j]));
                 pair += 1;
-                if self.apart[pair - 1] == seen {
+                if self.apart[k] == seen {
                     continue;
                 }
                 let d = self.xy(j) - self.xy(i);
                 let Some((overlap, dist)) = Self::overlap(d, self.radius[i] + self.radius[j]) else {
-                    self.apart[pair - 1] = seen;
+                    self.apart[k] = seen;
                     continue;
                 };
                 let normal = if dist > EPS { d / dist } else { u };
@@ -439,7 +438,7 @@ impl KinematicBackend {
     fn drive_contact(&mut self, a: usize, b: usize, normal: Vector2<f64>, overlap: f64) {
         let mu = self.config.friction;
         let (by_a, step) = if mu > 0.0 {
-            let v = self.driver_normal[a];
+            let v = self.drive_dir[a];
             let vn = v.dot(&normal);
             let tangential = v - normal * vn;
             let t = tangential.norm();
@@ -452,7 +451,7 @@ impl KinematicBackend {
             };
             (0.0, self.shift(b, step))
         } else {
-            let c = self.driver_normal[a];
+            let c = self.drive_dir[a];
             let t = Vector2::new(-c.y, c.x);
             let tau = t.dot(&normal);
             let k = overlap / (1.0 + tau * tau);
@@ -465,7 +464,7 @@ impl KinematicBackend {
         }
         if self.rank[a] + 1 < self.rank[b] {
             self.rank[b] = self.rank[a] + 1;
-            self.driver_normal[b] = if mu > 0.0 {
+            self.drive_dir[b] = if mu > 0.0 {
                 let l = step.norm();
                 if l > EPS {
                     step / l
@@ -490,20 +489,19 @@ impl KinematicBackend {
         self.apart.clear();
         self.apart.resize(n * n.saturating_sub(1) / 2, (u32::MAX, u32::MAX));
         let mut pusher = start;
-        let mut moving = false;
         for _ in 0..steps {
             before.clear();
             before.extend((0..n).map(|i| self.xy(i)));
             pusher += u * h;
             let blocked = self.relax(pusher, u);
-            moving = (0..n).any(|i| self.xy(i) != before[i]);
             // A body held by a wall keeps the pusher from advancing further.
             if blocked > 0.5 * h {
                 break;
             }
         }
-        if moving && self.config.coast > 0.0 {
-            // Front bodies first, so a train of bodies coasts together.
+        if self.config.coast > 0.0 {
+            // The bodies that moved in the last substep coast, front bodies
+            // first, so a train of bodies coasts together.
             let mut order = std::mem::take(&mut self.order);
             order.clear();
             order.extend((0..n).filter(|&i| (self.xy(i) - before[i]).norm() > EPS));
