@@ -87,7 +87,7 @@ fn thread_cpu_ns() -> Option<u64> {
 /// Median over 7 rounds of the time per call of `f` (called `n` times a round,
 /// `n` chosen so that all rounds take about `seconds`), by wall clock and by
 /// thread CPU clock (each its own median).
-fn measure(seconds: f64, mut f: impl FnMut(usize)) -> Timing {
+pub fn measure(seconds: f64, mut f: impl FnMut(usize)) -> Timing {
     let t = Instant::now();
     let mut calls = 0usize;
     while t.elapsed().as_secs_f64() < seconds / 20.0 {

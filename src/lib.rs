@@ -35,5 +35,6 @@ pub mod render;
 pub mod rollout;
 pub mod scene;
 pub mod supervisor;
+pub mod task;
 pub mod viz;
 pub mod world;

@@ -141,6 +141,11 @@ enum Command {
         #[arg(long, value_enum, default_value = "cone")]
         rule: Rule,
     },
+    /// High-level tasks: list, show, check a scene.
+    Task {
+        #[command(subcommand)]
+        command: cli::task::TaskCommand,
+    },
     /// Instruction families: list, show, expand, verify, split.
     Family {
         #[command(subcommand)]
@@ -418,6 +423,7 @@ fn main() -> Result<()> {
             )
             .into_diagnostic()?;
         }
+        Command::Task { command } => cli::task::run(command, &mut out)?,
         #[cfg(feature = "learn")]
         Command::Train { command } => hal::learn::cli::train(command, &mut out)?,
         #[cfg(feature = "learn")]
@@ -535,6 +541,10 @@ fn bench(seconds: f64, suite: BenchSuite, out: &mut impl Write) -> Result<()> {
     if matches!(suite, BenchSuite::All | BenchSuite::World) {
         figures.extend(hal::bench::world(seconds).figures);
     }
+    #[cfg(feature = "learn")]
+    if matches!(suite, BenchSuite::All | BenchSuite::High) {
+        figures.extend(hal::learn::high::bench(seconds).map_err(miette::Report::new)?.figures);
+    }
     write!(out, "{}", hal::bench::Report { figures }.table()).into_diagnostic()
 }
 
@@ -616,6 +626,9 @@ enum BenchSuite {
     Render,
     /// environment steps and resets on both backends
     World,
+    /// the high-level step (T′ = 5 low-level policy passes and pushes) and the flat step (feature `learn`)
+    #[cfg(feature = "learn")]
+    High,
 }
 
 #[allow(clippy::too_many_arguments)]

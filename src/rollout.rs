@@ -239,3 +239,159 @@ pub fn goals_mean_std(summaries: &[EpisodeSummary]) -> (f64, f64) {
     let var = summaries.iter().map(|s| (f64::from(s.goals) - mean).powi(2)).sum::<f64>() / n;
     (mean, var.sqrt())
 }
+
+/// An error of a recorded task rollout.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+pub enum TaskRolloutError {
+    /// the environment failed
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Env(#[from] EnvError),
+    /// the logger failed
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Viz(#[from] VizError),
+}
+
+/// How one recorded task episode went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskEpisode {
+    /// every constraint held at some step
+    pub success: bool,
+    /// sum of the task's rewards
+    pub ret: f64,
+    /// agent steps (high-level steps, or pushes for the flat agent)
+    pub steps: u32,
+    /// low-level steps
+    pub low_steps: u32,
+}
+
+fn task_record_constraints(task: &crate::task::Task, check: &crate::task::Check) -> Vec<(String, bool)> {
+    task.constraints.iter().zip(check.constraints()).map(|(c, h)| (c.text.clone(), h)).collect()
+}
+
+fn push_view(p: &hal_physics::Push, object: Option<usize>, sizes: &ShapeSizes) -> PushView {
+    PushView { start: Point3::new(p.start.x, p.start.y, sizes.sphere_radius), direction: p.direction, object }
+}
+
+/// Runs and records one episode of the high-level environment: for every
+/// high-level step the instruction `choose(state)` picks, the T′ low-level
+/// steps under it (scene, push, the instruction as the low level's goal,
+/// V_t), and the constraints after it. High-level steps are numbered from
+/// `high_step0` on the `high_step` timeline; low-level steps from
+/// `episode × max_steps × T′` on the `step` timeline.
+pub fn record_high_episode<B: Backend, P: crate::env::high::LowPolicy<B>>(
+    env: &mut crate::env::high::HighLevelEnv<B, P>,
+    episode: u64,
+    seed: u64,
+    high_step0: u64,
+    mut choose: impl FnMut(&[f32]) -> usize,
+    log: &mut dyn crate::viz::TaskLogger,
+) -> Result<TaskEpisode, TaskRolloutError> {
+    use crate::env::high::TaskEnv;
+    let c = env.low().world().config();
+    let (table, sizes) = (TableView { x: (c.table.x_min, c.table.x_max), y: (c.table.y_min, c.table.y_max) }, c.sizes);
+    let per_episode = u64::from(env.config().max_steps) * u64::from(env.config().steps_per_instruction);
+    log.begin_episode(episode, &table)?;
+    let mut state = env.reset(seed)?;
+    let mut out = TaskEpisode { success: false, ret: 0.0, steps: 0, low_steps: 0 };
+    loop {
+        let a = choose(&state);
+        let text = env.instruction_text(a).to_string();
+        let t = env.t();
+        log.begin_task_step(high_step0 + u64::from(t), t, &text)?;
+        let mut logged: Result<(), VizError> = Ok(());
+        let step = env
+            .step_with(a, |low, s| {
+                let achieved: Vec<&str> = s.info.achieved.iter().map(|&m| low.supervisor().instructions().text_of(m)).collect();
+                let r = log.log_step(&StepRecord {
+                    episode,
+                    step: episode * per_episode + u64::from(s.info.t) - 1,
+                    scene: low.world().scene(),
+                    sizes,
+                    push: s.info.push.as_ref().map(|p| push_view(p, s.info.object, &sizes)),
+                    instruction: &text,
+                    reward: f64::from(s.reward),
+                    achieved: &achieved,
+                    image: None,
+                });
+                if let Err(e) = r {
+                    logged = Err(e);
+                }
+                Ok(())
+            })
+            ?;
+        logged?;
+        let constraints = task_record_constraints(env.task(), &step.check);
+        log.log_task_step(&crate::viz::TaskRecord {
+            high_step: high_step0 + u64::from(t),
+            t,
+            action: &text,
+            constraints: &constraints,
+            reward: step.reward,
+            success: step.success,
+        })?;
+        out.ret += f64::from(step.reward);
+        out.steps += 1;
+        out.low_steps += step.low_steps;
+        out.success |= step.success;
+        if step.terminated || step.truncated {
+            return Ok(out);
+        }
+        state = step.state;
+    }
+}
+
+/// Runs and records one episode of the flat environment: every push is a
+/// step of both timelines.
+pub fn record_flat_episode<B: Backend>(
+    env: &mut crate::env::high::FlatEnv<B>,
+    episode: u64,
+    seed: u64,
+    high_step0: u64,
+    mut choose: impl FnMut(&[f32]) -> usize,
+    log: &mut dyn crate::viz::TaskLogger,
+) -> Result<TaskEpisode, TaskRolloutError> {
+    use crate::env::high::TaskEnv;
+    let c = env.world().config();
+    let (table, sizes) = (TableView { x: (c.table.x_min, c.table.x_max), y: (c.table.y_min, c.table.y_max) }, c.sizes);
+    log.begin_episode(episode, &table)?;
+    let mut state = env.reset(seed)?;
+    let mut out = TaskEpisode { success: false, ret: 0.0, steps: 0, low_steps: 0 };
+    loop {
+        let a = choose(&state);
+        let t = env.t();
+        let d = hal_physics::Direction::ALL[a % 8];
+        let text = format!("push object {} {d:?}", a / 8);
+        log.begin_task_step(high_step0 + u64::from(t), t, &text)?;
+        let step = env.step(a)?;
+        log.log_step(&StepRecord {
+            episode,
+            step: high_step0 + u64::from(t),
+            scene: env.scene(),
+            sizes,
+            push: step.pushes.first().map(|p| push_view(p, Some(a / 8), &sizes)),
+            instruction: &text,
+            reward: f64::from(step.reward),
+            achieved: &[],
+            image: None,
+        })?;
+        let constraints = task_record_constraints(env.task(), &step.check);
+        log.log_task_step(&crate::viz::TaskRecord {
+            high_step: high_step0 + u64::from(t),
+            t,
+            action: &text,
+            constraints: &constraints,
+            reward: step.reward,
+            success: step.success,
+        })?;
+        out.ret += f64::from(step.reward);
+        out.steps += 1;
+        out.low_steps += step.low_steps;
+        out.success |= step.success;
+        if step.terminated || step.truncated {
+            return Ok(out);
+        }
+        state = step.state;
+    }
+}

@@ -30,6 +30,19 @@ pub enum BackendKind {
     KinematicFrictionless,
 }
 
+/// The policy of `hal rollout`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PolicyArg {
+    /// the scripted oracle (low level)
+    Oracle,
+    /// uniform random actions (pushes; with --task, instructions)
+    Random,
+    /// the trained high level of --checkpoint (with --task)
+    High,
+    /// the trained flat agent of --checkpoint (with --task)
+    Flat,
+}
+
 /// Arguments of `hal rollout`.
 #[derive(Args, Debug)]
 pub struct RolloutArgs {
@@ -39,9 +52,22 @@ pub struct RolloutArgs {
     /// objects of the world: standard (5 spheres) or diverse (5 of 15 kinds)
     #[arg(long, default_value = "standard")]
     pub setting: Setting,
-    /// policy: random, or the scripted oracle
+    /// policy: random or the scripted oracle (low level); with --task: high (a trained
+    /// `hal train high` run), flat (a `hal train flat` run) or random (random instructions)
     #[arg(long, default_value = "oracle")]
-    pub policy: Policy,
+    pub policy: PolicyArg,
+    /// a high-level task (`hal task list`): record the trained agent of --checkpoint on it
+    #[cfg(feature = "learn")]
+    #[arg(long)]
+    pub task: Option<String>,
+    /// run directory of `hal train high|flat` (with --task)
+    #[cfg(feature = "learn")]
+    #[arg(long)]
+    pub checkpoint: Option<std::path::PathBuf>,
+    /// run directory of a low level (with --task and --policy random, without --checkpoint)
+    #[cfg(feature = "learn")]
+    #[arg(long)]
+    pub low: Option<std::path::PathBuf>,
     /// number of episodes
     #[arg(long, default_value_t = 2)]
     pub episodes: u64,
@@ -73,18 +99,27 @@ pub struct RolloutArgs {
     pub csv: Option<std::path::PathBuf>,
 }
 
+/// The rerun recorders the arguments ask for.
+#[cfg(feature = "rerun")]
+fn rerun_loggers(args: &RolloutArgs) -> Result<Vec<hal::viz::RerunLogger>> {
+    let mut out = Vec::new();
+    if let Some(path) = &args.rerun {
+        out.push(hal::viz::RerunLogger::save(path).map_err(miette::Report::new)?);
+    }
+    if let Some(addr) = &args.rerun_connect {
+        let addr = if addr.is_empty() { None } else { Some(addr.as_str()) };
+        out.push(hal::viz::RerunLogger::connect(addr).map_err(miette::Report::new)?);
+    }
+    Ok(out)
+}
+
 /// The loggers the arguments ask for.
 fn loggers(args: &RolloutArgs) -> Result<Vec<Box<dyn Logger>>> {
     let mut out: Vec<Box<dyn Logger>> = Vec::new();
     #[cfg(feature = "rerun")]
-    {
-        if let Some(path) = &args.rerun {
-            out.push(Box::new(hal::viz::RerunLogger::save(path).map_err(miette::Report::new)?));
-        }
-        if let Some(addr) = &args.rerun_connect {
-            let addr = if addr.is_empty() { None } else { Some(addr.as_str()) };
-            out.push(Box::new(hal::viz::RerunLogger::connect(addr).map_err(miette::Report::new)?));
-        }
+    for r in rerun_loggers(args)? {
+        r.send_rollout_blueprint().map_err(miette::Report::new)?;
+        out.push(Box::new(r));
     }
     if let Some(dir) = &args.csv {
         std::fs::create_dir_all(dir).into_diagnostic()?;
@@ -112,6 +147,14 @@ fn instruction_set(args: &RolloutArgs) -> Result<InstructionSet> {
 
 /// Runs `hal rollout`, printing one line per episode and a summary to `out`.
 pub fn run(args: &RolloutArgs, out: &mut impl Write) -> Result<()> {
+    #[cfg(feature = "learn")]
+    if let Some(task) = &args.task {
+        return run_task(task, args, out);
+    }
+    if matches!(args.policy, PolicyArg::High | PolicyArg::Flat) {
+        return Err(miette::miette!("--policy {:?} acts on a task: give --task T and --checkpoint runs/<dir>", args.policy)
+            .wrap_err("hal rollout"));
+    }
     match args.backend {
         BackendKind::Rapier => run_on(RapierBackend::default(), args, out),
         BackendKind::Kinematic => run_on(KinematicBackend::new(KinematicConfig::default()), args, out),
@@ -131,7 +174,11 @@ fn run_on<B: Backend>(backend: B, args: &RolloutArgs, out: &mut impl Write) -> R
     let mut env = LowLevelEnv::new(world, sup, config);
     let mut log = loggers(args)?;
     let mut rec = rollout::Recorder::new(&env, &mut log);
-    let summaries = rollout::run(&mut env, args.policy, args.episodes, args.seed, args.goal.as_deref(), |e| {
+    let policy = match args.policy {
+        PolicyArg::Random => Policy::Random,
+        _ => Policy::Oracle,
+    };
+    let summaries = rollout::run(&mut env, policy, args.episodes, args.seed, args.goal.as_deref(), |e| {
         rec.observe(e)?;
         Ok::<(), CliError>(())
     })
@@ -149,12 +196,55 @@ fn run_on<B: Backend>(backend: B, args: &RolloutArgs, out: &mut impl Write) -> R
     writeln!(
         out,
         "{} policy, {} backend, {} setting: {mean:.2} ± {std:.2} goals per episode over {} episodes",
-        args.policy,
+        policy,
         env.world().backend().name(),
         args.setting,
         summaries.len()
     )
     .into_diagnostic()
+}
+
+/// `hal rollout --task …`: a trained high-level or flat agent (or random
+/// instructions) on a task, recorded with the high-level timeline.
+#[cfg(feature = "learn")]
+fn run_task(task: &str, args: &RolloutArgs, out: &mut impl Write) -> Result<()> {
+    use hal::learn::cli_task::{rollout_task, TaskRollout};
+    let random = match args.policy {
+        PolicyArg::High | PolicyArg::Flat => false,
+        PolicyArg::Random => true,
+        PolicyArg::Oracle => {
+            return Err(miette::miette!(
+                "--task takes --policy high, flat or random (the oracle is a low-level policy)"
+            ))
+        }
+    };
+    let backend = match args.backend {
+        BackendKind::Rapier => hal::learn::env::BackendKind::Rapier,
+        BackendKind::Kinematic => hal::learn::env::BackendKind::Kinematic,
+        BackendKind::KinematicTransfer => hal::learn::env::BackendKind::KinematicTransfer,
+        BackendKind::KinematicFrictionless => hal::learn::env::BackendKind::KinematicFrictionless,
+    };
+    let r = TaskRollout {
+        checkpoint: args.checkpoint.clone(),
+        task: Some(task.to_string()),
+        low: args.low.clone(),
+        random,
+        episodes: args.episodes,
+        seed: args.seed,
+        backend: Some(backend),
+    };
+    #[cfg(feature = "rerun")]
+    {
+        let mut recs = rerun_loggers(args)?;
+        if recs.len() > 1 {
+            return Err(miette::miette!("give one of --rerun and --rerun-connect for a task rollout"));
+        }
+        if let Some(mut rec) = recs.pop() {
+            rec.send_task_blueprint().map_err(miette::Report::new)?;
+            return rollout_task(&r, &mut rec, out);
+        }
+    }
+    rollout_task(&r, &mut hal::viz::NullLogger, out)
 }
 
 /// An error of the rollout loop, carried as a miette report.

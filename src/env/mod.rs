@@ -45,6 +45,7 @@
 //! assert!(step.reward == 0.0 || step.reward == 1.0);
 //! ```
 
+pub mod high;
 pub mod oracle;
 
 use crate::lang;
@@ -241,6 +242,10 @@ pub enum EnvError {
         /// size of the pool
         pool: usize,
     },
+    /// a bad environment configuration
+    #[error("environment configuration: {0}")]
+    #[diagnostic(code(hal::env::config))]
+    Config(String),
     /// stepping after the episode ended
     #[error("the episode is over (step {0}); call reset")]
     #[diagnostic(code(hal::env::over))]

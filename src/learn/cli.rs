@@ -79,6 +79,10 @@ pub struct EvalLowArgs {
 pub enum EvalCommand {
     /// Evaluate a low-level policy: goals per episode, mean ± std.
     Low(EvalLowArgs),
+    /// Evaluate a high-level policy (or random instructions): success rate and mean return.
+    High(super::cli_task::EvalTaskArgs),
+    /// Evaluate a flat double DQN on pushes (or random pushes): success rate and mean return.
+    Flat(super::cli_task::EvalTaskArgs),
 }
 
 /// `hal train …`
@@ -86,6 +90,11 @@ pub enum EvalCommand {
 pub enum TrainCommand {
     /// Train the low-level policy π_l(a | s, g) with HIR and double DQN.
     Low(TrainLowArgs),
+    /// Train the high-level policy π_h(g | s): a double DQN whose actions are instructions
+    /// for a frozen low level (HAL).
+    High(super::cli_task::TrainTaskArgs),
+    /// Train the flat baseline: a double DQN on the pushes themselves.
+    Flat(super::cli_task::TrainTaskArgs),
     /// Measure double-DQN updates per second for the default and the reference widths.
     Bench {
         /// minibatch size
@@ -110,6 +119,8 @@ pub enum TrainCommand {
 pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
     match cmd {
         TrainCommand::Low(args) => train_low(&args, out),
+        TrainCommand::High(args) => super::cli_task::train_task(super::high::AgentKind::High, &args, out),
+        TrainCommand::Flat(args) => super::cli_task::train_task(super::high::AgentKind::Flat, &args, out),
         TrainCommand::Bench { batch, updates, rounds, threads, encoder } => {
             if threads > 0 {
                 tch::set_num_threads(threads);
@@ -146,7 +157,7 @@ fn report(e: train::TrainError) -> miette::Report {
 }
 
 /// Seconds since the Unix epoch as `YYYYMMDD-HHMMSS` (UTC).
-fn timestamp() -> String {
+pub(crate) fn timestamp() -> String {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
     // civil-from-days (H. Hinnant)
@@ -339,7 +350,11 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
 
 /// Runs `hal eval …`.
 pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
-    let EvalCommand::Low(args) = cmd;
+    let args = match cmd {
+        EvalCommand::Low(args) => args,
+        EvalCommand::High(args) => return super::cli_task::eval_task(super::high::AgentKind::High, &args, out),
+        EvalCommand::Flat(args) => return super::cli_task::eval_task(super::high::AgentKind::Flat, &args, out),
+    };
     let dir: &Path = if args.checkpoint.join("state.json").exists() {
         args.checkpoint.parent().ok_or_else(|| miette!("{} has no parent run directory", args.checkpoint.display()))?
     } else {
@@ -370,6 +385,7 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
     let g = match &args.rerun {
         Some(path) => {
             let mut log = crate::viz::RerunLogger::save(path).map_err(miette::Report::new)?;
+            log.send_rollout_blueprint().map_err(miette::Report::new)?;
             let g = match &mut env {
                 lenv::AnyEnv::Kinematic(e) => evaluate_recorded(&mut e.env, &agent, &args, &mut log)?,
                 lenv::AnyEnv::Rapier(e) => evaluate_recorded(&mut e.env, &agent, &args, &mut log)?,

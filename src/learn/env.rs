@@ -531,7 +531,11 @@ mod tests {
         let mut n = 0;
         for e in std::fs::read_dir(dir).unwrap() {
             let p = e.unwrap().path();
-            if p.extension().is_some_and(|x| x == "toml") {
+            let task_config = p.file_name().is_some_and(|n| {
+                let n = n.to_string_lossy();
+                n.starts_with("high_") || n.starts_with("flat_")
+            });
+            if p.extension().is_some_and(|x| x == "toml") && !task_config {
                 let c = LowConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
                 c.validate().unwrap_or_else(|e| panic!("{}: {e}", p.display()));
                 n += 1;

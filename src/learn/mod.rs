@@ -11,10 +11,12 @@
 //! | [`autoencoder`] | the non-compositional Seq2Seq auto-encoder | App. G.2 |
 //! | [`qnet`] | goal-conditioned self-attention UVFA | App. E |
 //! | [`train`] | cycles/episodes/updates, checkpoints, metrics | Alg. 1, App. F |
-
+//! | [`offpolicy`] | the task learners' step loop: MLP Q-function, double DQN, schedule | Alg. 2, App. C |
+//! | [`high`] | HAL's high level, the flat baseline, the frozen low level | §4.3, §5.2, App. C, H.4 |
+//! | [`cli_task`] | `hal train high\|flat`, `hal eval high\|flat` | §5.2 |
 //! | [`env`] | the low-level environment as a [`train::GoalEnv`], config, splits | §5.1 |
-//! | [`cli`] | `hal train …`, `hal eval …` | issue 4 |
-//! | [`bench`] | update throughput | issue 4 |
+//! | [`cli`] | `hal train low`, `hal eval low`, `hal train bench` | §5.1 |
+//! | [`bench`] | update throughput | — |
 //!
 //! Everything runs on the CPU; the random numbers come from ChaCha8 streams
 //! derived from the run's seed, and libtorch's own generator (weight
@@ -33,10 +35,13 @@ pub mod adam;
 pub mod autoencoder;
 pub mod bench;
 pub mod cli;
+pub mod cli_task;
 pub mod ddqn;
 pub mod encoder;
 pub mod env;
+pub mod high;
 pub mod hir;
+pub mod offpolicy;
 pub mod per;
 pub mod qnet;
 pub mod replay;

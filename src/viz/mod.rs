@@ -250,6 +250,25 @@ impl Default for TableView {
 
 pub use crate::scene::ShapeSizes;
 
+/// One high-level step of a task rollout (paper Algorithm 2): the
+/// instruction the high level gave, and the task's constraints after the
+/// T′ low-level steps it ran for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskRecord<'a> {
+    /// the high-level step, counted over the whole recording
+    pub high_step: u64,
+    /// the step within its episode (0-based)
+    pub t: u32,
+    /// the instruction (HAL) or the push (flat) of this step
+    pub action: &'a str,
+    /// each constraint as written, and whether it holds after the step
+    pub constraints: &'a [(String, bool)],
+    /// the task's reward of the step
+    pub reward: f32,
+    /// whether every constraint holds
+    pub success: bool,
+}
+
 /// The push action of a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushView {
@@ -396,6 +415,25 @@ pub trait Logger {
     fn log_scalar(&mut self, name: &str, step: u64, value: f64) -> Result<(), VizError>;
     /// Writes out everything buffered so far.
     fn flush(&mut self) -> Result<(), VizError>;
+}
+
+/// A logger that also records the high level of task rollouts
+/// ([`TaskRecord`]): the instruction of each high-level step, then its
+/// low-level steps through [`Logger::log_step`], then the constraints.
+pub trait TaskLogger: Logger {
+    /// A high-level step begins with `action` (the instruction given).
+    fn begin_task_step(&mut self, high_step: u64, t: u32, action: &str) -> Result<(), VizError>;
+    /// A high-level step ended; the constraints after it.
+    fn log_task_step(&mut self, r: &TaskRecord<'_>) -> Result<(), VizError>;
+}
+
+impl TaskLogger for NullLogger {
+    fn begin_task_step(&mut self, _high_step: u64, _t: u32, _action: &str) -> Result<(), VizError> {
+        Ok(())
+    }
+    fn log_task_step(&mut self, _r: &TaskRecord<'_>) -> Result<(), VizError> {
+        Ok(())
+    }
 }
 
 /// A logger that discards everything and checks nothing.

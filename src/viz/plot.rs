@@ -442,6 +442,32 @@ pub fn read_metrics(path: &Path) -> Result<Metrics, PlotError> {
     Ok(m)
 }
 
+/// Reads named columns of a metrics CSV (any `hal train` run), in the order
+/// asked; the error names the file, the line and the column at fault.
+pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotError> {
+    let shown = path.display().to_string();
+    let bad = |line: usize, message: String| PlotError::Metrics { path: shown.clone(), line, message };
+    let mut rd = csv::Reader::from_path(path).map_err(|e| match e.into_kind() {
+        csv::ErrorKind::Io(error) => PlotError::Io { path: shown.clone(), error },
+        other => bad(1, format!("{other:?}")),
+    })?;
+    let header = rd.headers().map_err(|e| bad(1, e.to_string()))?.clone();
+    let cols: Vec<usize> = names
+        .iter()
+        .map(|n| header.iter().position(|h| h == *n).ok_or_else(|| bad(1, format!("no column `{n}` in the header"))))
+        .collect::<Result<_, _>>()?;
+    let mut out = vec![Vec::new(); names.len()];
+    for (i, rec) in rd.records().enumerate() {
+        let line = i + 2;
+        let rec = rec.map_err(|e| bad(line, e.to_string()))?;
+        for (dst, &c) in out.iter_mut().zip(&cols) {
+            let v = rec.get(c).ok_or_else(|| bad(line, format!("no value for `{}`", &header[c])))?;
+            dst.push(v.trim().parse().map_err(|_| bad(line, format!("`{v}` in column `{}` is not a number", &header[c])))?);
+        }
+    }
+    Ok(out)
+}
+
 /// Centred moving average over `window` points (1: unchanged); NaNs are skipped.
 pub fn smooth(y: &[f64], window: usize) -> Vec<f64> {
     let half = window.max(1) / 2;

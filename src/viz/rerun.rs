@@ -26,6 +26,22 @@
 //! | `achieved` | `TextLog`: one entry per statement of the achieved set V_t | steps where V_t ≠ ∅ |
 //! | `observation/image` | `Image` (RGB, 8 bit) | steps with an image |
 //! | `<namespace>/<name>` (e.g. `charts/episode_return`) | `Scalars` | each `log_scalar` |
+//! | `high/instruction` | `TextDocument`: the high level's current instruction (task rollouts) | every high-level step |
+//! | `high/log` | `TextLog`: one entry per high-level step, `t: <instruction>` | every high-level step |
+//! | `task/constraints` | `TextDocument`: each constraint with ✔ (holds) or ✘ | after every high-level step |
+//! | `task/reward`, `task/holding` | `Scalars`: the task's reward; how many constraints hold | after every high-level step |
+//!
+//! Task rollouts ([`super::TaskLogger`]) add the `high_step`
+//! timeline: the high-level step, which the low-level steps under an
+//! instruction share. Every recording starts with a default layout (a
+//! blueprint): the 3-D scene beside the instruction, the reward and the
+//! achieved statements, or for task rollouts the instruction, the
+//! constraints, the task reward and the instructions given so far. Object
+//! labels are hidden by default (they overlapped where objects touch); the
+//! colour names the object, the push arrow's label names the pushed one, and
+//! the viewer shows an object's label on hover. The SDK (0.36) offers no
+//! default camera for a 3-D view from Rust, so the viewer frames the scene
+//! itself.
 //!
 //! Objects are grouped by shape rather than given one entity each, because the
 //! diverse setting changes the shapes between episodes and an entity keeps its
@@ -53,7 +69,7 @@ pub const PUSHER_RADIUS: f64 = 0.05;
 const TABLE_THICKNESS: f64 = 0.02;
 
 /// Top-level entity paths owned by the step data; metric names may not use them.
-const RESERVED: [&str; 5] = ["world", "instruction", "reward", "achieved", "observation"];
+const RESERVED: [&str; 7] = ["world", "instruction", "reward", "achieved", "observation", "high", "task"];
 
 const TABLE_RGB: [u8; 3] = [128, 128, 128];
 const PUSHER_RGB: [u8; 3] = [240, 240, 240];
@@ -140,6 +156,46 @@ impl RerunLogger {
         Ok(RerunLogger { rec, seq: Sequencer::default(), table: TableView::standard(), shown: Shown::default() })
     }
 
+    /// Sends the default layout of a task rollout (see the module docs).
+    pub fn send_task_blueprint(&self) -> Result<(), VizError> {
+        use ::rerun::blueprint::{
+            Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TextDocumentView, TextLogView, TimeSeriesView,
+            Vertical,
+        };
+        let side = Vertical::new([
+            TextDocumentView::new("instruction").with_origin("high/instruction").into(),
+            TextDocumentView::new("constraints").with_origin("task/constraints").into(),
+            TimeSeriesView::new("task reward").with_origin("task").into(),
+            TextLogView::new("instructions given").with_origin("high/log").into(),
+        ])
+        .with_row_shares([1.0, 2.0, 2.0, 2.0]);
+        let root = Horizontal::new([Spatial3DView::new("scene").with_origin("world").into(), side.into()])
+            .with_column_shares([3.0, 2.0]);
+        Blueprint::new(root)
+            .send(&self.rec, BlueprintActivation { make_active: true, make_default: true })
+            .map_err(|source| VizError::Rerun { action: "send the task layout".into(), source })
+    }
+
+    /// Sends the default layout of a low-level rollout (see the module docs).
+    pub fn send_rollout_blueprint(&self) -> Result<(), VizError> {
+        use ::rerun::blueprint::{
+            Blueprint, BlueprintActivation, Horizontal, Spatial2DView, Spatial3DView, TextDocumentView, TextLogView,
+            TimeSeriesView, Vertical,
+        };
+        let side = Vertical::new([
+            TextDocumentView::new("instruction").with_origin("instruction").into(),
+            TimeSeriesView::new("reward").with_origin("reward").into(),
+            TextLogView::new("achieved (V_t)").with_origin("achieved").into(),
+            Spatial2DView::new("image observation").with_origin("observation").into(),
+        ])
+        .with_row_shares([1.0, 2.0, 2.0, 2.0]);
+        let root = Horizontal::new([Spatial3DView::new("scene").with_origin("world").into(), side.into()])
+            .with_column_shares([3.0, 2.0]);
+        Blueprint::new(root)
+            .send(&self.rec, BlueprintActivation { make_active: true, make_default: true })
+            .map_err(|source| VizError::Rerun { action: "send the rollout layout".into(), source })
+    }
+
     /// The underlying recording stream, e.g. to log extra entities.
     pub fn stream(&self) -> &RecordingStream {
         &self.rec
@@ -198,6 +254,7 @@ impl RerunLogger {
                 Ellipsoids3D::from_centers_and_half_sizes(spheres.centers, spheres.half)
                     .with_colors(spheres.colors)
                     .with_labels(spheres.labels)
+                    .with_show_labels(false)
                     .with_fill_mode(FillMode::Solid)
             });
             self.log_or_clear("world/objects/spheres", &mut shown.spheres, spheres.as_ref())?;
@@ -205,6 +262,7 @@ impl RerunLogger {
                 Boxes3D::from_centers_and_half_sizes(cubes.centers, cubes.half)
                     .with_colors(cubes.colors)
                     .with_labels(cubes.labels)
+                    .with_show_labels(false)
                     .with_fill_mode(FillMode::Solid)
             });
             self.log_or_clear("world/objects/cubes", &mut shown.cubes, cubes.as_ref())?;
@@ -215,6 +273,7 @@ impl RerunLogger {
                     .with_centers(cylinders.centers)
                     .with_colors(cylinders.colors)
                     .with_labels(cylinders.labels)
+                    .with_show_labels(false)
                     .with_fill_mode(FillMode::Solid)
             });
             self.log_or_clear("world/objects/cylinders", &mut shown.cylinders, cylinders.as_ref())
@@ -299,7 +358,7 @@ impl Logger for RerunLogger {
         if RESERVED.contains(&top) {
             return Err(VizError::MetricName {
                 name: name.to_string(),
-                reason: "its namespace is one of the step entities (world, instruction, reward, achieved, observation)",
+                reason: "its namespace is one of the step entities (world, instruction, reward, achieved, observation, high, task)",
             });
         }
         self.rec.reset_time();
@@ -309,5 +368,31 @@ impl Logger for RerunLogger {
 
     fn flush(&mut self) -> Result<(), VizError> {
         self.rec.flush_blocking().map_err(|source| VizError::RerunFlush { source })
+    }
+}
+
+impl super::TaskLogger for RerunLogger {
+    /// Starts a high-level step: sets the `high_step` timeline and logs the
+    /// instruction (before the step's low-level [`Logger::log_step`]s).
+    fn begin_task_step(&mut self, high_step: u64, t: u32, action: &str) -> Result<(), VizError> {
+        super::check_scalar_step(high_step)?;
+        self.rec.set_time_sequence("high_step", high_step as i64);
+        self.log("high/instruction", &TextDocument::new(action))?;
+        self.log("high/log", &TextLog::new(format!("{t}: {action}")).with_level(TextLogLevel::INFO))
+    }
+
+    /// Ends a high-level step: the constraints after it, the task reward and
+    /// how many constraints hold.
+    fn log_task_step(&mut self, r: &super::TaskRecord<'_>) -> Result<(), VizError> {
+        super::check_scalar_step(r.high_step)?;
+        self.rec.set_time_sequence("high_step", r.high_step as i64);
+        let mut doc = format!("step {}: {}\n\n", r.t, if r.success { "all constraints hold" } else { "not yet" });
+        for (text, holds) in r.constraints {
+            doc.push_str(&format!("{} {text}\n", if *holds { "✔" } else { "✘" }));
+        }
+        self.log("task/constraints", &TextDocument::new(doc))?;
+        self.log("task/reward", &Scalars::new([r.reward as f64]))?;
+        let holding = r.constraints.iter().filter(|c| c.1).count();
+        self.log("task/holding", &Scalars::new([holding as f64]))
     }
 }

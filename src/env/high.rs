@@ -1,0 +1,456 @@
+//! The high-level environment of the paper's §4.3 and Algorithm 2, and the
+//! flat baseline's environment (Appendix H.4), both over a [`Task`].
+//!
+//! - [`HighLevelEnv`]: a high-level action picks one instruction of a fixed
+//!   set I (meanings of the low level's instruction set, one sentence each);
+//!   the frozen low-level policy then acts for T′ = 5 steps with that
+//!   instruction as its goal (the paper's fixed T′; [`HighLevelConfig::stop_early`]
+//!   ends the T′ loop once the instruction holds, off by default). The
+//!   transition the learner sees is one step (γ, not γ⁵, App. C).
+//! - [`FlatEnv`]: the same task with the low-level actions (40 pushes) as
+//!   actions, each a step; its episodes last T′ × the high level's steps, so
+//!   both spend the same low-level budget.
+//!
+//! Both reset by the task's rule (redraw until at most n constraint parts
+//! hold), reward every step with the task's reward (0 when all hold, −10
+//! otherwise), end `terminated` on success when the task says so, and
+//! `truncated` at the step limit (100 high-level steps).
+//!
+//! The high level sees the low level only through [`LowPolicy`]: act on the
+//! low-level environment's observation and goal. The learned policy of
+//! `hal train low` implements it in `learn`; [`OraclePolicy`] (the scripted
+//! oracle) and [`RandomPolicy`] implement it here, so the hierarchy runs and
+//! is tested without libtorch.
+//!
+//! ```
+//! use hal::env::high::{HighLevelConfig, HighLevelEnv, OraclePolicy, TaskEnv};
+//! use hal::family::Family;
+//! use hal::task::Task;
+//! use hal_kinematic::{KinematicBackend, KinematicConfig};
+//! let set = Family::shipped("clevr_standard").unwrap().instructions().unwrap();
+//! let task = Task::shipped("object_sorting").unwrap().clone();
+//! let backend = KinematicBackend::new(KinematicConfig::default());
+//! let mut env = HighLevelEnv::new(backend, set, task, OraclePolicy::default(), HighLevelConfig::default()).unwrap();
+//! let _state = env.reset(3).unwrap();
+//! let step = env.step(0).unwrap(); // instruction 0 for T′ = 5 pushes
+//! assert_eq!(step.low_steps, 5);
+//! assert!(step.reward == 0.0 || step.reward == -10.0);
+//! ```
+
+use super::oracle::Oracle;
+use super::{EnvError, LowLevelConfig, LowLevelEnv, Observation};
+use crate::family::InstructionSet;
+use crate::scene::{RelationGraph, RelationRule, Scene};
+use crate::supervisor::Supervisor;
+use crate::task::{Check, Task};
+use crate::world::{World, WorldConfig};
+use hal_physics::{Backend, Push};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A low-level policy the high level can call: the action for the low-level
+/// environment's current observation and goal.
+pub trait LowPolicy<B: Backend> {
+    /// The action to take now (the environment's state must be left as it is).
+    fn act(&mut self, env: &mut LowLevelEnv<B>) -> Result<usize, EnvError>;
+    /// A short name for reports.
+    fn name(&self) -> String;
+}
+
+/// The scripted oracle ([`Oracle`]) as a low-level policy; a uniformly random
+/// push when the goal is not a relation goal it understands.
+#[derive(Debug, Clone)]
+pub struct OraclePolicy {
+    oracle: Oracle,
+    rng: ChaCha8Rng,
+}
+
+impl Default for OraclePolicy {
+    fn default() -> Self {
+        OraclePolicy { oracle: Oracle::new(RelationRule::default()), rng: ChaCha8Rng::seed_from_u64(0) }
+    }
+}
+
+impl<B: Backend> LowPolicy<B> for OraclePolicy {
+    fn act(&mut self, env: &mut LowLevelEnv<B>) -> Result<usize, EnvError> {
+        Ok(match env.oracle_action(&self.oracle) {
+            Some(a) => a,
+            None => self.rng.random_range(0..env.num_actions()),
+        })
+    }
+    fn name(&self) -> String {
+        "oracle".into()
+    }
+}
+
+/// Uniformly random pushes.
+#[derive(Debug, Clone)]
+pub struct RandomPolicy(pub ChaCha8Rng);
+
+impl<B: Backend> LowPolicy<B> for RandomPolicy {
+    fn act(&mut self, env: &mut LowLevelEnv<B>) -> Result<usize, EnvError> {
+        Ok(self.0.random_range(0..env.num_actions()))
+    }
+    fn name(&self) -> String {
+        "random".into()
+    }
+}
+
+/// One step of a task environment, gym-shaped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskStep {
+    /// the state observation after the step (`k` rows of [`super::FEATURES`])
+    pub state: Vec<f32>,
+    /// the task's reward
+    pub reward: f32,
+    /// the task succeeded and ends there
+    pub terminated: bool,
+    /// the step limit was reached
+    pub truncated: bool,
+    /// every constraint part holds now
+    pub success: bool,
+    /// which constraint parts hold now
+    pub check: Check,
+    /// low-level environment steps this step took
+    pub low_steps: u32,
+    /// the pushes executed, in order
+    pub pushes: Vec<Push>,
+    /// HAL: whether the instruction holds after its T′ steps (`None` for flat)
+    pub instruction_holds: Option<bool>,
+}
+
+/// What the learners of `learn` need of a task environment.
+pub trait TaskEnv {
+    /// Number of actions.
+    fn num_actions(&self) -> usize;
+    /// Numbers in a state observation.
+    fn state_width(&self) -> usize;
+    /// A new episode, drawn by the task's reset rule from `seed`.
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError>;
+    /// Takes an action.
+    fn step(&mut self, action: usize) -> Result<TaskStep, EnvError>;
+    /// The task.
+    fn task(&self) -> &Task;
+    /// The scene now.
+    fn scene(&self) -> &Scene;
+}
+
+/// Parameters of the high-level environment (defaults: the paper's App. C–D).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HighLevelConfig {
+    /// high-level steps per episode (paper: 100)
+    pub max_steps: u32,
+    /// low-level steps per instruction, T′ (paper: 5)
+    pub steps_per_instruction: u32,
+    /// end an instruction's T′ steps as soon as it holds (paper: no)
+    pub stop_early: bool,
+}
+
+impl Default for HighLevelConfig {
+    fn default() -> Self {
+        HighLevelConfig { max_steps: 100, steps_per_instruction: 5, stop_early: false }
+    }
+}
+
+impl HighLevelConfig {
+    /// Checks the values; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.max_steps == 0 {
+            return Err("high.max_steps must be at least 1".into());
+        }
+        if self.steps_per_instruction == 0 {
+            return Err("high.steps_per_instruction must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// Draws initial scenes by the task's reset rule: `draw(k)` loads the k-th
+/// candidate and returns its check; the first accepted one is kept, or the
+/// last after `tries`. Returns the number of draws.
+fn reset_by_rule(task: &Task, mut draw: impl FnMut(u64) -> Result<Check, EnvError>) -> Result<u32, EnvError> {
+    let tries = task.reset.tries.max(1);
+    for k in 0..tries {
+        let check = draw(k as u64)?;
+        if task.accepts_initial(&check) {
+            return Ok(k as u32 + 1);
+        }
+    }
+    Ok(tries as u32)
+}
+
+/// The seed of the k-th candidate scene of an episode.
+fn candidate_seed(seed: u64, k: u64) -> u64 {
+    if k == 0 {
+        seed
+    } else {
+        seed ^ k.wrapping_mul(0xD6E8_FEB8_6659_FD93).rotate_left(17)
+    }
+}
+
+/// The high-level environment. See the module docs.
+pub struct HighLevelEnv<B: Backend, P: LowPolicy<B>> {
+    low: LowLevelEnv<B>,
+    policy: P,
+    task: Task,
+    instructions: Vec<usize>,
+    config: HighLevelConfig,
+    t: u32,
+    draws: u32,
+    done: bool,
+}
+
+impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
+    /// The environment of `task` over a world on `backend`, with the low
+    /// level's instruction set `set` (I is all its meanings) and `policy`.
+    pub fn new(
+        backend: B,
+        set: InstructionSet,
+        task: Task,
+        policy: P,
+        config: HighLevelConfig,
+    ) -> Result<HighLevelEnv<B, P>, EnvError> {
+        let instructions = (0..set.meanings().len()).collect();
+        Self::with_instructions(backend, set, instructions, task, policy, config)
+    }
+
+    /// As [`Self::new`] with I given as meaning indices of `set`.
+    pub fn with_instructions(
+        backend: B,
+        set: InstructionSet,
+        instructions: Vec<usize>,
+        task: Task,
+        policy: P,
+        config: HighLevelConfig,
+    ) -> Result<HighLevelEnv<B, P>, EnvError> {
+        config.validate().map_err(EnvError::Config)?;
+        if instructions.is_empty() {
+            return Err(EnvError::Config("the high level's instruction set is empty".into()));
+        }
+        if let Some(&m) = instructions.iter().find(|&&m| m >= set.meanings().len()) {
+            return Err(EnvError::Config(format!(
+                "instruction {m} is not a meaning of the low level's set ({} meanings)",
+                set.meanings().len()
+            )));
+        }
+        let world = World::new(backend, WorldConfig { setting: task.setting, ..WorldConfig::default() })?;
+        let steps = config.max_steps.saturating_mul(config.steps_per_instruction);
+        // goals are set by the high level; the low level never draws its own
+        let lc = LowLevelConfig { max_steps: steps, steps_per_goal: u32::MAX, ..LowLevelConfig::default() };
+        let low = LowLevelEnv::new(world, Supervisor::new(set, RelationRule::default()), lc);
+        Ok(HighLevelEnv { low, policy, task, instructions, config, t: 0, draws: 0, done: true })
+    }
+
+    /// The low-level environment (its world, supervisor and observation).
+    pub fn low(&self) -> &LowLevelEnv<B> {
+        &self.low
+    }
+
+    /// The low-level policy.
+    pub fn policy(&self) -> &P {
+        &self.policy
+    }
+
+    /// I: the meaning of every high-level action.
+    pub fn instructions(&self) -> &[usize] {
+        &self.instructions
+    }
+
+    /// The sentence of high-level action `i` (its meaning's canonical text).
+    pub fn instruction_text(&self, i: usize) -> &str {
+        self.low.supervisor().instructions().text_of(self.instructions[i])
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &HighLevelConfig {
+        &self.config
+    }
+
+    /// Scene draws the last reset took.
+    pub fn reset_draws(&self) -> u32 {
+        self.draws
+    }
+
+    /// High-level steps taken in this episode.
+    pub fn t(&self) -> u32 {
+        self.t
+    }
+
+    /// Which constraint parts hold now.
+    pub fn check(&self) -> Check {
+        self.task.check_graph(self.low.world().scene(), self.low.graph())
+    }
+
+    /// [`TaskEnv::step`], calling `on_low(env, step)` after each of the T′
+    /// low-level steps (to record them).
+    pub fn step_with(
+        &mut self,
+        action: usize,
+        mut on_low: impl FnMut(&LowLevelEnv<B>, &super::Step) -> Result<(), EnvError>,
+    ) -> Result<TaskStep, EnvError> {
+        if self.done {
+            return Err(EnvError::EpisodeOver(self.t));
+        }
+        let &m = self.instructions.get(action).ok_or_else(|| {
+            EnvError::Config(format!("high-level action {action} out of range (I has {})", self.instructions.len()))
+        })?;
+        self.low.set_goal(m);
+        let mut pushes = Vec::with_capacity(self.config.steps_per_instruction as usize);
+        for _ in 0..self.config.steps_per_instruction {
+            let a = self.policy.act(&mut self.low)?;
+            let s = self.low.step(a)?;
+            on_low(&self.low, &s)?;
+            pushes.extend(s.info.push);
+            if self.config.stop_early && s.info.goal_achieved {
+                break;
+            }
+        }
+        self.t += 1;
+        let check = self.check();
+        let success = check.all();
+        let terminated = success && self.task.end_on_success;
+        let truncated = !terminated && self.t >= self.config.max_steps;
+        self.done = terminated || truncated;
+        Ok(TaskStep {
+            state: self.low.observation().state.clone(),
+            reward: self.task.reward(&check),
+            terminated,
+            truncated,
+            success,
+            check,
+            low_steps: pushes.len() as u32,
+            pushes,
+            instruction_holds: Some(self.low.goal_program().holds(self.low.graph())),
+        })
+    }
+}
+
+impl<B: Backend, P: LowPolicy<B>> TaskEnv for HighLevelEnv<B, P> {
+    fn num_actions(&self) -> usize {
+        self.instructions.len()
+    }
+    fn state_width(&self) -> usize {
+        self.low.observation().state.len()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        let (low, task) = (&mut self.low, &self.task);
+        self.draws = reset_by_rule(task, |k| {
+            low.reset(candidate_seed(seed, k));
+            Ok(task.check_graph(low.world().scene(), low.graph()))
+        })?;
+        self.t = 0;
+        self.done = false;
+        Ok(self.low.observation().state.clone())
+    }
+    fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
+        self.step_with(action, |_, _| Ok(()))
+    }
+    fn task(&self) -> &Task {
+        &self.task
+    }
+    fn scene(&self) -> &Scene {
+        self.low.world().scene()
+    }
+}
+
+/// The flat baseline's environment: the task over the low-level actions.
+pub struct FlatEnv<B: Backend> {
+    world: World<B>,
+    task: Task,
+    rule: RelationRule,
+    graph: RelationGraph,
+    obs: Observation,
+    max_steps: u32,
+    t: u32,
+    draws: u32,
+    done: bool,
+}
+
+impl<B: Backend> FlatEnv<B> {
+    /// The flat environment of `task` on `backend`; episodes last `max_steps`
+    /// pushes (the high level's 100 × T′ = 500 for an equal budget).
+    pub fn new(backend: B, task: Task, max_steps: u32) -> Result<FlatEnv<B>, EnvError> {
+        if max_steps == 0 {
+            return Err(EnvError::Config("flat.max_steps must be at least 1".into()));
+        }
+        let world = World::new(backend, WorldConfig { setting: task.setting, ..WorldConfig::default() })?;
+        let rule = RelationRule::default();
+        let graph = RelationGraph::new(world.scene(), &rule);
+        let obs = Observation::of(world.scene());
+        Ok(FlatEnv { world, task, rule, graph, obs, max_steps, t: 0, draws: 0, done: true })
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World<B> {
+        &self.world
+    }
+
+    /// Steps taken in this episode.
+    pub fn t(&self) -> u32 {
+        self.t
+    }
+
+    /// Scene draws the last reset took.
+    pub fn reset_draws(&self) -> u32 {
+        self.draws
+    }
+
+    fn refresh(&mut self) -> Check {
+        self.graph = RelationGraph::new(self.world.scene(), &self.rule);
+        self.obs = Observation::of(self.world.scene());
+        self.task.check_graph(self.world.scene(), &self.graph)
+    }
+}
+
+impl<B: Backend> TaskEnv for FlatEnv<B> {
+    fn num_actions(&self) -> usize {
+        self.world.num_actions()
+    }
+    fn state_width(&self) -> usize {
+        self.obs.state.len()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        let (world, task, rule) = (&mut self.world, &self.task, &self.rule);
+        self.draws = reset_by_rule(task, |k| {
+            world.reset(candidate_seed(seed, k))?;
+            Ok(task.check_graph(world.scene(), &RelationGraph::new(world.scene(), rule)))
+        })?;
+        self.refresh();
+        self.t = 0;
+        self.done = false;
+        Ok(self.obs.state.clone())
+    }
+    fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
+        if self.done {
+            return Err(EnvError::EpisodeOver(self.t));
+        }
+        let out = self.world.step(action)?;
+        self.t += 1;
+        let check = self.refresh();
+        let success = check.all();
+        let terminated = success && self.task.end_on_success;
+        let truncated = !terminated && self.t >= self.max_steps;
+        self.done = terminated || truncated;
+        Ok(TaskStep {
+            state: self.obs.state.clone(),
+            reward: self.task.reward(&check),
+            terminated,
+            truncated,
+            success,
+            check,
+            low_steps: 1,
+            pushes: vec![out.push],
+            instruction_holds: None,
+        })
+    }
+    fn task(&self) -> &Task {
+        &self.task
+    }
+    fn scene(&self) -> &Scene {
+        self.world.scene()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,174 @@
+use super::*;
+use crate::family::Family;
+use hal_kinematic::{KinematicBackend, KinematicConfig};
+
+fn kinematic() -> KinematicBackend {
+    KinematicBackend::new(KinematicConfig::default())
+}
+
+fn standard_set() -> InstructionSet {
+    Family::shipped("clevr_standard").unwrap().instructions().unwrap()
+}
+
+fn high<P: LowPolicy<KinematicBackend>>(task: &str, policy: P, cfg: HighLevelConfig) -> HighLevelEnv<KinematicBackend, P> {
+    let task = Task::shipped(task).unwrap().clone();
+    HighLevelEnv::new(kinematic(), standard_set(), task, policy, cfg).unwrap()
+}
+
+#[test]
+fn each_instruction_runs_the_low_level_for_t_prime_steps() {
+    let mut env = high("object_ordering", RandomPolicy(ChaCha8Rng::seed_from_u64(1)), HighLevelConfig::default());
+    assert_eq!(env.num_actions(), 80);
+    assert_eq!(env.state_width(), 5 * crate::env::FEATURES);
+    env.reset(0).unwrap();
+    for t in 1..=3 {
+        let s = env.step(t * 7).unwrap();
+        assert_eq!((s.low_steps, s.pushes.len()), (5, 5));
+        assert_eq!(env.t(), t as u32);
+        assert_eq!(env.low().goal(), Some(env.instructions()[t * 7]), "the instruction is the low level's goal");
+    }
+    let e = env.step(80).unwrap_err().to_string();
+    assert!(e.contains("out of range"), "{e}");
+}
+
+#[test]
+fn stop_early_ends_an_instruction_when_it_holds() {
+    let cfg = HighLevelConfig { stop_early: true, ..HighLevelConfig::default() };
+    let mut env = high("object_sorting", OraclePolicy::default(), cfg);
+    env.reset(5).unwrap();
+    let mut short = 0;
+    for a in 0..20 {
+        let s = env.step(a * 4).unwrap();
+        assert!((1..=5).contains(&s.low_steps));
+        if s.low_steps < 5 {
+            assert!(env.low().goal_program().holds(env.low().graph()), "stopped only once the goal holds");
+            short += 1;
+        }
+        if s.terminated || s.truncated {
+            break;
+        }
+    }
+    assert!(short > 0, "the oracle reaches some instructions in fewer than 5 pushes");
+}
+
+#[test]
+fn resets_follow_the_task_rule() {
+    for name in ["object_arrangement", "object_ordering", "object_sorting"] {
+        let mut env = high(name, RandomPolicy(ChaCha8Rng::seed_from_u64(0)), HighLevelConfig::default());
+        let at_most = env.task().reset.at_most;
+        for seed in 0..30 {
+            env.reset(seed).unwrap();
+            let c = env.check();
+            assert!(
+                c.holding() <= at_most || env.reset_draws() as usize == env.task().reset.tries,
+                "{name}, seed {seed}: {} parts hold after {} draws",
+                c.holding(),
+                env.reset_draws()
+            );
+        }
+    }
+    // the arrangement's rule rejects most scenes: resets redraw
+    let mut env = high("object_arrangement", RandomPolicy(ChaCha8Rng::seed_from_u64(0)), HighLevelConfig::default());
+    let draws: u32 = (0..30).map(|s| {
+        env.reset(s).unwrap();
+        env.reset_draws()
+    }).sum();
+    assert!(draws > 30, "{draws} draws for 30 resets");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_episode() {
+    let run = || {
+        let mut env = high("object_ordering", RandomPolicy(ChaCha8Rng::seed_from_u64(9)), HighLevelConfig::default());
+        let mut trace: Vec<u32> = env.reset(42).unwrap().iter().map(|x| x.to_bits()).collect();
+        for a in [3, 17, 40, 79, 0] {
+            let s = env.step(a).unwrap();
+            trace.extend(s.state.iter().map(|x| x.to_bits()));
+            trace.push(s.reward.to_bits());
+        }
+        trace
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn episodes_end_on_success_and_at_the_step_limit() {
+    let text = "task trivial\nreset until at most 1 hold\nconstraint \"Is there a red ball?\"\n";
+    let task = Task::parse("trivial.task", text).unwrap();
+    let mut env =
+        HighLevelEnv::new(kinematic(), standard_set(), task, OraclePolicy::default(), HighLevelConfig::default()).unwrap();
+    env.reset(0).unwrap();
+    let s = env.step(0).unwrap();
+    assert!(s.success && s.terminated && !s.truncated);
+    assert_eq!(s.reward, 0.0);
+    assert!(env.step(0).unwrap_err().to_string().contains("episode is over"));
+
+    let cfg = HighLevelConfig { max_steps: 3, ..HighLevelConfig::default() };
+    let mut env = high("object_arrangement", RandomPolicy(ChaCha8Rng::seed_from_u64(2)), cfg);
+    env.reset(1).unwrap();
+    let ends: Vec<(bool, f32)> = (0..3).map(|_| env.step(0).map(|s| (s.truncated, s.reward)).unwrap()).collect();
+    assert_eq!(ends.iter().map(|e| e.0).collect::<Vec<_>>(), [false, false, true]);
+    assert!(ends.iter().all(|e| e.1 == -10.0 || e.1 == 0.0));
+}
+
+/// With the scripted oracle as the low level, a high level that names the
+/// first unsatisfied constraint at every step solves object_sorting more
+/// often than one that names random instructions: the environment, the task
+/// and the instruction set fit together.
+#[test]
+fn naming_the_open_constraints_beats_random_instructions() {
+    let set = standard_set();
+    let task = Task::shipped("object_sorting").unwrap().clone();
+    let meaning_of: Vec<usize> = task
+        .constraints
+        .iter()
+        .map(|c| match &c.kind {
+            crate::task::ConstraintKind::Statement(p) => set.find_meaning(p).expect("a constraint is an instruction of I"),
+            other => panic!("{other:?}"),
+        })
+        .collect();
+    let cfg = HighLevelConfig { max_steps: 40, ..HighLevelConfig::default() };
+    let mut env = HighLevelEnv::new(kinematic(), set, task, OraclePolicy::default(), cfg).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (mut scripted, mut random) = (0, 0);
+    for seed in 0..8 {
+        for named in [true, false] {
+            env.reset(seed).unwrap();
+            loop {
+                let a = if named {
+                    meaning_of[env.check().constraints().iter().position(|&h| !h).unwrap_or(0)]
+                } else {
+                    rng.random_range(0..80)
+                };
+                let s = env.step(a).unwrap();
+                if s.terminated {
+                    *(if named { &mut scripted } else { &mut random }) += 1;
+                }
+                if s.terminated || s.truncated {
+                    break;
+                }
+            }
+        }
+    }
+    assert!(scripted >= 2 && scripted > random, "named: {scripted} of 8, random: {random} of 8");
+}
+
+#[test]
+fn the_flat_env_takes_one_push_per_step() {
+    let task = Task::shipped("object_ordering").unwrap().clone();
+    let mut env = FlatEnv::new(kinematic(), task, 7).unwrap();
+    assert_eq!(env.num_actions(), 40);
+    let s0 = env.reset(3).unwrap();
+    assert!(env.task().check(env.scene()).holding() <= 1 || env.reset_draws() == 50);
+    let mut last = None;
+    for a in 0..7 {
+        let s = env.step(a * 5).unwrap();
+        assert_eq!(s.low_steps, 1);
+        last = Some(s);
+    }
+    let last = last.unwrap();
+    assert!(last.truncated || last.terminated);
+    assert_ne!(s0, last.state);
+    // the same seed, the same start
+    assert_eq!(env.reset(3).unwrap(), s0);
+}

@@ -1,0 +1,813 @@
+//! One off-policy loop for the task learners: the high-level double DQN
+//! that acts in language (paper §4.3, Algorithm 2, App. C) and the flat
+//! double-DQN baseline on pushes (App. H.4), both over a
+//! [`TaskEnv`](crate::env::high::TaskEnv).
+//!
+//! - **Q-function**: a [`QFunction`] maps a batch of states to Q(s, ·); the
+//!   shipped one is an [`Mlp`] (the flat baseline's 2 × 512 of App. H.4; the
+//!   high level uses the same shape over the same state observation).
+//! - **Double DQN** ([`DqnLearner`]): the target r + γ·(1 − terminated)·
+//!   Q_target(s′, argmax Q_online(s′, ·)) of [`super::ddqn::double_dqn_target`],
+//!   clipped to [r_min/(1 − γ), r_max/(1 − γ)] of the task's rewards (−100 to
+//!   0 for −10 per step at γ 0.9); Huber loss, Adam ([`super::adam`]),
+//!   gradient-norm clipping, and a target network copied (or Polyak-averaged)
+//!   every `target_every` updates. A high-level transition is one step: γ,
+//!   not γ^T′ (App. C).
+//! - **Schedule** (step-based, as App. C gives it): ε linear from 1 to 0.05
+//!   over the first 15 % of the steps, learning after 100 episodes, one
+//!   update per `train_every` steps, uniform replay of 1e5 (or prioritized,
+//!   [`super::per`]).
+//!
+//! Why a second loop beside [`super::train`]: the low level's loop is built
+//! around goal-conditioned networks (paraphrase draws, cached target goal
+//! embeddings) and hindsight relabeling by cycles of 50 episodes; the task
+//! learners have neither goals nor relabeling and count their budget in
+//! steps, as the paper's App. C does. They share the replay buffer, the
+//! double-DQN target, Adam and the checkpoint layout.
+//!
+//! Every episode draws its random numbers from its own ChaCha8 stream (seed,
+//! episode), checkpoints are taken at episode boundaries and hold Adam's
+//! moments, so a resumed run continues bit for bit.
+
+use super::adam::Adam;
+use super::ddqn::double_dqn_target;
+use super::encoder::DEVICE;
+use super::per::{PerConfig, Priorities};
+use super::replay::{Batch, Label, ReplayBuffer};
+use super::train::{cycle_rng, TrainError};
+use crate::env::high::{TaskEnv, TaskStep};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tch::nn::{self, Module};
+use tch::{Kind, Tensor};
+
+/// Q(s, ·) for a batch of states, without goals.
+pub trait QFunction {
+    /// Q-values `[B, A]` of states `[B, width]`.
+    fn forward(&self, states: &Tensor) -> Tensor;
+}
+
+/// A multi-layer perceptron with ReLU between layers.
+#[derive(Debug)]
+pub struct Mlp {
+    layers: Vec<nn::Linear>,
+}
+
+impl Mlp {
+    /// `input` → hidden widths → `outputs`.
+    pub fn new(p: &nn::Path, input: i64, hidden: &[i64], outputs: i64) -> Mlp {
+        let mut d = input;
+        let mut layers = Vec::new();
+        for (i, &h) in hidden.iter().chain(std::iter::once(&outputs)).enumerate() {
+            layers.push(nn::linear(p / format!("l{i}"), d, h, Default::default()));
+            d = h;
+        }
+        Mlp { layers }
+    }
+}
+
+impl QFunction for Mlp {
+    fn forward(&self, states: &Tensor) -> Tensor {
+        let n = self.layers.len();
+        let mut x = states.shallow_clone();
+        for (i, l) in self.layers.iter().enumerate() {
+            x = l.forward(&x);
+            if i + 1 < n {
+                x = x.relu();
+            }
+        }
+        x
+    }
+}
+
+/// Double-DQN hyper-parameters of the task learners (the `[dqn]` table).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskDqnConfig {
+    /// Discount factor γ per step (paper: 0.9). Unitless, in [0, 1).
+    pub gamma: f64,
+    /// Minibatch size (paper: 256). Transitions.
+    pub batch_size: usize,
+    /// Adam learning rate (paper: 1e-4). Per update.
+    pub lr: f64,
+    /// Huber loss threshold δ. Q units.
+    pub huber_delta: f64,
+    /// Updates between target-network updates (OpenAI baselines' deepq: 500). Updates.
+    pub target_every: u64,
+    /// τ of a target update, target ← τ·target + (1 − τ)·online (0: a copy). Unitless.
+    pub polyak: f64,
+    /// ε at the first step (paper: 1). Probability.
+    pub eps_start: f64,
+    /// ε after the decay (paper: 0.05). Probability.
+    pub eps_end: f64,
+    /// Share of the total steps over which ε falls linearly (paper: 0.15, 3e5 of 2e6). Unitless.
+    pub eps_fraction: f64,
+    /// Clip the global gradient norm to this (0: off; baselines: 10). Gradient units.
+    pub grad_clip_norm: f64,
+    /// Hidden layer widths of the MLP (App. H.4: 512, 512). Units.
+    pub hidden: Vec<i64>,
+}
+
+impl Default for TaskDqnConfig {
+    fn default() -> Self {
+        TaskDqnConfig {
+            gamma: 0.9,
+            batch_size: 256,
+            lr: 1e-4,
+            huber_delta: 1.0,
+            target_every: 500,
+            polyak: 0.0,
+            eps_start: 1.0,
+            eps_end: 0.05,
+            eps_fraction: 0.15,
+            grad_clip_norm: 10.0,
+            hidden: vec![512, 512],
+        }
+    }
+}
+
+impl TaskDqnConfig {
+    /// Checks the values; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let in01 = |x: f64| (0.0..=1.0).contains(&x);
+        if !(0.0..1.0).contains(&self.gamma) {
+            return Err(format!("dqn.gamma = {} must be in [0, 1)", self.gamma));
+        }
+        if self.batch_size == 0 {
+            return Err("dqn.batch_size must be at least 1".into());
+        }
+        if self.lr.is_nan() || self.lr <= 0.0 {
+            return Err(format!("dqn.lr = {} must be positive", self.lr));
+        }
+        if self.huber_delta.is_nan() || self.huber_delta <= 0.0 {
+            return Err(format!("dqn.huber_delta = {} must be positive", self.huber_delta));
+        }
+        if self.target_every == 0 {
+            return Err("dqn.target_every must be at least 1".into());
+        }
+        for (name, v) in [
+            ("polyak", self.polyak),
+            ("eps_start", self.eps_start),
+            ("eps_end", self.eps_end),
+            ("eps_fraction", self.eps_fraction),
+        ] {
+            if !in01(v) {
+                return Err(format!("dqn.{name} = {v} must be in [0, 1]"));
+            }
+        }
+        if self.grad_clip_norm.is_nan() || self.grad_clip_norm < 0.0 {
+            return Err(format!("dqn.grad_clip_norm = {} must not be negative", self.grad_clip_norm));
+        }
+        if self.hidden.iter().any(|&h| h < 1) {
+            return Err("dqn.hidden: every width must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// ε at step `t` of `total`: linear from `eps_start` to `eps_end` over
+    /// the first `eps_fraction` of the steps.
+    pub fn epsilon(&self, t: u64, total: u64) -> f64 {
+        let span = (self.eps_fraction * total as f64).max(1.0);
+        let f = (t as f64 / span).min(1.0);
+        self.eps_start + f * (self.eps_end - self.eps_start)
+    }
+}
+
+/// The step-based schedule of the task learners (the `[schedule]` table).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskSchedule {
+    /// Agent steps to train for (high-level steps for the high level, pushes for flat; paper: 2e6). Steps.
+    pub total_steps: u64,
+    /// Episodes of pure collection before the first update (paper: 100). Episodes.
+    pub learning_starts: u64,
+    /// Agent steps between updates. Steps.
+    pub train_every: u64,
+    /// Replay capacity (paper: 1e5 uniform; 1e6 prioritized for the diverse tasks). Transitions.
+    pub buffer_capacity: usize,
+    /// Episodes per metrics row. Episodes.
+    pub log_every: u64,
+    /// Episodes between checkpoints (rounded up to whole rows). Episodes.
+    pub checkpoint_every: u64,
+    /// Episodes between greedy evaluations (0: none; rounded up to whole rows). Episodes.
+    pub eval_every: u64,
+    /// Episodes of one evaluation. Episodes.
+    pub eval_episodes: u64,
+    /// ε of evaluation episodes. Probability.
+    pub eval_epsilon: f64,
+}
+
+impl Default for TaskSchedule {
+    fn default() -> Self {
+        TaskSchedule {
+            total_steps: 2_000_000,
+            learning_starts: 100,
+            train_every: 1,
+            buffer_capacity: 100_000,
+            log_every: 20,
+            checkpoint_every: 100,
+            eval_every: 100,
+            eval_episodes: 20,
+            eval_epsilon: 0.0,
+        }
+    }
+}
+
+impl TaskSchedule {
+    /// Checks the values; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("total_steps", self.total_steps),
+            ("train_every", self.train_every),
+            ("log_every", self.log_every),
+            ("checkpoint_every", self.checkpoint_every),
+            ("buffer_capacity", self.buffer_capacity as u64),
+        ] {
+            if v == 0 {
+                return Err(format!("schedule.{name} must be at least 1"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.eval_epsilon) {
+            return Err(format!("schedule.eval_epsilon = {} must be in [0, 1]", self.eval_epsilon));
+        }
+        Ok(())
+    }
+}
+
+/// What one update reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskUpdate {
+    /// Huber loss
+    pub loss: f64,
+    /// mean Q_online(s, a)
+    pub q_mean: f64,
+}
+
+/// Double DQN over a [`QFunction`]: online and target networks and Adam.
+pub struct DqnLearner<Q: QFunction> {
+    /// online weights
+    pub online_vs: nn::VarStore,
+    /// target weights
+    pub target_vs: nn::VarStore,
+    online: Q,
+    target: Q,
+    opt: Adam,
+    cfg: TaskDqnConfig,
+    clip: (f64, f64),
+    /// updates done
+    pub updates: u64,
+}
+
+impl<Q: QFunction> std::fmt::Debug for DqnLearner<Q> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DqnLearner").field("updates", &self.updates).finish()
+    }
+}
+
+impl<Q: QFunction> DqnLearner<Q> {
+    /// A learner whose networks `build` makes (once per var store); the target
+    /// starts as a copy. `rewards` = (r_min, r_max) of the task sets the clip.
+    pub fn new(
+        cfg: TaskDqnConfig,
+        rewards: (f64, f64),
+        build: impl Fn(&nn::Path) -> Q,
+    ) -> Result<DqnLearner<Q>, TrainError> {
+        cfg.validate().map_err(TrainError::Config)?;
+        let online_vs = nn::VarStore::new(DEVICE);
+        let online = build(&online_vs.root());
+        let mut target_vs = nn::VarStore::new(DEVICE);
+        let target = build(&target_vs.root());
+        target_vs.copy(&online_vs)?;
+        let opt = Adam::new(&online_vs, cfg.lr);
+        let h = 1.0 / (1.0 - cfg.gamma);
+        let clip = (rewards.0.min(rewards.1).min(0.0) * h, rewards.0.max(rewards.1).max(0.0) * h);
+        Ok(DqnLearner { online_vs, target_vs, online, target, opt, cfg, clip, updates: 0 })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TaskDqnConfig {
+        &self.cfg
+    }
+
+    /// The clipping interval of the target.
+    pub fn clip(&self) -> (f64, f64) {
+        self.clip
+    }
+
+    /// Q-values `[B, A]` of states (flat `[B·width]`).
+    pub fn q_values(&self, states: &[f32], batch: usize) -> Tensor {
+        tch::no_grad(|| self.online.forward(&Tensor::from_slice(states).view([batch as i64, -1])))
+    }
+
+    /// The greedy action of one state.
+    pub fn greedy(&self, state: &[f32]) -> usize {
+        self.q_values(state, 1).argmax(1, false).int64_value(&[0]) as usize
+    }
+
+    /// ε-greedy action of one state among `n` actions.
+    pub fn act(&self, state: &[f32], n: usize, epsilon: f64, rng: &mut ChaCha8Rng) -> usize {
+        if rng.random::<f64>() < epsilon {
+            rng.random_range(0..n)
+        } else {
+            self.greedy(state)
+        }
+    }
+
+    /// One gradient step; with importance `weights`, returns every tuple's |TD error| too.
+    pub fn update(&mut self, b: &Batch, weights: Option<&[f32]>) -> (TaskUpdate, Vec<f32>) {
+        let n = b.len() as i64;
+        let s = Tensor::from_slice(&b.states).view([n, -1]);
+        let s2 = Tensor::from_slice(&b.next_states).view([n, -1]);
+        let a = Tensor::from_slice(&b.actions.iter().map(|&a| a as i64).collect::<Vec<_>>()).view([n, 1]);
+        let r = Tensor::from_slice(&b.rewards);
+        let done = Tensor::from_slice(&b.terminated);
+        let y = tch::no_grad(|| {
+            let on = self.online.forward(&s2);
+            let tg = self.target.forward(&s2);
+            double_dqn_target(&r, &done, &on, &tg, self.cfg.gamma, self.clip)
+        });
+        let q = self.online.forward(&s).gather(1, &a, false).squeeze_dim(1);
+        let loss = match weights {
+            None => q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta),
+            Some(w) => (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * Tensor::from_slice(w))
+                .mean(Kind::Float),
+        };
+        self.opt.zero_grad();
+        loss.backward();
+        if self.cfg.grad_clip_norm > 0.0 {
+            self.opt.clip_grad_norm(self.cfg.grad_clip_norm);
+        }
+        self.opt.step();
+        self.updates += 1;
+        if self.updates.is_multiple_of(self.cfg.target_every) {
+            self.update_target();
+        }
+        let td = match weights {
+            None => Vec::new(),
+            Some(_) => Vec::<f32>::try_from((q.detach() - &y).abs()).expect("f32 TD errors"),
+        };
+        let stats =
+            TaskUpdate { loss: loss.double_value(&[]), q_mean: q.mean(Kind::Float).double_value(&[]) };
+        (stats, td)
+    }
+
+    /// target ← τ·target + (1 − τ)·online (τ = `polyak`; 0 copies).
+    pub fn update_target(&mut self) {
+        let tau = self.cfg.polyak;
+        let src = self.online_vs.variables();
+        tch::no_grad(|| {
+            for (name, mut t) in self.target_vs.variables() {
+                let o = &src[&name];
+                t.copy_(&(&t * tau + o * (1.0 - tau)));
+            }
+        });
+    }
+
+    /// Writes both networks and Adam's moments into `dir`, each atomically.
+    pub fn save(&self, dir: &Path) -> Result<(), tch::TchError> {
+        for (name, vs) in [("online", &self.online_vs), ("target", &self.target_vs)] {
+            let tmp = dir.join(format!(".{name}.tmp.safetensors"));
+            vs.save(&tmp)?;
+            std::fs::rename(&tmp, dir.join(format!("{name}.safetensors")))?;
+        }
+        let tmp = dir.join(".adam.tmp.safetensors");
+        self.opt.save(&tmp)?;
+        std::fs::rename(&tmp, dir.join("adam.safetensors"))?;
+        Ok(())
+    }
+
+    /// Reads what [`Self::save`] wrote.
+    pub fn load(&mut self, dir: &Path) -> Result<(), tch::TchError> {
+        self.online_vs.load(dir.join("online.safetensors"))?;
+        self.target_vs.load(dir.join("target.safetensors"))?;
+        let adam = dir.join("adam.safetensors");
+        if adam.exists() {
+            self.opt.load(&adam)?;
+        }
+        Ok(())
+    }
+}
+
+/// How one episode went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeResult {
+    /// every constraint held at some step (the episode ended on success, or its last step succeeded)
+    pub success: bool,
+    /// sum of rewards
+    pub ret: f64,
+    /// agent steps
+    pub steps: u64,
+    /// low-level environment steps
+    pub low_steps: u64,
+    /// HAL: high-level steps after which the instruction held
+    pub instructions_held: u64,
+}
+
+/// Runs one episode, choosing actions with `choose(state, rng)`;
+/// `on_step` sees every transition (state, action, step).
+pub fn run_episode<E: TaskEnv>(
+    env: &mut E,
+    seed: u64,
+    rng: &mut ChaCha8Rng,
+    mut choose: impl FnMut(&[f32], &mut ChaCha8Rng) -> usize,
+    mut on_step: impl FnMut(&[f32], usize, &TaskStep, &mut ChaCha8Rng) -> Result<(), TrainError>,
+) -> Result<EpisodeResult, TrainError> {
+    let mut state = env.reset(seed).map_err(|e| TrainError::Env(e.to_string()))?;
+    let mut r = EpisodeResult { success: false, ret: 0.0, steps: 0, low_steps: 0, instructions_held: 0 };
+    loop {
+        let a = choose(&state, rng);
+        let s = env.step(a).map_err(|e| TrainError::Env(e.to_string()))?;
+        r.instructions_held += u64::from(s.instruction_holds == Some(true));
+        r.ret += s.reward as f64;
+        r.steps += 1;
+        r.low_steps += s.low_steps as u64;
+        r.success |= s.success;
+        on_step(&state, a, &s, rng)?;
+        if s.terminated || s.truncated {
+            return Ok(r);
+        }
+        state = s.state;
+    }
+}
+
+/// `episodes` episodes at ε `epsilon` (seeds `seed`, `seed + 1`, …).
+pub fn evaluate<E: TaskEnv, Q: QFunction>(
+    env: &mut E,
+    learner: &DqnLearner<Q>,
+    episodes: u64,
+    epsilon: f64,
+    seed: u64,
+) -> Result<Vec<EpisodeResult>, TrainError> {
+    let n = env.num_actions();
+    let mut rng = cycle_rng(seed, 3, 0);
+    (0..episodes)
+        .map(|i| {
+            run_episode(
+                env,
+                seed.wrapping_add(i),
+                &mut rng,
+                |s, rng| learner.act(s, n, epsilon, rng),
+                |_, _, _, _| Ok(()),
+            )
+        })
+        .collect()
+}
+
+/// Uniformly random actions: the random baseline (random instructions for
+/// the high level, random pushes for flat).
+pub fn evaluate_random<E: TaskEnv>(env: &mut E, episodes: u64, seed: u64) -> Result<Vec<EpisodeResult>, TrainError> {
+    let n = env.num_actions();
+    let mut rng = cycle_rng(seed, 3, 0);
+    (0..episodes)
+        .map(|i| run_episode(env, seed.wrapping_add(i), &mut rng, |_, rng| rng.random_range(0..n), |_, _, _, _| Ok(())))
+        .collect()
+}
+
+/// Success rate and mean return of some episodes.
+pub fn summarize(r: &[EpisodeResult]) -> (f64, f64) {
+    if r.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = r.len() as f64;
+    (r.iter().filter(|e| e.success).count() as f64 / n, r.iter().map(|e| e.ret).sum::<f64>() / n)
+}
+
+/// Saved progress (`checkpoint/state.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskRunState {
+    /// episodes done
+    pub episodes: u64,
+    /// agent steps done
+    pub steps: u64,
+    /// low-level steps done
+    pub low_steps: u64,
+    /// updates done
+    pub updates: u64,
+    /// metrics rows written
+    pub rows: u64,
+    /// seconds of training so far
+    pub wall_s: f64,
+}
+
+/// One metrics row: `log_every` episodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskMetrics {
+    /// row index
+    pub row: u64,
+    /// episodes so far
+    pub episodes: u64,
+    /// agent steps so far
+    pub steps: u64,
+    /// low-level steps so far (Fig. 5's x-axis)
+    pub low_steps: u64,
+    /// updates so far
+    pub updates: u64,
+    /// ε at the end of the row
+    pub epsilon: f64,
+    /// success rate of the row's training episodes
+    pub success_rate: f64,
+    /// mean return of the row's training episodes
+    pub ret: f64,
+    /// greedy evaluation success rate (NaN when none ran)
+    pub eval_success_rate: f64,
+    /// greedy evaluation mean return (NaN when none ran)
+    pub eval_return: f64,
+    /// mean Huber loss (NaN without updates)
+    pub loss: f64,
+    /// mean Q of the batches
+    pub q_mean: f64,
+    /// transitions held
+    pub buffer_len: usize,
+    /// seconds of training so far
+    pub wall_s: f64,
+    /// agent steps per second in this row (collection and updates)
+    pub steps_per_s: f64,
+}
+
+/// The metrics CSV header.
+pub const TASK_METRICS_HEADER: &str = "row,charts/episodes,charts/steps,charts/low_steps,charts/updates,charts/epsilon,charts/success_rate,charts/return,charts/eval_success_rate,charts/eval_return,losses/huber,losses/q_mean,charts/buffer_len,perf/wall_s,perf/steps_per_s";
+
+impl TaskMetrics {
+    /// The CSV row.
+    pub fn csv(&self) -> String {
+        format!(
+            "{},{},{},{},{},{:.5},{:.4},{:.3},{:.4},{:.3},{:.6},{:.4},{},{:.2},{:.1}",
+            self.row,
+            self.episodes,
+            self.steps,
+            self.low_steps,
+            self.updates,
+            self.epsilon,
+            self.success_rate,
+            self.ret,
+            self.eval_success_rate,
+            self.eval_return,
+            self.loss,
+            self.q_mean,
+            self.buffer_len,
+            self.wall_s,
+            self.steps_per_s
+        )
+    }
+}
+
+/// A training run of a task learner over an environment.
+pub struct TaskTrainer<E: TaskEnv, Q: QFunction> {
+    /// the environment
+    pub env: E,
+    /// the learner
+    pub learner: DqnLearner<Q>,
+    /// replay
+    pub buffer: ReplayBuffer,
+    /// prioritized replay, if on
+    pub priorities: Option<(PerConfig, Priorities)>,
+    /// the schedule
+    pub schedule: TaskSchedule,
+    /// the run's seed
+    pub seed: u64,
+    /// progress
+    pub state: TaskRunState,
+    /// a second environment for evaluations (else the training one)
+    pub eval_env: Option<E>,
+}
+
+impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
+    /// A fresh run.
+    pub fn new(
+        env: E,
+        learner: DqnLearner<Q>,
+        schedule: TaskSchedule,
+        replay: &PerConfig,
+        seed: u64,
+    ) -> Result<TaskTrainer<E, Q>, TrainError> {
+        schedule.validate().map_err(TrainError::Config)?;
+        replay.validate().map_err(TrainError::Config)?;
+        let buffer = ReplayBuffer::new(schedule.buffer_capacity, env.state_width())?;
+        let priorities =
+            replay.prioritized.then(|| (replay.clone(), Priorities::new(schedule.buffer_capacity, replay)));
+        let state = TaskRunState { episodes: 0, steps: 0, low_steps: 0, updates: 0, rows: 0, wall_s: 0.0 };
+        Ok(TaskTrainer { env, learner, buffer, priorities, schedule, seed, state, eval_env: None })
+    }
+
+    /// Whether the step budget is spent.
+    pub fn finished(&self) -> bool {
+        self.state.steps >= self.schedule.total_steps
+    }
+
+    /// Runs one metrics row of episodes; `on_episode` is called after each.
+    pub fn run_row(&mut self, mut on_episode: impl FnMut(&EpisodeResult)) -> Result<TaskMetrics, TrainError> {
+        let t0 = Instant::now();
+        let steps0 = self.state.steps;
+        let (mut results, mut losses, mut qs) = (Vec::new(), Vec::new(), Vec::new());
+        let n = self.env.num_actions();
+        let total = self.schedule.total_steps;
+        let batch = self.learner.config().batch_size;
+        for _ in 0..self.schedule.log_every {
+            if self.finished() {
+                break;
+            }
+            let e = self.state.episodes;
+            let mut rng = cycle_rng(self.seed, 1, e);
+            let env_seed = self.seed.wrapping_mul(1_000_003) ^ e.wrapping_mul(0x9E37_79B9);
+            let learning = e >= self.schedule.learning_starts;
+            let mut state = self.env.reset(env_seed).map_err(|e| TrainError::Env(e.to_string()))?;
+            let mut r = EpisodeResult { success: false, ret: 0.0, steps: 0, low_steps: 0, instructions_held: 0 };
+            loop {
+                let eps = self.learner.config().epsilon(self.state.steps, total);
+                let a = self.learner.act(&state, n, eps, &mut rng);
+                let s = self.env.step(a).map_err(|e| TrainError::Env(e.to_string()))?;
+                self.store(&state, a, &s)?;
+                (r.ret, r.steps, r.low_steps) = (r.ret + s.reward as f64, r.steps + 1, r.low_steps + s.low_steps as u64);
+                r.success |= s.success;
+                r.instructions_held += u64::from(s.instruction_holds == Some(true));
+                if learning
+                    && self.state.steps.is_multiple_of(self.schedule.train_every)
+                    && self.buffer.len() >= batch
+                {
+                    let u = self.train_step(&mut rng)?;
+                    losses.push(u.loss);
+                    qs.push(u.q_mean);
+                }
+                if s.terminated || s.truncated {
+                    break;
+                }
+                state = s.state;
+            }
+            self.state.episodes += 1;
+            on_episode(&r);
+            results.push(r);
+        }
+        let (eval_success_rate, eval_return) = if self.schedule.eval_every > 0
+            && self.schedule.eval_episodes > 0
+            && (self.state.rows + 1) * self.schedule.log_every / self.schedule.eval_every
+                > self.state.rows * self.schedule.log_every / self.schedule.eval_every
+        {
+            let seed = self.seed ^ 0xE7A1 ^ self.state.rows << 32;
+            let (n, eps) = (self.schedule.eval_episodes, self.schedule.eval_epsilon);
+            let r = match &mut self.eval_env {
+                Some(env) => evaluate(env, &self.learner, n, eps, seed)?,
+                None => evaluate(&mut self.env, &self.learner, n, eps, seed)?,
+            };
+            summarize(&r)
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        let dt = t0.elapsed().as_secs_f64();
+        self.state.wall_s += dt;
+        self.state.updates = self.learner.updates;
+        let (success_rate, ret) = summarize(&results);
+        let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+        let m = TaskMetrics {
+            row: self.state.rows,
+            episodes: self.state.episodes,
+            steps: self.state.steps,
+            low_steps: self.state.low_steps,
+            updates: self.state.updates,
+            epsilon: self.learner.config().epsilon(self.state.steps, total),
+            success_rate,
+            ret,
+            eval_success_rate,
+            eval_return,
+            loss: mean(&losses),
+            q_mean: mean(&qs),
+            buffer_len: self.buffer.len(),
+            wall_s: self.state.wall_s,
+            steps_per_s: (self.state.steps - steps0) as f64 / dt.max(1e-9),
+        };
+        self.state.rows += 1;
+        Ok(m)
+    }
+
+    /// Stores a transition (no relabeling: a task has no goals to relabel with).
+    fn store(&mut self, state: &[f32], a: usize, s: &TaskStep) -> Result<(), TrainError> {
+        self.state.steps += 1;
+        self.state.low_steps += s.low_steps as u64;
+        let label = Label { goal: 0, reward: s.reward, terminated: s.terminated };
+        self.buffer.push_step(state, a as u32, &s.state, s.truncated, &[label])?;
+        if let Some((_, pr)) = &mut self.priorities {
+            pr.on_push(&self.buffer.last_slots(1));
+        }
+        Ok(())
+    }
+
+    /// One double-DQN update on a minibatch (uniform, or by priority).
+    fn train_step(&mut self, rng: &mut ChaCha8Rng) -> Result<TaskUpdate, TrainError> {
+        let batch = self.learner.config().batch_size;
+        Ok(match &mut self.priorities {
+            None => {
+                let b = self.buffer.sample(batch, rng)?;
+                self.learner.update(&b, None).0
+            }
+            Some((cfg, pr)) => {
+                let progress = self.state.steps as f64 / self.schedule.total_steps.max(1) as f64;
+                let (slots, w) = pr.sample(&self.buffer, batch, cfg.beta(progress), rng)?;
+                let b = self.buffer.gather(&slots);
+                let (u, td) = self.learner.update(&b, Some(&w));
+                pr.update(&slots, &td);
+                u
+            }
+        })
+    }
+
+    /// Writes weights, replay, priorities and progress to `dir/checkpoint/`
+    /// atomically (`checkpoint.new/`, then renames).
+    pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
+        let io = |p: &Path| {
+            let p = p.display().to_string();
+            move |error| TrainError::Io { path: p, error }
+        };
+        let (new, cur, old) = (dir.join("checkpoint.new"), dir.join("checkpoint"), dir.join("checkpoint.old"));
+        if new.exists() {
+            std::fs::remove_dir_all(&new).map_err(io(&new))?;
+        }
+        std::fs::create_dir_all(&new).map_err(io(&new))?;
+        self.learner.save(&new)?;
+        self.buffer.save(&new.join("replay.bin"))?;
+        if let Some((_, pr)) = &self.priorities {
+            pr.save(&new.join("priorities.bin"))?;
+        }
+        let sp = new.join("state.json");
+        std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes")).map_err(io(&sp))?;
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(io(&old))?;
+        }
+        if cur.exists() {
+            std::fs::rename(&cur, &old).map_err(io(&cur))?;
+        }
+        std::fs::rename(&new, &cur).map_err(io(&new))?;
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(io(&old))?;
+        }
+        Ok(())
+    }
+
+    /// The checkpoint directory of a run, if one was written.
+    pub fn checkpoint_dir(dir: &Path) -> Option<PathBuf> {
+        [dir.join("checkpoint"), dir.join("checkpoint.old")].into_iter().find(|d| d.join("state.json").exists())
+    }
+
+    /// Restores weights, replay and progress.
+    pub fn load_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
+        let ck = Self::checkpoint_dir(dir).ok_or_else(|| TrainError::Checkpoint {
+            path: dir.display().to_string(),
+            reason: "no checkpoint (checkpoint/state.json) in this run directory".into(),
+        })?;
+        let sp = ck.join("state.json");
+        let text = std::fs::read_to_string(&sp)
+            .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
+        let state: TaskRunState = serde_json::from_str(&text)
+            .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
+        self.learner.load(&ck)?;
+        self.learner.updates = state.updates;
+        let buffer = ReplayBuffer::load(&ck.join("replay.bin"))?;
+        if buffer.width() != self.env.state_width() {
+            return Err(TrainError::Checkpoint {
+                path: ck.display().to_string(),
+                reason: format!("replay rows of {} numbers, the environment has {}", buffer.width(), self.env.state_width()),
+            });
+        }
+        if let Some((_, pr)) = &mut self.priorities {
+            *pr = Priorities::load(&ck.join("priorities.bin"))?;
+        }
+        self.buffer = buffer;
+        self.state = state;
+        Ok(())
+    }
+}
+
+/// Appends a metrics row, creating the file with its header.
+pub fn append_task_metrics(path: &Path, m: &TaskMetrics) -> Result<(), TrainError> {
+    let io = |error| TrainError::Io { path: path.display().to_string(), error };
+    let new = !path.exists();
+    let mut f = std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(io)?;
+    if new {
+        writeln!(f, "{TASK_METRICS_HEADER}").map_err(io)?;
+    }
+    writeln!(f, "{}", m.csv()).map_err(io)
+}
+
+/// Drops metrics rows at or after `rows` (written after the checkpoint a
+/// resumed run starts from).
+pub fn truncate_task_metrics(path: &Path, rows: u64) -> Result<(), TrainError> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let io = |error| TrainError::Io { path: path.display().to_string(), error };
+    let text = std::fs::read_to_string(path).map_err(io)?;
+    let kept: Vec<&str> = text
+        .lines()
+        .enumerate()
+        .filter(|(i, l)| *i == 0 || l.split(',').next().and_then(|c| c.parse::<u64>().ok()).is_some_and(|c| c < rows))
+        .map(|(_, l)| l)
+        .collect();
+    let tmp = super::replay::tmp_path(path);
+    std::fs::write(&tmp, kept.join("\n") + "\n").map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,155 @@
+//! The task commands through the binary: `hal task list | show | check`,
+//! located errors in a user's task file, and (feature `learn`) the high-level
+//! and flat agents training, resuming, evaluating and recording from the CLI.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hal")).args(args).output().unwrap()
+}
+
+fn stdout(o: &Output) -> String {
+    assert!(o.status.success(), "failed: {}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hal-task-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const ORDERED: &str = r#"{"objects": [
+  {"color": "red",    "shape": "sphere", "size": "large", "material": "rubber", "position": [ 0.40, 0.10, 0.13]},
+  {"color": "blue",   "shape": "sphere", "size": "large", "material": "rubber", "position": [ 0.20, 0.10, 0.13]},
+  {"color": "green",  "shape": "sphere", "size": "large", "material": "rubber", "position": [ 0.00, 0.20, 0.13]},
+  {"color": "purple", "shape": "sphere", "size": "large", "material": "rubber", "position": [-0.20, 0.10, 0.13]},
+  {"color": "cyan",   "shape": "sphere", "size": "large", "material": "rubber", "position": [-0.40, 0.30, 0.13]}
+]}"#;
+
+#[test]
+fn list_show_and_check() {
+    let list = stdout(&hal(&["task", "list"]));
+    assert_eq!(list.lines().count(), 6, "{list}");
+    assert!(list.starts_with("object_arrangement\tstandard\t"), "{list}");
+    let show = stdout(&hal(&["task", "show", "object_arrangement"]));
+    assert!(show.contains("10 constraints, 10 parts on 5 objects, 6 distinct"), "{show}");
+    assert!(show.contains("(same as (4))"), "{show}");
+
+    let d = tmp("check");
+    let scene = d.join("ordered.json");
+    std::fs::write(&scene, ORDERED).unwrap();
+    let s = scene.to_str().unwrap();
+    let json = stdout(&hal(&["task", "check", "object_ordering", "--scene", s, "--json"]));
+    let v: serde_json::Value = serde_json::from_str(json.trim()).unwrap();
+    assert_eq!(v["task"], "object_ordering");
+    assert_eq!(v["all"], true);
+    assert_eq!(v["constraints"].as_array().unwrap().len(), 4);
+    assert_eq!(v["constraints"][0]["text"], "left_of(blue ball, red ball, margin 0.01, max_dy 0.4)");
+    assert!(v["constraints"].as_array().unwrap().iter().all(|c| c["holds"] == true));
+    let text = stdout(&hal(&["task", "check", "object_sorting", "--scene", s]));
+    assert!(text.lines().last().unwrap().starts_with("all: false"), "{text}");
+    let v: serde_json::Value =
+        serde_json::from_str(stdout(&hal(&["task", "check", "object_arrangement", "--scene", s, "--json"])).trim())
+            .unwrap();
+    assert_eq!(v["all"], false);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_bad_task_file_is_located() {
+    let d = tmp("bad");
+    let f = d.join("bad.task");
+    std::fs::write(&f, "task bad\nconstraint \"There is a red ball; are there any blu balls left of it?\"\n").unwrap();
+    let o = hal(&["task", "show", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.task:2:") && err.contains("blu"), "{err}");
+    let o = hal(&["task", "check", "object_ordering", "--scene", d.join("missing.json").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.json"));
+    let o = hal(&["task", "show", "no_such_task"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("neither a shipped task"));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[cfg(feature = "learn")]
+fn lines_of(p: &Path) -> usize {
+    std::fs::read_to_string(p).unwrap().lines().count()
+}
+
+/// A low level of a few cycles, then HAL and flat agents through every
+/// command: train, resume after the run stopped, evaluate, random baselines,
+/// and a recorded rollout.
+#[cfg(feature = "learn")]
+#[test]
+fn high_and_flat_agents_train_resume_evaluate_and_record() {
+    let d = tmp("agents");
+    let low = d.join("low");
+    let (l, high, flat) = (low.to_str().unwrap(), d.join("high"), d.join("flat"));
+    stdout(&hal(&["train", "low", "--preset", "quick", "--cycles", "2", "--backend", "kinematic", "--out", l, "--quiet"]));
+    let h = high.to_str().unwrap();
+    let common = ["--preset", "quick", "--backend", "kinematic", "--task", "object_sorting", "--quiet"];
+    let mut args = vec!["train", "high", "--low", l, "--steps", "300", "--out", h];
+    args.extend(common);
+    let out = stdout(&hal(&args));
+    assert!(out.contains("agent high, task object_sorting"), "{out}");
+    assert!(out.contains("final: success"), "{out}");
+    for f in ["config.toml", "metrics.csv", "learning_curve.png", "return_curve.svg", "checkpoint/online.safetensors"] {
+        assert!(high.join(f).exists(), "{f}");
+    }
+    let rows = lines_of(&high.join("metrics.csv"));
+    // resumed with a larger budget: it continues from its checkpoint
+    let out = stdout(&hal(&["train", "high", "--out", h, "--steps", "600", "--quiet"]));
+    assert!(out.starts_with("resuming"), "{out}");
+    assert!(lines_of(&high.join("metrics.csv")) > rows);
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(high.join("checkpoint/state.json")).unwrap()).unwrap();
+    assert!(state["steps"].as_u64().unwrap() >= 600);
+
+    let e = stdout(&hal(&["eval", "high", "--checkpoint", h, "--episodes", "2"]));
+    assert!(e.starts_with("success rate") && e.contains("the trained policy") && e.contains("the low level reached"), "{e}");
+    let r = stdout(&hal(&["eval", "high", "--random", "--task", "object_ordering", "--low", l, "--episodes", "2", "--backend", "kinematic"]));
+    assert!(r.contains("uniform random actions") && r.contains("task object_ordering"), "{r}");
+
+    let f = flat.to_str().unwrap();
+    let mut args = vec!["train", "flat", "--steps", "1000", "--out", f];
+    args.extend(common);
+    let out = stdout(&hal(&args));
+    assert!(out.contains("agent flat") && out.contains("40 actions"), "{out}");
+    let e = stdout(&hal(&["eval", "flat", "--checkpoint", f, "--episodes", "1"]));
+    assert!(e.contains("agent flat"), "{e}");
+    // the flat agent takes no low level, and a config of the other agent is refused
+    let o = hal(&["train", "flat", "--task", "object_sorting", "--low", l, "--steps", "10", "--out", d.join("x").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let o = hal(&["train", "high", "--config", "configs/flat_standard.toml", "--low", l, "--out", d.join("y").to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("agent = flat"), "{}", String::from_utf8_lossy(&o.stderr));
+
+    #[cfg(feature = "rerun")]
+    {
+        let rrd = d.join("high.rrd");
+        let out = stdout(&hal(&[
+            "rollout", "--task", "object_sorting", "--policy", "high", "--checkpoint", h, "--episodes", "1", "--backend",
+            "kinematic", "--rerun", rrd.to_str().unwrap(),
+        ]));
+        assert!(out.contains("the trained high agent on object_sorting"), "{out}");
+        assert!(std::fs::metadata(&rrd).unwrap().len() > 1000);
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// The task file of the README's "Tasks and the hierarchy" section parses and
+/// means what the text says.
+#[test]
+fn the_readme_task_example_parses() {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let section = &readme[readme.find("## Tasks and the hierarchy").expect("the README section")..];
+    let block = &section[section.find("```text\n").unwrap() + 8..];
+    let block = &block[..block.find("```").unwrap()];
+    let t = hal::task::Task::parse("README.md", block).unwrap_or_else(|e| panic!("{e:?}"));
+    assert_eq!((t.name.as_str(), t.constraints.len(), t.reset.tries), ("pair", 3, 50));
+    assert_eq!((t.reward_success, t.reward_otherwise, t.end_on_success), (0.0, -10.0, true));
+}
