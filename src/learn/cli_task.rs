@@ -91,7 +91,7 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
     }
     let mut c = match &args.config {
         Some(p) => TaskRunConfig::load(p).map_err(report)?,
-        None => TaskRunConfig { name: agent.to_string(), ..TaskRunConfig::default() },
+        None => TaskRunConfig { name: agent.to_string(), agent, ..TaskRunConfig::default() },
     };
     if c.agent != agent {
         return Err(miette!(
