@@ -301,26 +301,25 @@ pub fn record_high_episode<B: Backend, P: crate::env::high::LowPolicy<B>>(
         let t = env.t();
         log.begin_task_step(high_step0 + u64::from(t), t, &text)?;
         let mut logged: Result<(), VizError> = Ok(());
-        let step = env
-            .step_with(a, |low, s| {
-                let achieved: Vec<&str> = s.info.achieved.iter().map(|&m| low.supervisor().instructions().text_of(m)).collect();
-                let r = log.log_step(&StepRecord {
-                    episode,
-                    step: episode * per_episode + u64::from(s.info.t) - 1,
-                    scene: low.world().scene(),
-                    sizes,
-                    push: s.info.push.as_ref().map(|p| push_view(p, s.info.object, &sizes)),
-                    instruction: &text,
-                    reward: f64::from(s.reward),
-                    achieved: &achieved,
-                    image: None,
-                });
-                if let Err(e) = r {
-                    logged = Err(e);
-                }
-                Ok(())
-            })
-            ?;
+        let step = env.step_with(a, |low, s| {
+            let achieved: Vec<&str> =
+                s.info.achieved.iter().map(|&m| low.supervisor().instructions().text_of(m)).collect();
+            let r = log.log_step(&StepRecord {
+                episode,
+                step: episode * per_episode + u64::from(s.info.t) - 1,
+                scene: low.world().scene(),
+                sizes,
+                push: s.info.push.as_ref().map(|p| push_view(p, s.info.object, &sizes)),
+                instruction: &text,
+                reward: f64::from(s.reward),
+                achieved: &achieved,
+                image: None,
+            });
+            if let Err(e) = r {
+                logged = Err(e);
+            }
+            Ok(())
+        })?;
         logged?;
         let constraints = task_record_constraints(env.task(), &step.check);
         log.log_task_step(&crate::viz::TaskRecord {

@@ -10,7 +10,12 @@ fn hal(args: &[&str]) -> Output {
 }
 
 fn stdout(o: &Output) -> String {
-    assert!(o.status.success(), "failed: {}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "failed: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8(o.stdout.clone()).unwrap()
 }
 
@@ -90,7 +95,19 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
     let d = tmp("agents");
     let low = d.join("low");
     let (l, high, flat) = (low.to_str().unwrap(), d.join("high"), d.join("flat"));
-    stdout(&hal(&["train", "low", "--preset", "quick", "--cycles", "2", "--backend", "kinematic", "--out", l, "--quiet"]));
+    stdout(&hal(&[
+        "train",
+        "low",
+        "--preset",
+        "quick",
+        "--cycles",
+        "2",
+        "--backend",
+        "kinematic",
+        "--out",
+        l,
+        "--quiet",
+    ]));
     let h = high.to_str().unwrap();
     let common = ["--preset", "quick", "--backend", "kinematic", "--task", "object_sorting", "--quiet"];
     let mut args = vec!["train", "high", "--low", l, "--steps", "300", "--out", h];
@@ -111,8 +128,23 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
     assert!(state["steps"].as_u64().unwrap() >= 600);
 
     let e = stdout(&hal(&["eval", "high", "--checkpoint", h, "--episodes", "2"]));
-    assert!(e.starts_with("success rate") && e.contains("the trained policy") && e.contains("the low level reached"), "{e}");
-    let r = stdout(&hal(&["eval", "high", "--random", "--task", "object_ordering", "--low", l, "--episodes", "2", "--backend", "kinematic"]));
+    assert!(
+        e.starts_with("success rate") && e.contains("the trained policy") && e.contains("the low level reached"),
+        "{e}"
+    );
+    let r = stdout(&hal(&[
+        "eval",
+        "high",
+        "--random",
+        "--task",
+        "object_ordering",
+        "--low",
+        l,
+        "--episodes",
+        "2",
+        "--backend",
+        "kinematic",
+    ]));
     assert!(r.contains("uniform random actions") && r.contains("task object_ordering"), "{r}");
 
     let f = flat.to_str().unwrap();
@@ -123,17 +155,48 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
     let e = stdout(&hal(&["eval", "flat", "--checkpoint", f, "--episodes", "1"]));
     assert!(e.contains("agent flat"), "{e}");
     // the flat agent takes no low level, and a config of the other agent is refused
-    let o = hal(&["train", "flat", "--task", "object_sorting", "--low", l, "--steps", "10", "--out", d.join("x").to_str().unwrap()]);
+    let o = hal(&[
+        "train",
+        "flat",
+        "--task",
+        "object_sorting",
+        "--low",
+        l,
+        "--steps",
+        "10",
+        "--out",
+        d.join("x").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1));
-    let o = hal(&["train", "high", "--config", "configs/flat_standard.toml", "--low", l, "--out", d.join("y").to_str().unwrap()]);
+    let o = hal(&[
+        "train",
+        "high",
+        "--config",
+        "configs/flat_standard.toml",
+        "--low",
+        l,
+        "--out",
+        d.join("y").to_str().unwrap(),
+    ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("agent = flat"), "{}", String::from_utf8_lossy(&o.stderr));
 
     #[cfg(feature = "rerun")]
     {
         let rrd = d.join("high.rrd");
         let out = stdout(&hal(&[
-            "rollout", "--task", "object_sorting", "--policy", "high", "--checkpoint", h, "--episodes", "1", "--backend",
-            "kinematic", "--rerun", rrd.to_str().unwrap(),
+            "rollout",
+            "--task",
+            "object_sorting",
+            "--policy",
+            "high",
+            "--checkpoint",
+            h,
+            "--episodes",
+            "1",
+            "--backend",
+            "kinematic",
+            "--rerun",
+            rrd.to_str().unwrap(),
         ]));
         assert!(out.contains("the trained high agent on object_sorting"), "{out}");
         assert!(std::fs::metadata(&rrd).unwrap().len() > 1000);

@@ -16,6 +16,18 @@ pub enum Column {
     Eval,
 }
 
+/// Which figure of a run (goals for `hal train low` runs; success rate and
+/// return for `hal train high|flat` runs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Metric {
+    /// goals per episode (low level)
+    Goals,
+    /// success rate in % (task runs)
+    Success,
+    /// return per episode (task runs)
+    Return,
+}
+
 /// The x axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum XAxis {
@@ -42,6 +54,9 @@ pub struct PlotArgs {
     /// which figure to plot
     #[arg(long, value_enum, default_value = "train")]
     pub column: Column,
+    /// goals (low-level runs), or success / return (task runs; x = low-level steps)
+    #[arg(long, value_enum, default_value = "goals")]
+    pub metric: Metric,
     /// the x axis
     #[arg(long, value_enum, default_value = "env-steps")]
     pub x: XAxis,
@@ -105,6 +120,26 @@ fn series_of(m: &Metrics, args: &PlotArgs, path: &Path) -> Result<Vec<(f64, f64)
     Ok(x.iter().copied().zip(y).collect())
 }
 
+/// The points of a task run (`hal train high|flat`): success rate (%) or
+/// return against low-level steps, updates or wall-clock.
+fn task_series(path: &Path, args: &PlotArgs) -> Result<Vec<(f64, f64)>> {
+    let x = match args.x {
+        XAxis::EnvSteps => "charts/low_steps",
+        XAxis::Updates => "charts/updates",
+        XAxis::Wall => "perf/wall_s",
+    };
+    let (y, scale) = match (args.metric, args.column) {
+        (Metric::Success, Column::Train) => ("charts/success_rate", 100.0),
+        (Metric::Success, Column::Eval) => ("charts/eval_success_rate", 100.0),
+        (_, Column::Train) => ("charts/return", 1.0),
+        (_, Column::Eval) => ("charts/eval_return", 1.0),
+    };
+    let cols = hal::viz::plot::read_columns(path, &[x, y]).map_err(|e| miette!("{e}"))?;
+    let (xs, ys): (Vec<f64>, Vec<f64>) =
+        cols[0].iter().zip(&cols[1]).filter(|p| p.1.is_finite()).map(|(a, b)| (*a, b * scale)).unzip();
+    Ok(xs.into_iter().zip(smooth(&ys, args.smooth)).collect())
+}
+
 /// Runs `hal plot`.
 pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
     if !args.labels.is_empty() && args.labels.len() != args.runs.len() {
@@ -113,8 +148,12 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
     let mut series = Vec::new();
     for (i, run) in args.runs.iter().enumerate() {
         let path = metrics_path(run);
-        let m = read_metrics(&path).map_err(|e| miette!("{e}"))?;
-        let mut pts = series_of(&m, args, &path)?;
+        let mut pts = if args.metric == Metric::Goals {
+            let m = read_metrics(&path).map_err(|e| miette!("{e}"))?;
+            series_of(&m, args, &path)?
+        } else {
+            task_series(&path, args)?
+        };
         if let Some(xmax) = args.xmax {
             pts.retain(|p| p.0 <= xmax);
         }
@@ -131,13 +170,18 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
         series.push(s);
     }
     let x_label = match args.x {
+        XAxis::EnvSteps if args.metric != Metric::Goals => "low-level environment steps",
         XAxis::EnvSteps => "environment steps",
         XAxis::Updates => "gradient updates",
         XAxis::Wall => "training wall-clock [s]",
     };
-    let y_label = match args.column {
-        Column::Train => "goals per episode (training, ε-greedy)",
-        Column::Eval => "goals per episode (evaluation)",
+    let y_label = match (args.metric, args.column) {
+        (Metric::Goals, Column::Train) => "goals per episode (training, ε-greedy)",
+        (Metric::Goals, Column::Eval) => "goals per episode (evaluation)",
+        (Metric::Success, Column::Train) => "success rate, % (training, ε-greedy)",
+        (Metric::Success, Column::Eval) => "success rate, % (evaluation)",
+        (Metric::Return, Column::Train) => "return per episode (training, ε-greedy)",
+        (Metric::Return, Column::Eval) => "return per episode (evaluation)",
     };
     let chart = Chart { title: args.title.clone(), x_label: x_label.into(), y_label: y_label.into(), series };
     chart.write(&args.out, args.width, args.height).map_err(|e| miette!("{e}"))?;

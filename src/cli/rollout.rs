@@ -152,8 +152,11 @@ pub fn run(args: &RolloutArgs, out: &mut impl Write) -> Result<()> {
         return run_task(task, args, out);
     }
     if matches!(args.policy, PolicyArg::High | PolicyArg::Flat) {
-        return Err(miette::miette!("--policy {:?} acts on a task: give --task T and --checkpoint runs/<dir>", args.policy)
-            .wrap_err("hal rollout"));
+        return Err(miette::miette!(
+            "--policy {:?} acts on a task: give --task T and --checkpoint runs/<dir>",
+            args.policy
+        )
+        .wrap_err("hal rollout"));
     }
     match args.backend {
         BackendKind::Rapier => run_on(RapierBackend::default(), args, out),

@@ -86,14 +86,21 @@ pub fn run(c: TaskCommand, out: &mut impl Write) -> Result<()> {
             let check = t.check(&s);
             let holds = check.constraints();
             if json {
-                let cs: Vec<serde_json::Value> = t
-                    .constraints
-                    .iter()
-                    .zip(&holds)
-                    .map(|(c, h)| serde_json::json!({"text": c.text, "holds": h}))
-                    .collect();
-                let v = serde_json::json!({"task": t.name, "constraints": cs, "all": check.all()});
-                writeln!(out, "{v}").into_diagnostic()?;
+                #[derive(serde::Serialize)]
+                struct Held<'a> {
+                    text: &'a str,
+                    holds: bool,
+                }
+                #[derive(serde::Serialize)]
+                struct Report<'a> {
+                    task: &'a str,
+                    constraints: Vec<Held<'a>>,
+                    all: bool,
+                }
+                let constraints =
+                    t.constraints.iter().zip(&holds).map(|(c, &holds)| Held { text: &c.text, holds }).collect();
+                let r = Report { task: &t.name, constraints, all: check.all() };
+                writeln!(out, "{}", serde_json::to_string(&r).expect("a report serializes")).into_diagnostic()?;
             } else {
                 for ((c, h), parts) in t.constraints.iter().zip(&holds).zip(&check.parts) {
                     let p = if parts.len() > 1 {

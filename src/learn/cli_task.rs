@@ -94,10 +94,7 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
         None => TaskRunConfig { name: agent.to_string(), agent, ..TaskRunConfig::default() },
     };
     if c.agent != agent {
-        return Err(miette!(
-            "the configuration is for agent = {}, but this is `hal train {agent}`",
-            c.agent
-        ));
+        return Err(miette!("the configuration is for agent = {}, but this is `hal train {agent}`", c.agent));
     }
     if let Some(p) = args.preset {
         c.apply_preset(p);
@@ -127,10 +124,19 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
 
 /// Runs `hal train high` or `hal train flat`.
 pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) -> Result<()> {
-    let resume = args.out.as_ref().filter(|d| TaskTrainer::<super::high::AnyTaskEnv, super::offpolicy::Mlp>::checkpoint_dir(d).is_some()).cloned();
+    let resume = args
+        .out
+        .as_ref()
+        .filter(|d| TaskTrainer::<super::high::AnyTaskEnv, super::offpolicy::Mlp>::checkpoint_dir(d).is_some())
+        .cloned();
     let cfg = run_config(agent, args, resume.as_deref())?;
     if resume.is_some() {
-        writeln!(out, "resuming {} (its frozen config.toml; flags other than --steps are ignored)", args.out.as_ref().expect("resume has --out").display()).into_diagnostic()?;
+        writeln!(
+            out,
+            "resuming {} (its frozen config.toml; flags other than --steps are ignored)",
+            args.out.as_ref().expect("resume has --out").display()
+        )
+        .into_diagnostic()?;
     }
     cfg.validate().map_err(report)?;
     tch::set_num_threads(cfg.threads);
@@ -141,7 +147,9 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
     std::fs::create_dir_all(&dir).into_diagnostic().map_err(|e| e.wrap_err(format!("creating {}", dir.display())))?;
     if resume.is_none() {
         let p = dir.join("config.toml");
-        std::fs::write(&p, cfg.to_toml()).into_diagnostic().map_err(|e| e.wrap_err(format!("writing {}", p.display())))?;
+        std::fs::write(&p, cfg.to_toml())
+            .into_diagnostic()
+            .map_err(|e| e.wrap_err(format!("writing {}", p.display())))?;
     }
     let mut trainer = make_trainer(&cfg).map_err(report)?;
     if cfg.schedule.eval_every > 0 && cfg.schedule.eval_episodes > 0 {
@@ -215,7 +223,8 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
         Some(m) => {
             let n = 20;
             let seed = 7_000_000 + cfg.seed;
-            let learned = evaluate(&mut trainer.env, &trainer.learner, n, cfg.schedule.eval_epsilon, seed).map_err(report)?;
+            let learned =
+                evaluate(&mut trainer.env, &trainer.learner, n, cfg.schedule.eval_epsilon, seed).map_err(report)?;
             let random = evaluate_random(&mut trainer.env, n, seed).map_err(report)?;
             let ((ls, lr), (rs, rr)) = (summarize(&learned), summarize(&random));
             writeln!(
@@ -249,7 +258,10 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
             let dir = run_dir(p);
             let cp = dir.join("config.toml");
             if !cp.exists() {
-                return Err(miette!("{} is not a run directory of `hal train {agent}` (no config.toml)", dir.display()));
+                return Err(miette!(
+                    "{} is not a run directory of `hal train {agent}` (no config.toml)",
+                    dir.display()
+                ));
             }
             (TaskRunConfig::load(&cp).map_err(report)?, Some(dir))
         }
@@ -259,7 +271,11 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
                 AgentKind::High => args
                     .low
                     .as_ref()
-                    .ok_or_else(|| miette!("`hal eval high --random` without --checkpoint needs --low (the low level's run directory)"))?
+                    .ok_or_else(|| {
+                        miette!(
+                            "`hal eval high --random` without --checkpoint needs --low (the low level's run directory)"
+                        )
+                    })?
                     .display()
                     .to_string(),
                 AgentKind::Flat => String::new(),
@@ -269,7 +285,11 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
         None => return Err(miette!("give --checkpoint (a trained run), or --random with --task")),
     };
     if cfg.agent != agent {
-        return Err(miette!("{} is a `hal train {}` run, not `{agent}`", args.checkpoint.as_ref().map_or(String::new(), |p| p.display().to_string()), cfg.agent));
+        return Err(miette!(
+            "{} is a `hal train {}` run, not `{agent}`",
+            args.checkpoint.as_ref().map_or(String::new(), |p| p.display().to_string()),
+            cfg.agent
+        ));
     }
     if let Some(b) = args.backend {
         cfg.backend = b;
@@ -282,7 +302,10 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
     } else {
         let dir = dir.expect("a checkpoint without --random");
         trainer.load_checkpoint(&dir).map_err(report)?;
-        ("the trained policy", evaluate(&mut trainer.env, &trainer.learner, args.episodes, args.epsilon, args.seed).map_err(report)?)
+        (
+            "the trained policy",
+            evaluate(&mut trainer.env, &trainer.learner, args.episodes, args.epsilon, args.seed).map_err(report)?,
+        )
     };
     let (s, r) = summarize(&results);
     let lows: f64 = results.iter().map(|e| e.low_steps as f64).sum::<f64>() / results.len().max(1) as f64;
@@ -333,7 +356,12 @@ pub fn write_task_curves(csv: &Path, dir: &Path, title: &str) -> Result<(), Trai
         if !e.is_empty() {
             series.push(Series::dots("evaluation (greedy)", e));
         }
-        let chart = Chart { title: title.to_string(), x_label: "low-level environment steps".into(), y_label: y_label.into(), series };
+        let chart = Chart {
+            title: title.to_string(),
+            x_label: "low-level environment steps".into(),
+            y_label: y_label.into(),
+            series,
+        };
         chart.write(&dir.join(format!("{file}.png")), 720, 440)?;
         chart.write(&dir.join(format!("{file}.svg")), 720, 440)?;
     }
@@ -368,17 +396,26 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
             let dir = run_dir(p);
             let cp = dir.join("config.toml");
             if !cp.exists() {
-                return Err(miette!("{} is not a run directory of `hal train high|flat` (no config.toml)", dir.display()));
+                return Err(miette!(
+                    "{} is not a run directory of `hal train high|flat` (no config.toml)",
+                    dir.display()
+                ));
             }
             (TaskRunConfig::load(&cp).map_err(report)?, Some(dir))
         }
         None if r.random => {
             let low = r.low.as_ref().ok_or_else(|| {
-                miette!("random instructions need the low level: give --low runs/<dir> (or --checkpoint of a trained run)")
+                miette!(
+                    "random instructions need the low level: give --low runs/<dir> (or --checkpoint of a trained run)"
+                )
             })?;
             (TaskRunConfig { low: low.display().to_string(), ..TaskRunConfig::default() }, None)
         }
-        None => return Err(miette!("--task needs --checkpoint (a `hal train high|flat` run), or --policy random with --low")),
+        None => {
+            return Err(miette!(
+                "--task needs --checkpoint (a `hal train high|flat` run), or --policy random with --low"
+            ))
+        }
     };
     if let Some(t) = &r.task {
         cfg.task = t.clone();
@@ -403,10 +440,18 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
     for e in 0..r.episodes {
         let seed = r.seed.wrapping_add(e);
         let ep = match &mut trainer.env {
-            AnyTaskEnv::HighKinematic(env) => crate::rollout::record_high_episode(env, e, seed, high_step, &mut choose, log),
-            AnyTaskEnv::HighRapier(env) => crate::rollout::record_high_episode(env, e, seed, high_step, &mut choose, log),
-            AnyTaskEnv::FlatKinematic(env) => crate::rollout::record_flat_episode(env, e, seed, high_step, &mut choose, log),
-            AnyTaskEnv::FlatRapier(env) => crate::rollout::record_flat_episode(env, e, seed, high_step, &mut choose, log),
+            AnyTaskEnv::HighKinematic(env) => {
+                crate::rollout::record_high_episode(env, e, seed, high_step, &mut choose, log)
+            }
+            AnyTaskEnv::HighRapier(env) => {
+                crate::rollout::record_high_episode(env, e, seed, high_step, &mut choose, log)
+            }
+            AnyTaskEnv::FlatKinematic(env) => {
+                crate::rollout::record_flat_episode(env, e, seed, high_step, &mut choose, log)
+            }
+            AnyTaskEnv::FlatRapier(env) => {
+                crate::rollout::record_flat_episode(env, e, seed, high_step, &mut choose, log)
+            }
         }
         .map_err(miette::Report::new)?;
         high_step += u64::from(ep.steps);

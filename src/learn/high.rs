@@ -22,7 +22,7 @@ use super::ddqn::Agent;
 use super::env::{self as lenv, BackendKind, LowConfig, Setup};
 use super::offpolicy::{DqnLearner, Mlp, TaskDqnConfig, TaskSchedule, TaskTrainer};
 use super::per::PerConfig;
-use super::train::{Trainer, TrainError};
+use super::train::{TrainError, Trainer};
 use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, LowPolicy, TaskEnv, TaskStep};
 use crate::env::{EnvError, LowLevelEnv};
 use crate::scene::Scene;
@@ -245,7 +245,8 @@ impl<B: Backend> LowPolicy<B> for LearnedLow {
         if self.epsilon > 0.0 && self.rng.random::<f64>() < self.epsilon {
             return Ok(self.rng.random_range(0..n));
         }
-        let m = env.goal().ok_or_else(|| EnvError::Config("the low level's goal is not a meaning of its set".into()))?;
+        let m =
+            env.goal().ok_or_else(|| EnvError::Config("the low level's goal is not a meaning of its set".into()))?;
         Ok(self.greedy(&env.observation().state, m))
     }
     fn name(&self) -> String {
@@ -411,8 +412,8 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
     let err = |e: EnvError| TrainError::Config(e.to_string());
     let kin = || KinematicBackend::new(Default::default());
     let mut hk = HighLevelEnv::new(kin(), set(), task.clone(), low()?, HighLevelConfig::default()).map_err(err)?;
-    let mut hr =
-        HighLevelEnv::new(RapierBackend::default(), set(), task.clone(), low()?, HighLevelConfig::default()).map_err(err)?;
+    let mut hr = HighLevelEnv::new(RapierBackend::default(), set(), task.clone(), low()?, HighLevelConfig::default())
+        .map_err(err)?;
     let mut fk = FlatEnv::new(kin(), task.clone(), 500).map_err(err)?;
     let mut fr = FlatEnv::new(RapierBackend::default(), task, 500).map_err(err)?;
     let fig = |name, timing, target| Figure { name, timing, reference: "—", target };
@@ -463,7 +464,10 @@ mod tests {
         // the paper's values, App. C
         let p = TaskRunConfig::load(&dir.join("high_paper.toml")).unwrap();
         assert_eq!((p.dqn.lr, p.dqn.gamma, p.dqn.batch_size), (1e-4, 0.9, 256));
-        assert_eq!((p.schedule.total_steps, p.schedule.buffer_capacity, p.schedule.learning_starts), (2_000_000, 100_000, 100));
+        assert_eq!(
+            (p.schedule.total_steps, p.schedule.buffer_capacity, p.schedule.learning_starts),
+            (2_000_000, 100_000, 100)
+        );
         assert_eq!((p.dqn.eps_start, p.dqn.eps_end, p.dqn.eps_fraction), (1.0, 0.05, 0.15));
         assert_eq!((p.high.steps_per_instruction, p.high.max_steps), (5, 100));
     }

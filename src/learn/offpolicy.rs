@@ -333,8 +333,9 @@ impl<Q: QFunction> DqnLearner<Q> {
         let q = self.online.forward(&s).gather(1, &a, false).squeeze_dim(1);
         let loss = match weights {
             None => q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta),
-            Some(w) => (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * Tensor::from_slice(w))
-                .mean(Kind::Float),
+            Some(w) => {
+                (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * Tensor::from_slice(w)).mean(Kind::Float)
+            }
         };
         self.opt.zero_grad();
         loss.backward();
@@ -350,8 +351,7 @@ impl<Q: QFunction> DqnLearner<Q> {
             None => Vec::new(),
             Some(_) => Vec::<f32>::try_from((q.detach() - &y).abs()).expect("f32 TD errors"),
         };
-        let stats =
-            TaskUpdate { loss: loss.double_value(&[]), q_mean: q.mean(Kind::Float).double_value(&[]) };
+        let stats = TaskUpdate { loss: loss.double_value(&[]), q_mean: q.mean(Kind::Float).double_value(&[]) };
         (stats, td)
     }
 
@@ -621,12 +621,11 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
                 let a = self.learner.act(&state, n, eps, &mut rng);
                 let s = self.env.step(a).map_err(|e| TrainError::Env(e.to_string()))?;
                 self.store(&state, a, &s)?;
-                (r.ret, r.steps, r.low_steps) = (r.ret + s.reward as f64, r.steps + 1, r.low_steps + s.low_steps as u64);
+                (r.ret, r.steps, r.low_steps) =
+                    (r.ret + s.reward as f64, r.steps + 1, r.low_steps + s.low_steps as u64);
                 r.success |= s.success;
                 r.instructions_held += u64::from(s.instruction_holds == Some(true));
-                if learning
-                    && self.state.steps.is_multiple_of(self.schedule.train_every)
-                    && self.buffer.len() >= batch
+                if learning && self.state.steps.is_multiple_of(self.schedule.train_every) && self.buffer.len() >= batch
                 {
                     let u = self.train_step(&mut rng)?;
                     losses.push(u.loss);
@@ -757,8 +756,8 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             reason: "no checkpoint (checkpoint/state.json) in this run directory".into(),
         })?;
         let sp = ck.join("state.json");
-        let text = std::fs::read_to_string(&sp)
-            .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
+        let text =
+            std::fs::read_to_string(&sp).map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
         let state: TaskRunState = serde_json::from_str(&text)
             .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
         self.learner.load(&ck)?;
@@ -767,7 +766,11 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         if buffer.width() != self.env.state_width() {
             return Err(TrainError::Checkpoint {
                 path: ck.display().to_string(),
-                reason: format!("replay rows of {} numbers, the environment has {}", buffer.width(), self.env.state_width()),
+                reason: format!(
+                    "replay rows of {} numbers, the environment has {}",
+                    buffer.width(),
+                    self.env.state_width()
+                ),
             });
         }
         if let Some((_, pr)) = &mut self.priorities {

@@ -246,9 +246,9 @@ impl Task {
         if path.is_dir() {
             return Err(TaskError::file(&name, "is a directory, not a task file".into()));
         }
-        let bytes = std::fs::read(path).map_err(|e| TaskError::file(&name, format!("cannot read the task file: {e}")))?;
-        let text =
-            String::from_utf8(bytes).map_err(|e| TaskError::file(&name, format!("is not UTF-8 text ({e})")))?;
+        let bytes =
+            std::fs::read(path).map_err(|e| TaskError::file(&name, format!("cannot read the task file: {e}")))?;
+        let text = String::from_utf8(bytes).map_err(|e| TaskError::file(&name, format!("is not UTF-8 text ({e})")))?;
         Task::parse(&name, &text)
     }
 
@@ -279,10 +279,7 @@ impl Task {
             return Task::load(p);
         }
         let names: Vec<&str> = SHIPPED.iter().map(|s| s.0).collect();
-        Err(TaskError::file(
-            name_or_path,
-            format!("is neither a shipped task ({}) nor a task file", names.join(", ")),
-        ))
+        Err(TaskError::file(name_or_path, format!("is neither a shipped task ({}) nor a task file", names.join(", "))))
     }
 
     /// Which constraints hold on `scene` (relations by the default rule).

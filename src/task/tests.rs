@@ -21,7 +21,14 @@ fn every_shipped_task_parses() {
     let names: Vec<&str> = shipped_names().collect();
     assert_eq!(
         names,
-        ["object_arrangement", "object_ordering", "object_sorting", "color_ordering", "shape_ordering", "color_shape_ordering"]
+        [
+            "object_arrangement",
+            "object_ordering",
+            "object_sorting",
+            "color_ordering",
+            "shape_ordering",
+            "color_shape_ordering"
+        ]
     );
     for n in names {
         let t = Task::shipped(n).unwrap();
@@ -152,7 +159,8 @@ fn a_description_must_match_one_object() {
 
 #[test]
 fn errors_are_located_and_collected() {
-    let text = "task bad\nsetting standard\nconstraint \"There is a crimsn ball; are there any blue balls left of it?\"\n\
+    let text =
+        "task bad\nsetting standard\nconstraint \"There is a crimsn ball; are there any blue balls left of it?\"\n\
                 constraint near(red ball, blue ball)\nconstraint left_of(red ball)\nsetting diverse\n";
     let e = Task::parse("bad.task", text).unwrap_err();
     let lines: Vec<(usize, usize)> = e.problems.iter().map(|p| (p.line, p.column)).collect();

@@ -462,7 +462,9 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotEr
         let rec = rec.map_err(|e| bad(line, e.to_string()))?;
         for (dst, &c) in out.iter_mut().zip(&cols) {
             let v = rec.get(c).ok_or_else(|| bad(line, format!("no value for `{}`", &header[c])))?;
-            dst.push(v.trim().parse().map_err(|_| bad(line, format!("`{v}` in column `{}` is not a number", &header[c])))?);
+            dst.push(
+                v.trim().parse().map_err(|_| bad(line, format!("`{v}` in column `{}` is not a number", &header[c])))?,
+            );
         }
     }
     Ok(out)

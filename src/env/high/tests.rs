@@ -10,7 +10,11 @@ fn standard_set() -> InstructionSet {
     Family::shipped("clevr_standard").unwrap().instructions().unwrap()
 }
 
-fn high<P: LowPolicy<KinematicBackend>>(task: &str, policy: P, cfg: HighLevelConfig) -> HighLevelEnv<KinematicBackend, P> {
+fn high<P: LowPolicy<KinematicBackend>>(
+    task: &str,
+    policy: P,
+    cfg: HighLevelConfig,
+) -> HighLevelEnv<KinematicBackend, P> {
     let task = Task::shipped(task).unwrap().clone();
     HighLevelEnv::new(kinematic(), standard_set(), task, policy, cfg).unwrap()
 }
@@ -69,10 +73,12 @@ fn resets_follow_the_task_rule() {
     }
     // the arrangement's rule rejects most scenes: resets redraw
     let mut env = high("object_arrangement", RandomPolicy(ChaCha8Rng::seed_from_u64(0)), HighLevelConfig::default());
-    let draws: u32 = (0..30).map(|s| {
-        env.reset(s).unwrap();
-        env.reset_draws()
-    }).sum();
+    let draws: u32 = (0..30)
+        .map(|s| {
+            env.reset(s).unwrap();
+            env.reset_draws()
+        })
+        .sum();
     assert!(draws > 30, "{draws} draws for 30 resets");
 }
 
@@ -96,7 +102,8 @@ fn episodes_end_on_success_and_at_the_step_limit() {
     let text = "task trivial\nreset until at most 1 hold\nconstraint \"Is there a red ball?\"\n";
     let task = Task::parse("trivial.task", text).unwrap();
     let mut env =
-        HighLevelEnv::new(kinematic(), standard_set(), task, OraclePolicy::default(), HighLevelConfig::default()).unwrap();
+        HighLevelEnv::new(kinematic(), standard_set(), task, OraclePolicy::default(), HighLevelConfig::default())
+            .unwrap();
     env.reset(0).unwrap();
     let s = env.step(0).unwrap();
     assert!(s.success && s.terminated && !s.truncated);
@@ -123,7 +130,9 @@ fn naming_the_open_constraints_beats_random_instructions() {
         .constraints
         .iter()
         .map(|c| match &c.kind {
-            crate::task::ConstraintKind::Statement(p) => set.find_meaning(p).expect("a constraint is an instruction of I"),
+            crate::task::ConstraintKind::Statement(p) => {
+                set.find_meaning(p).expect("a constraint is an instruction of I")
+            }
             other => panic!("{other:?}"),
         })
         .collect();
