@@ -315,7 +315,10 @@ fn spans(p: &Problem) -> Vec<(usize, usize)> {
         | Problem::AfterNoun { span, .. }
         | Problem::NounNotLast { span, .. }
         | Problem::MissingNoun { span }
-        | Problem::DanglingIt { span } => vec![*span],
+        | Problem::DanglingIt { span }
+        | Problem::ItInIntro { span }
+        | Problem::TooDeep { span }
+        | Problem::TooLarge { span } => vec![*span],
         Problem::TwoValues { first, second, .. } => vec![*first, *second],
         Problem::DoubleRestriction { span, second } => vec![*span, *second],
     }

@@ -54,6 +54,13 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ("clevr_diverse", include_str!("../../grammar/families/clevr_diverse.family")),
 ];
 
+/// The most ground items (objects) one template may name for Ω.
+pub const MAX_GROUND: usize = 8;
+
+/// The most instructions one template may expand to (slot bindings × texts),
+/// checked when the family is loaded.
+pub const MAX_INSTRUCTIONS: u64 = 4_000_000;
+
 /// The type of a template slot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SlotType {
@@ -187,7 +194,7 @@ impl Meaning {
 
     /// [`Self::applies`] on a scene's relation graph (only its attribute sets are read).
     pub fn applies_in(&self, g: &crate::scene::RelationGraph) -> bool {
-        let mut sets = [crate::scene::ObjSet::EMPTY; 8];
+        let mut sets = [crate::scene::ObjSet::EMPTY; MAX_GROUND];
         if self.ground.len() > sets.len() {
             return false;
         }
@@ -336,6 +343,25 @@ impl Family {
                 vec![self.lexicon.value_words(v).first().cloned().unwrap_or_else(|| v.name().to_string())]
             }
         }
+    }
+
+    /// An upper bound on the number of texts `pieces` expands to (under any
+    /// binding), saturating.
+    pub(crate) fn text_count(&self, pieces: &[Piece]) -> u64 {
+        let relation_forms = self.phrases.values().map(Vec::len).max().unwrap_or(1).max(1) as u64;
+        pieces.iter().fold(1u64, |acc, p| {
+            let n = match p {
+                Piece::Text(_) => 1,
+                Piece::Slot(s, _) => match self.slots[*s].ty {
+                    SlotType::Relation => relation_forms,
+                    SlotType::Attr(_) => 1,
+                },
+                Piece::Choice(alts) | Piece::Optional(alts) => alts
+                    .iter()
+                    .fold(u64::from(matches!(p, Piece::Optional(_))), |a, alt| a.saturating_add(self.text_count(alt))),
+            };
+            acc.saturating_mul(n)
+        })
     }
 
     /// Every surface text of `template` under `binding` (slot index → value).

@@ -133,6 +133,10 @@ pub(super) fn parse_family(
     bases: &dyn Fn(&str) -> Option<Family>,
 ) -> Result<Family, FamilyError> {
     let file = Arc::new(FileSource { name: name.to_string(), text: text.to_string() });
+    if let Some(sp) = crate::program::text::too_deep(text, crate::lang::MAX_NESTING) {
+        let m = crate::program::text::too_deep_message(crate::lang::MAX_NESTING);
+        return Err(FamilyError::at(&file, sp, m, "too deep"));
+    }
     let mut pairs = FamilyGrammar::parse(Rule::family_file, text).map_err(|e| {
         let (sp, m) = pest_error_parts(&e, rule_name);
         FamilyError::at(&file, sp, m, "here")
@@ -379,6 +383,7 @@ impl Builder<'_> {
         };
         let mut used = std::collections::BTreeSet::new();
         let mut have_program = false;
+        let mut ground_at = None;
         for stmt in it {
             let s = stmt.into_inner().next().expect("grammar: template_stmt");
             let sp = span(&s);
@@ -404,6 +409,7 @@ impl Builder<'_> {
                     }
                 }
                 Rule::ground_stmt => {
+                    ground_at.get_or_insert(sp);
                     for g in parts {
                         let mut tuple = vec![];
                         for s2 in g.into_inner() {
@@ -464,6 +470,29 @@ impl Builder<'_> {
             return Err(self.err(span(&name), format!("template `{}` has no `text`", name.as_str())));
         }
         t.slots = used.into_iter().collect();
+        if t.ground.len() > super::MAX_GROUND {
+            return Err(self.err(
+                ground_at.unwrap_or(span(&name)),
+                format!("{} ground items; Ω grounds at most {} objects", t.ground.len(), super::MAX_GROUND),
+            ));
+        }
+        // Bound the expansion before enumerating anything: every later step
+        // (bindings, texts, Ω) is linear in it.
+        let bindings =
+            t.slots.iter().fold(1u64, |acc, &s| acc.saturating_mul(self.family.slots[s].values.len() as u64));
+        let texts = t.texts.iter().fold(0u64, |acc, pieces| acc.saturating_add(self.family.text_count(pieces)));
+        let size = bindings.saturating_mul(texts);
+        if size > super::MAX_INSTRUCTIONS {
+            return Err(self.err(
+                span(&name),
+                format!(
+                    "template `{}` expands to up to {size} instructions ({bindings} slot bindings × {texts} texts); \
+                     a family holds at most {}",
+                    name.as_str(),
+                    super::MAX_INSTRUCTIONS
+                ),
+            ));
+        }
         // Check the program with the first binding, so type errors surface at load time.
         let fam = &self.family;
         if let Some(b0) = fam.bindings(&t).into_iter().next() {

@@ -11,25 +11,56 @@ pub(super) struct Checker<'l, 'a> {
     nodes: Vec<Node>,
     problems: Vec<Problem>,
     intro: Option<&'a Np<'a>>,
+    /// resolving the introduction itself: an `it` here refers to nothing
+    in_intro: bool,
+    /// some `it` resolved the introduction
+    intro_used: bool,
+    /// the node list outgrew the program's u16 indices
+    too_large: bool,
 }
 
 type Id = u16;
 
+/// The most nodes a checked program may have (its node indices are `u16`).
+const MAX_NODES: usize = u16::MAX as usize;
+
 impl<'l, 'a> Checker<'l, 'a> {
-    pub(super) fn check(lex: &'l Lexicon, s: &'a Sentence<'a>) -> Result<Program, Vec<Problem>> {
-        let mut c = Checker { lex, nodes: Vec::with_capacity(32), problems: Vec::new(), intro: None };
+    /// Check `s`; `whole` is the span of the whole sentence (for problems of the whole).
+    pub(super) fn check(lex: &'l Lexicon, s: &'a Sentence<'a>, whole: Span) -> Result<Program, Vec<Problem>> {
+        let mut c = Checker {
+            lex,
+            nodes: Vec::with_capacity(32),
+            problems: Vec::new(),
+            intro: None,
+            in_intro: false,
+            intro_used: false,
+            too_large: false,
+        };
         match s {
             Sentence::Question { intro, body } => {
                 c.intro = intro.as_ref();
                 c.question(body);
+                if let (Some(np), false) = (intro, c.intro_used) {
+                    // no `it` refers to it: still check its words
+                    c.in_intro = true;
+                    c.np_set(np, None);
+                    c.in_intro = false;
+                }
             }
             Sentence::Goals(goals) => {
                 let mut acc = c.goal(&goals[0]);
                 for g in &goals[1..] {
                     let b = c.goal(g);
                     acc = c.push(Op::And, &[acc, b]);
+                    if c.too_large {
+                        c.problems.push(Problem::TooLarge { span: g.subject.span });
+                        break;
+                    }
                 }
             }
+        }
+        if c.too_large && !c.problems.iter().any(|p| matches!(p, Problem::TooLarge { .. })) {
+            c.problems.push(Problem::TooLarge { span: whole });
         }
         if !c.problems.is_empty() {
             return Err(c.problems);
@@ -38,6 +69,11 @@ impl<'l, 'a> Checker<'l, 'a> {
     }
 
     fn push(&mut self, op: Op, inputs: &[Id]) -> Id {
+        if self.nodes.len() >= MAX_NODES {
+            // keep checking the words, but build nothing more
+            self.too_large = true;
+            return 0;
+        }
         let mut ins = [0u16; 2];
         ins[..inputs.len()].copy_from_slice(inputs);
         self.nodes.push(Node { op, inputs: ins });
@@ -104,10 +140,20 @@ impl<'l, 'a> Checker<'l, 'a> {
 
     fn anchor(&mut self, a: &Anchor<'a>) -> Id {
         match a {
+            Anchor::It(span) if self.in_intro => {
+                self.problems.push(Problem::ItInIntro { span: *span });
+                let s = self.push(Op::Scene, &[]);
+                self.push(Op::Unique, &[s])
+            }
             Anchor::It(span) => match self.intro {
                 Some(np) => {
                     let np: &'a Np<'a> = np;
+                    // the introduction is resolved afresh for every `it`; an
+                    // `it` inside it would refer to itself
+                    self.in_intro = true;
+                    self.intro_used = true;
                     let s = self.np_set(np, None);
+                    self.in_intro = false;
                     self.push(Op::Unique, &[s])
                 }
                 None => {

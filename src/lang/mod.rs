@@ -26,6 +26,10 @@
 //!
 //! # Semantics of the sentence forms
 //! - "There is a X; … it …": `it` is `unique(X)`; no X or several X: no answer.
+//!   An `it` inside the introduction itself refers to nothing and is an error.
+//! - Noun phrases nest at most [`MAX_NESTING`] deep; deeper sentences, and
+//!   sentences whose program would outgrow 65535 operations, are refused with
+//!   a located error, never a stack overflow.
 //! - "the X" (an anchor): `unique(X)`.
 //! - "The X is R the Y", "Push the X R the Y", "Is the X R the Y?" all mean
 //!   `exist(X ∩ relate[R](unique(Y)))`, the same program as the reference's
@@ -43,6 +47,13 @@ pub mod token;
 pub use lexicon::{Lexicon, Sense};
 pub use render::{render, RenderError};
 pub use token::{tokenize, Tokens, KEYWORDS};
+
+/// The most noun phrases an instruction may nest inside each other ("the
+/// cube left of the sphere behind the …" nests three). The syntax tree and
+/// the checker recurse once per level, so deeper sentences are refused with
+/// [`Problem::TooDeep`] (CLEVR's deepest questions nest 5). The same bound
+/// holds for parenthesised inputs of program texts.
+pub const MAX_NESTING: usize = 32;
 
 use crate::program::Program;
 use crate::scene::Attribute;
@@ -121,6 +132,21 @@ pub enum Problem {
         /// where
         span: (usize, usize),
     },
+    /// `it` inside the introduction that `it` refers to ("There is a ball left of it; …")
+    ItInIntro {
+        /// where
+        span: (usize, usize),
+    },
+    /// noun phrases nested deeper than [`MAX_NESTING`]
+    TooDeep {
+        /// the first noun phrase past the limit
+        span: (usize, usize),
+    },
+    /// more operations than a program holds (65535)
+    TooLarge {
+        /// where the program outgrew the limit
+        span: (usize, usize),
+    },
     /// a noun phrase restricted twice ("how many cubes left of X are left of Y")
     DoubleRestriction {
         /// the noun phrase
@@ -159,6 +185,16 @@ impl Problem {
             }
             Problem::DanglingIt { .. } => "`it` refers to nothing: begin with \"There is a …;\"".into(),
             Problem::DoubleRestriction { .. } => "this noun phrase is restricted twice".into(),
+            Problem::ItInIntro { .. } => {
+                "`it` inside \"There is a …;\" refers to the introduction itself: name the object instead (`the …`)"
+                    .into()
+            }
+            Problem::TooDeep { .. } => {
+                format!("nesting deeper than {MAX_NESTING}: at most {MAX_NESTING} noun phrases inside each other")
+            }
+            Problem::TooLarge { .. } => {
+                format!("this instruction means a program of more than {} operations", u16::MAX)
+            }
         }
     }
 
@@ -178,6 +214,9 @@ impl Problem {
             Problem::DoubleRestriction { span, second } => {
                 vec![l(span, "restricted"), l(second, "again")]
             }
+            Problem::ItInIntro { span } => vec![l(span, "inside its own introduction")],
+            Problem::TooDeep { span } => vec![l(span, "too deep")],
+            Problem::TooLarge { span } => vec![l(span, "too large")],
         }
     }
 }
@@ -273,8 +312,18 @@ fn clevr_lexicon() -> &'static Lexicon {
 pub fn parse_with(text: &str, lexicon: &Lexicon) -> Result<Program, InstructionError> {
     let tokens = tokenize(text);
     let sentence = syntax(&tokens)?;
-    check::Checker::check(lexicon, &sentence).map_err(|mut ps| {
+    let whole = tokens.span(0, tokens.text().len());
+    check::Checker::check(lexicon, &sentence, whole).map_err(|mut ps| {
         ps.sort_by_key(|p| p.labels()[0].offset());
+        // the introduction is resolved once per `it`: report its problems once
+        let mut seen: Vec<Problem> = Vec::with_capacity(ps.len());
+        ps.retain(|p| {
+            let new = !seen.contains(p);
+            if new {
+                seen.push(p.clone());
+            }
+            new
+        });
         InstructionError { problems: ps, src: NamedSource::new("instruction", text.to_string()) }
     })
 }
@@ -287,8 +336,16 @@ pub fn parse_ast(text: &str) -> Result<ast::Sentence<'_>, InstructionError> {
 /// Run the grammar over the token text and build the spanned AST, whose spans
 /// point into the sentence (not the token text).
 fn syntax<'a>(tokens: &Tokens<'a>) -> Result<ast::Sentence<'a>, InstructionError> {
+    let too_deep = |span| InstructionError {
+        problems: vec![Problem::TooDeep { span }],
+        src: NamedSource::new("instruction", tokens.source().to_string()),
+    };
     let mut pairs = InstructionGrammar::parse(Rule::instruction, tokens.text()).map_err(|e| {
         let (at, expected) = crate::program::text::pest_error_parts(&e, rule_phrase);
+        if crate::program::text::is_limit_error(&e) {
+            // the parser guards its own stack: a sentence nested far too deep
+            return too_deep(tokens.error_span(at.0).0);
+        }
         // point at the whole offending token; at the end, at the last word ("after this")
         let (span, at_end) = tokens.error_span(at.0);
         let expected = if at_end { format!("{expected} after this") } else { expected };
@@ -297,5 +354,20 @@ fn syntax<'a>(tokens: &Tokens<'a>) -> Result<ast::Sentence<'a>, InstructionError
             src: NamedSource::new("instruction", tokens.source().to_string()),
         }
     })?;
+    // The syntax tree is built by recursion, one level per noun phrase:
+    // measure the nesting first, on the flat token list of the parse.
+    let mut depth = 0;
+    for t in pairs.clone().tokens() {
+        match t {
+            pest::Token::Start { rule: Rule::np | Rule::subject_np | Rule::relation_np, pos } => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Err(too_deep(tokens.error_span(pos.pos()).0));
+                }
+            }
+            pest::Token::End { rule: Rule::np | Rule::subject_np | Rule::relation_np, .. } => depth -= 1,
+            _ => {}
+        }
+    }
     Ok(ast::Sentence::from_pair(tokens, pairs.next().expect("grammar: instruction")))
 }

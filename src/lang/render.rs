@@ -228,13 +228,35 @@ impl Ctx<'_> {
     }
 }
 
-fn left_assoc(p: &Program, i: u16) -> bool {
-    let n = p.nodes()[i as usize];
-    if n.op != Op::And {
-        return true;
+fn left_assoc(p: &Program, mut i: u16) -> bool {
+    loop {
+        let n = p.nodes()[i as usize];
+        if n.op != Op::And {
+            return true;
+        }
+        if p.nodes()[n.inputs[1] as usize].op == Op::And {
+            return false;
+        }
+        i = n.inputs[0];
     }
-    p.nodes()[n.inputs[1] as usize].op != Op::And && left_assoc(p, n.inputs[0])
 }
+
+/// The deepest chain of operations other than `and` (goals joined by `and`
+/// are rendered in a loop; everything else by recursion, one level per
+/// noun phrase).
+fn nesting(p: &Program) -> usize {
+    let mut depth: Vec<usize> = Vec::with_capacity(p.nodes().len());
+    for n in p.nodes() {
+        let below = n.inputs().iter().map(|&i| depth[i as usize]).max().unwrap_or(0);
+        depth.push(below + usize::from(n.op != Op::And));
+    }
+    depth.into_iter().max().unwrap_or(0)
+}
+
+/// The deepest [`nesting`] that [`render`] renders; a sentence of the grammar
+/// holds at most [`super::MAX_NESTING`] nested noun phrases, each a few
+/// operations deep.
+const MAX_RENDER_DEPTH: usize = 8 * super::MAX_NESTING;
 
 /// The canonical sentence of `p` (see the module docs).
 ///
@@ -245,5 +267,9 @@ fn left_assoc(p: &Program, i: u16) -> bool {
 /// assert_eq!(hal::lang::parse(&text).unwrap(), p);
 /// ```
 pub fn render(p: &Program) -> Result<String, RenderError> {
+    let depth = nesting(p);
+    if depth > MAX_RENDER_DEPTH {
+        return no(format!("nesting deeper than {MAX_RENDER_DEPTH} operations ({depth})"));
+    }
     Ctx { p }.sentence()
 }

@@ -53,7 +53,16 @@ impl Program {
     /// Evaluate on a scene's relation graph (reference semantics, module docs
     /// of [`crate::program`]).
     pub fn eval(&self, g: &RelationGraph) -> Result<Value, EvalError> {
-        eval_node(self, self.nodes().len() - 1, g)
+        // The nodes are in post-order, inputs before their consumer: one pass
+        // in order evaluates the tree (without recursion, so deep programs
+        // evaluate too). A node with an input that has no answer has none
+        // either: the first such input's, as a walk from the root finds it.
+        let mut values: Vec<Result<Value, EvalError>> = Vec::with_capacity(self.nodes().len());
+        for i in 0..self.nodes().len() {
+            let v = eval_node(self, i, &values, g);
+            values.push(v);
+        }
+        values.pop().expect("programs are never empty")
     }
 
     /// Ψ: whether the program, read as a statement, holds. A program with no
@@ -63,9 +72,15 @@ impl Program {
     }
 }
 
-fn eval_node(p: &Program, i: usize, g: &RelationGraph) -> Result<Value, EvalError> {
+/// The value of node `i`, from the values of the nodes before it.
+fn eval_node(
+    p: &Program,
+    i: usize,
+    values: &[Result<Value, EvalError>],
+    g: &RelationGraph,
+) -> Result<Value, EvalError> {
     let n = p.nodes()[i];
-    let arg = |k: usize| eval_node(p, n.inputs[k] as usize, g);
+    let arg = |k: usize| values[n.inputs[k] as usize];
     let set = |k: usize| match arg(k)? {
         Value::Objects(s) => Ok(s),
         v => unreachable!("type-checked program: expected a set, got {v:?}"),

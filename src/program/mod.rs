@@ -299,6 +299,15 @@ pub enum ProgramError {
     /// too many nodes for the u16 indices
     #[error("a program holds at most 65535 nodes")]
     TooLarge,
+    /// the node list shares sub-programs, and as a tree it would outgrow the u16 indices
+    #[error(
+        "the program shares sub-programs: written out as a tree it has {expanded} nodes, \
+         but a program holds at most 65535"
+    )]
+    TooLargeExpanded {
+        /// the node count of the tree (saturating at `u64::MAX`)
+        expanded: u64,
+    },
 }
 
 /// A well-typed program tree (see the module docs).
@@ -310,7 +319,10 @@ pub struct Program {
 impl Program {
     /// Check and canonicalise a node list (root last). Nodes not reachable
     /// from the root are dropped; shared sub-trees are duplicated, so that
-    /// equal trees give equal programs.
+    /// equal trees give equal programs. The tree's size is counted before it
+    /// is written out: a list that shares inputs and would expand past 65535
+    /// nodes is refused ([`ProgramError::TooLargeExpanded`]) in time linear in
+    /// the list, however large the tree.
     pub fn from_nodes(nodes: Vec<Node>) -> Result<Program, ProgramError> {
         if nodes.is_empty() {
             return Err(ProgramError::Empty);
@@ -337,11 +349,20 @@ impl Program {
             }
             types.push(out);
         }
-        let mut out = Vec::with_capacity(nodes.len());
-        emit(&nodes, nodes.len() - 1, &mut out);
-        if out.len() > u16::MAX as usize {
-            return Err(ProgramError::TooLarge);
+        // A node list may share inputs (a DAG); the program is its tree, which
+        // can be exponentially larger. Count the tree first (each node's size
+        // once, from its inputs'), and refuse it before writing it out.
+        let mut size: Vec<u64> = Vec::with_capacity(nodes.len());
+        for n in &nodes {
+            let s = n.inputs().iter().fold(1u64, |acc, &i| acc.saturating_add(size[i as usize]));
+            size.push(s);
         }
+        let expanded = size[nodes.len() - 1];
+        if expanded > u16::MAX as u64 {
+            return Err(ProgramError::TooLargeExpanded { expanded });
+        }
+        let mut out = Vec::with_capacity(expanded as usize);
+        emit(&nodes, nodes.len() - 1, &mut out);
         Ok(Program { nodes: out })
     }
 
@@ -422,15 +443,45 @@ fn shift(n: &Node, base: usize) -> Node {
     m
 }
 
-/// Post-order emission of the tree rooted at `i`.
-fn emit(nodes: &[Node], i: usize, out: &mut Vec<Node>) -> u16 {
-    let n = nodes[i];
-    let mut m = n;
-    for k in 0..n.op.arity() {
-        m.inputs[k] = emit(nodes, n.inputs[k] as usize, out);
+/// Post-order emission of the tree rooted at `root` (inputs in order, then
+/// the node), with an explicit stack: programs may be deep (long chains of
+/// goals), and the walk must not run out of the thread's stack. The caller
+/// checks that the tree fits the u16 indices.
+fn emit(nodes: &[Node], root: usize, out: &mut Vec<Node>) -> u16 {
+    // (node, how many of its inputs are already emitted)
+    let mut todo: Vec<(usize, usize)> = vec![(root, 0)];
+    // the new indices of emitted inputs whose consumer is not emitted yet
+    let mut done: Vec<u16> = Vec::new();
+    while let Some(top) = todo.last_mut() {
+        let (i, k) = *top;
+        let n = nodes[i];
+        if k < n.op.arity() {
+            top.1 += 1;
+            todo.push((n.inputs[k] as usize, 0));
+            continue;
+        }
+        todo.pop();
+        let mut m = n;
+        let a = n.op.arity();
+        let first = done.len() - a;
+        m.inputs[..a].copy_from_slice(&done[first..]);
+        done.truncate(first);
+        out.push(m);
+        done.push((out.len() - 1) as u16);
     }
-    out.push(m);
-    (out.len() - 1) as u16
+    done[0]
+}
+
+impl Program {
+    /// The depth of the program's tree: 1 for `scene`, one more for each
+    /// operation above the deepest input.
+    pub fn depth(&self) -> usize {
+        let mut depth: Vec<usize> = Vec::with_capacity(self.nodes.len());
+        for n in &self.nodes {
+            depth.push(1 + n.inputs().iter().map(|&i| depth[i as usize]).max().unwrap_or(0));
+        }
+        *depth.last().expect("programs are never empty")
+    }
 }
 
 /// Attribute values that every object of a world has (e.g. CLEVR-Robot's

@@ -128,6 +128,13 @@ pub(crate) fn pest_error_parts<R: pest::RuleType>(
     (span, message)
 }
 
+/// Whether a pest error is the parser's own resource limit (its stack guard,
+/// or a call limit), not a syntax error.
+pub(crate) fn is_limit_error<R: pest::RuleType>(e: &pest::error::Error<R>) -> bool {
+    matches!(&e.variant, pest::error::ErrorVariant::CustomError { message }
+        if message == "stack limit reached" || message == "call limit reached")
+}
+
 /// Resolve a pipeline into nodes, substituting slot values with `slot`.
 /// `slot(name)` returns the value of a template slot, or `None` when `name`
 /// is not a slot (then it is taken literally).
@@ -194,15 +201,58 @@ fn lower_into(
                 return Err(ProgramParseError::new(src, st.name_span, msg, "here"));
             }
         }
+        if nodes.len() >= u16::MAX as usize {
+            return Err(ProgramParseError::new(src, st.name_span, ProgramError::TooLarge.to_string(), "here"));
+        }
         nodes.push(Node { op, inputs });
         prev = Some((nodes.len() - 1) as u16);
     }
     Ok(prev.expect("grammar: a pipeline has a stage"))
 }
 
+/// The span of the first `(` nested deeper than `limit` in a program text or
+/// a family file, if there is one. Only parenthesised inputs nest in the
+/// program grammar, and its parser recurses once per level, so deeper texts
+/// are refused before parsing. `#` comments and `"…"` strings (family files)
+/// are skipped.
+pub(crate) fn too_deep(text: &str, limit: usize) -> Option<(usize, usize)> {
+    let b = text.as_bytes();
+    let mut depth = 0usize;
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b'#' | b'"' => {
+                let close: &[u8] = if b[i] == b'#' { b"\n" } else { b"\"\n" };
+                i += 1;
+                while i < b.len() && !close.contains(&b[i]) {
+                    i += 1;
+                }
+            }
+            b'(' => {
+                depth += 1;
+                if depth > limit {
+                    return Some((i, i + 1));
+                }
+            }
+            b')' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
+/// The message for a text refused by [`too_deep`].
+pub(crate) fn too_deep_message(limit: usize) -> String {
+    format!("nesting deeper than {limit}: at most {limit} parenthesised inputs inside each other")
+}
+
 impl std::str::FromStr for Program {
     type Err = ProgramParseError;
     fn from_str(s: &str) -> Result<Program, ProgramParseError> {
+        if let Some(sp) = too_deep(s, crate::lang::MAX_NESTING) {
+            return Err(ProgramParseError::new(s, sp, too_deep_message(crate::lang::MAX_NESTING), "too deep"));
+        }
         let mut pairs = ProgramGrammar::parse(Rule::program_text, s).map_err(|e| {
             let (sp, m) = pest_error_parts(&e, rule_name);
             ProgramParseError::new(s, sp, m, "here")
@@ -214,25 +264,42 @@ impl std::str::FromStr for Program {
 }
 
 impl fmt::Display for Program {
+    /// The pipeline text. Written with an explicit stack rather than by
+    /// recursion, so that deep programs (long chains of goals) print too.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fn go(p: &Program, i: usize, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-            let n = p.nodes()[i];
-            match n.op.arity() {
-                0 => write!(f, "{}", n.op),
-                1 => {
-                    go(p, n.inputs[0] as usize, f)?;
-                    write!(f, " | {}", n.op)
-                }
-                _ => {
-                    write!(f, "{}(", n.op)?;
-                    go(p, n.inputs[0] as usize, f)?;
-                    f.write_str(", ")?;
-                    go(p, n.inputs[1] as usize, f)?;
-                    f.write_str(")")
+        enum Step {
+            /// print the sub-program rooted at this node
+            Node(usize),
+            /// ` | op` after a piped input
+            Pipe(Op),
+            /// punctuation
+            Text(&'static str),
+        }
+        let mut todo = vec![Step::Node(self.nodes().len() - 1)];
+        while let Some(step) = todo.pop() {
+            match step {
+                Step::Text(t) => f.write_str(t)?,
+                Step::Pipe(op) => write!(f, " | {op}")?,
+                Step::Node(i) => {
+                    let n = self.nodes()[i];
+                    match n.op.arity() {
+                        0 => write!(f, "{}", n.op)?,
+                        1 => {
+                            todo.push(Step::Pipe(n.op));
+                            todo.push(Step::Node(n.inputs[0] as usize));
+                        }
+                        _ => {
+                            write!(f, "{}(", n.op)?;
+                            todo.push(Step::Text(")"));
+                            todo.push(Step::Node(n.inputs[1] as usize));
+                            todo.push(Step::Text(", "));
+                            todo.push(Step::Node(n.inputs[0] as usize));
+                        }
+                    }
                 }
             }
         }
-        go(self, self.nodes().len() - 1, f)
+        Ok(())
     }
 }
 
