@@ -27,6 +27,7 @@ pub mod bench;
 pub mod clevr;
 pub mod env;
 pub mod family;
+pub mod input;
 pub mod lang;
 #[cfg(feature = "learn")]
 pub mod learn;

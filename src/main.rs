@@ -11,7 +11,7 @@ use hal::program::Program;
 use hal::scene::{RelationGraph, RelationRule, Scene};
 use hal::supervisor::Supervisor;
 use miette::{miette, IntoDiagnostic, Result, WrapErr};
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
@@ -300,9 +300,9 @@ fn main() -> Result<()> {
                 (Some(scenes), Some(instructions)) => {
                     let texts = read_lines(&instructions)?;
                     let mut programs = Vec::with_capacity(texts.len());
-                    for (i, t) in texts.iter().enumerate() {
+                    for (line, t) in &texts {
                         let p = lang::parse_with(t, &lex).map_err(|e| {
-                            miette::Report::new(e).wrap_err(format!("{}:{}", instructions.display(), i + 1))
+                            miette::Report::new(e).wrap_err(format!("{}:{line}", instructions.display()))
                         })?;
                         programs.push(p);
                     }
@@ -340,19 +340,19 @@ fn main() -> Result<()> {
                         scene_index: usize,
                         question: String,
                     }
-                    for (ln, line) in read_lines(&questions)?.iter().enumerate() {
-                        let q: Q = match serde_json::from_str(line) {
+                    for (ln, line) in read_lines(&questions)? {
+                        let q: Q = match serde_json::from_str(&line) {
                             Ok(q) => q,
                             Err(e) => {
-                                writeln!(out, "error: {}:{}: {e}", questions.display(), ln + 1).into_diagnostic()?;
+                                writeln!(out, "error: {}:{ln}: {e}", questions.display()).into_diagnostic()?;
                                 continue;
                             }
                         };
                         let answer = match graphs.get(q.scene_index) {
-                            None => format!("error: {}:{}: no scene {}", questions.display(), ln + 1, q.scene_index),
+                            None => format!("error: {}:{ln}: no scene {}", questions.display(), q.scene_index),
                             Some(g) => match answer(&q.question, g) {
                                 Ok(a) => a,
-                                Err(e) => format!("error: {}:{}: {e}", questions.display(), ln + 1),
+                                Err(e) => format!("error: {}:{ln}: {e}", questions.display()),
                             },
                         };
                         writeln!(out, "{answer}").into_diagnostic()?;
@@ -370,8 +370,7 @@ fn main() -> Result<()> {
         }
         Command::RunProgram { scene, program, rule } => {
             let g = RelationGraph::new(&read_scene(&scene)?, &rule.relation_rule());
-            let text =
-                std::fs::read_to_string(&program).into_diagnostic().wrap_err_with(|| program.display().to_string())?;
+            let text = hal::input::read_text(&program).map_err(miette::Report::new)?;
             let p = Program::from_clevr_json(&text).map_err(|e| miette!("{}: {e}", program.display()))?;
             let v = p.eval(&g).map_err(|e| miette!("the program has no answer on this scene: {e}"))?;
             writeln!(out, "{v}").into_diagnostic()?;
@@ -449,23 +448,18 @@ fn instruction_set(families: &[String]) -> Result<InstructionSet> {
 }
 
 fn read_scene(path: &Path) -> Result<Scene> {
-    let text =
-        std::fs::read_to_string(path).into_diagnostic().wrap_err_with(|| format!("cannot read {}", path.display()))?;
+    let text = hal::input::read_text(path).map_err(miette::Report::new)?;
     Scene::from_json_named(&path.display().to_string(), &text).map_err(miette::Report::new)
 }
 
-fn read_lines(path: &Path) -> Result<Vec<String>> {
-    let f = std::fs::File::open(path).into_diagnostic().wrap_err_with(|| format!("cannot read {}", path.display()))?;
-    std::io::BufReader::new(f)
-        .lines()
-        .map(|l| l.into_diagnostic())
-        .filter(|l| l.as_ref().map_or(true, |s| !s.trim().is_empty()))
-        .collect()
+/// The non-blank lines of a file, with their line numbers.
+fn read_lines(path: &Path) -> Result<Vec<(usize, String)>> {
+    hal::input::read_lines(path).map_err(miette::Report::new)
 }
 
 fn for_each_scene(path: &Path, mut f: impl FnMut(usize, Scene) -> Result<()>) -> Result<()> {
-    for (i, line) in read_lines(path)?.into_iter().enumerate() {
-        let s = Scene::from_json_named(&format!("{}:{}", path.display(), i + 1), &line).map_err(miette::Report::new)?;
+    for (i, (line, text)) in read_lines(path)?.into_iter().enumerate() {
+        let s = Scene::from_json_named(&format!("{}:{line}", path.display()), &text).map_err(miette::Report::new)?;
         f(i, s)?;
     }
     Ok(())

@@ -289,7 +289,7 @@ impl Family {
 
     /// Read and parse a family file.
     pub fn load(path: &std::path::Path) -> Result<Family, FamilyError> {
-        let text = std::fs::read_to_string(path).map_err(|e| FamilyError::io(path, e))?;
+        let text = crate::input::read_text(path).map_err(|e| FamilyError::io(path, e))?;
         Family::parse(&path.display().to_string(), &text)
     }
 

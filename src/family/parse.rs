@@ -52,9 +52,14 @@ impl FamilyError {
         }
     }
 
-    pub(crate) fn io(path: &std::path::Path, e: std::io::Error) -> FamilyError {
+    pub(crate) fn io(path: &std::path::Path, e: crate::input::InputError) -> FamilyError {
+        use crate::input::InputError;
         let f = FileSource { name: path.display().to_string(), text: String::new() };
-        FamilyError::at(&f, (0, 0), format!("cannot read the family file: {e}"), "")
+        let mut err = FamilyError::at(&f, (0, 0), format!("cannot read the family file: {}", e.reason()), "");
+        if let InputError::NotText { line, column, .. } = e {
+            (err.line, err.column) = (line, column);
+        }
+        err
     }
 
     pub(crate) fn program(at: &(usize, Arc<FileSource>), e: ProgramParseError) -> FamilyError {

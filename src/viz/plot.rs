@@ -414,6 +414,13 @@ pub struct Metrics {
 pub fn read_metrics(path: &Path) -> Result<Metrics, PlotError> {
     let shown = path.display().to_string();
     let bad = |line: usize, message: String| PlotError::Metrics { path: shown.clone(), line, message };
+    // bounded memory and time: a metrics file is a few MB even for long runs
+    if let Ok(m) = std::fs::metadata(path) {
+        if m.len() > crate::input::MAX_FILE_BYTES {
+            let max = crate::input::MAX_FILE_BYTES;
+            return Err(bad(1, format!("the file is {} bytes; at most {max} are read", m.len())));
+        }
+    }
     let mut rd = csv::Reader::from_path(path).map_err(|e| match e.into_kind() {
         csv::ErrorKind::Io(error) => PlotError::Io { path: shown.clone(), error },
         other => bad(1, format!("{other:?}")),
