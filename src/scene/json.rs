@@ -178,7 +178,8 @@ impl Scene {
         Ok(scene)
     }
 
-    /// Serialise to our JSON form (CLEVR's extra tables included when present).
+    /// Serialise to our JSON form, with CLEVR's `relationships` and `directions`
+    /// when present: everything [`Scene::from_json`] reads, so that it reads back equal.
     pub fn to_json(&self) -> String {
         #[derive(serde::Serialize)]
         struct O<'a> {
@@ -205,6 +206,16 @@ impl Scene {
                 Relation::ALL.iter().map(|r2| (r2.name(), &r.lists[r2.index()])).collect();
             v["relationships"] = serde_json::to_value(m).expect("serialisable");
         }
+        if let Some(d) = &self.directions {
+            // CLEVR writes all six; `from_json` reads `left` and `behind`
+            let xyz = |v: Vector3<f64>| [v.x, v.y, v.z];
+            v["directions"] = serde_json::json!({
+                "left": xyz(d.left),
+                "right": xyz(-d.left),
+                "behind": xyz(d.behind),
+                "front": xyz(-d.behind),
+            });
+        }
         v.to_string()
     }
 }
@@ -212,6 +223,25 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn to_json_keeps_everything_from_json_reads() {
+        let text = r#"{"objects":[
+            {"color":"red","shape":"sphere","size":"large","material":"rubber","3d_coords":[0.1,-0.2,0.13]},
+            {"color":"cyan","shape":"cube","size":"small","material":"metal","3d_coords":[1e-3,0.7000000000000001,0.35]}],
+            "relationships":{"left":[[1],[]],"right":[[],[0]],"behind":[[],[0]],"front":[[1],[]]},
+            "directions":{"left":[-0.6,-0.8,0.0],"behind":[-0.8,0.6,0.1],"above":[0,0,1]}}"#;
+        let a = Scene::from_json(text).unwrap();
+        assert!(a.relationships.is_some() && a.directions.is_some());
+        let b = Scene::from_json(&a.to_json()).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(b.directions.unwrap().left, Vector3::new(-0.6, -0.8, 0.0));
+        // and without the optional parts
+        let plain = Scene { relationships: None, directions: None, ..a.clone() };
+        assert_eq!(Scene::from_json(&plain.to_json()).unwrap(), plain);
+        let dirs_only = Scene { relationships: None, ..a };
+        assert_eq!(Scene::from_json(&dirs_only.to_json()).unwrap(), dirs_only);
+    }
 
     #[test]
     fn reads_both_forms() {
