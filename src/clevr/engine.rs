@@ -119,6 +119,46 @@ impl Func {
     }
 }
 
+/// The kind of a node's output, for checking programs read from JSON.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Set,
+    Obj,
+    Int,
+    Bool,
+    Attr(Attribute),
+}
+
+impl fmt::Display for Kind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Kind::Set => f.write_str("a set of objects"),
+            Kind::Obj => f.write_str("an object"),
+            Kind::Int => f.write_str("a number"),
+            Kind::Bool => f.write_str("a truth value"),
+            Kind::Attr(a) => write!(f, "a {a}"),
+        }
+    }
+}
+
+impl Func {
+    /// The kinds of the inputs (`None`: any kind, as `equal_<attr>` compares
+    /// values of its attribute) and of the output.
+    fn kinds(self) -> (Kind, Kind) {
+        match self {
+            Func::Scene => (Kind::Set, Kind::Set),
+            Func::Filter(_) | Func::Union | Func::Intersect => (Kind::Set, Kind::Set),
+            Func::Unique => (Kind::Set, Kind::Obj),
+            Func::Relate(_) | Func::Same(_) => (Kind::Obj, Kind::Set),
+            Func::Count => (Kind::Set, Kind::Int),
+            Func::Exist => (Kind::Set, Kind::Bool),
+            Func::Query(a) => (Kind::Obj, Kind::Attr(a)),
+            Func::Equal(a) => (Kind::Attr(a), Kind::Bool),
+            Func::EqualInteger | Func::LessThan | Func::GreaterThan => (Kind::Int, Kind::Bool),
+        }
+    }
+}
+
 /// One node of a CLEVR program: a function and the indices of its input nodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Node {
@@ -172,12 +212,14 @@ pub struct ProgramJsonError {
 
 /// Read a CLEVR JSON program (a list of `{"function"|"type", "inputs",
 /// "value_inputs"|"side_inputs"}` nodes) into this executor's nodes, checking
-/// that every input names an earlier node and arities match.
+/// that every input names an earlier node, arities match, and every input has
+/// the kind its function takes (so that executing it cannot fail).
 pub fn parse_program_json(text: &str) -> Result<Vec<Node>, ProgramJsonError> {
     let err = |node: usize, message: String| ProgramJsonError { node, message };
     let v: serde_json::Value = serde_json::from_str(text).map_err(|e| err(0, e.to_string()))?;
     let list = v.as_array().ok_or_else(|| err(0, "expected a JSON list of nodes".into()))?;
     let mut nodes = Vec::with_capacity(list.len());
+    let mut kinds: Vec<Kind> = Vec::with_capacity(list.len());
     for (i, n) in list.iter().enumerate() {
         let name = n
             .get("function")
@@ -219,6 +261,14 @@ pub fn parse_program_json(text: &str) -> Result<Vec<Node>, ProgramJsonError> {
         if let Some(&x) = inputs.iter().find(|&&x| x >= i) {
             return Err(err(i, format!("input {x} is not an earlier node")));
         }
+        let (want, out) = func.kinds();
+        for (k, &x) in inputs.iter().enumerate() {
+            let got = kinds[x];
+            if got != want {
+                return Err(err(i, format!("`{name}` takes {want} as input {}, but node {x} gives {got}", k + 1)));
+            }
+        }
+        kinds.push(out);
         nodes.push(Node::new(func, &inputs));
     }
     if nodes.is_empty() {
@@ -449,6 +499,20 @@ mod tests {
         assert_eq!(r.lists[Relation::Right.index()], [Vec::<usize>::new(), vec![0]]);
         // (−1,−1)·behind = 0.754 − 0.656 = 0.098 < 0.2: neither behind nor front
         assert_eq!(r.lists[Relation::Behind.index()], [Vec::<usize>::new(), vec![]]);
+    }
+
+    #[test]
+    fn ill_typed_json_programs_are_refused() {
+        let e = parse_program_json(
+            r#"[{"function":"scene"},{"function":"count","inputs":[0]},{"function":"count","inputs":[1]}]"#,
+        )
+        .unwrap_err();
+        assert_eq!(e.node, 2);
+        assert_eq!(e.message, "`count` takes a set of objects as input 1, but node 1 gives a number");
+        let e =
+            parse_program_json(r#"[{"function":"scene"},{"function":"relate","inputs":[0],"value_inputs":["left"]}]"#)
+                .unwrap_err();
+        assert!(e.message.contains("takes an object"), "{}", e.message);
     }
 
     #[test]
