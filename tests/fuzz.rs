@@ -484,6 +484,9 @@ impl Rng {
     }
 }
 
+const SIZES: &[&str] = &["small", "tiny", "large", "big"];
+const COLORS: &[&str] = &["red", "blue", "green", "gray", "grey", "cyan", "purple", "brown", "yellow"];
+const MATERIALS: &[&str] = &["rubber", "matte", "metal", "shiny", "metallic"];
 const ADJECTIVES: &[&str] = &[
     "red", "blue", "green", "gray", "grey", "cyan", "purple", "brown", "yellow", "small", "tiny", "large", "big",
     "rubber", "matte", "metal", "shiny", "metallic",
@@ -500,6 +503,8 @@ struct Sentences<'r> {
     rng: &'r mut Rng,
     /// the nesting still allowed (a few inputs nest past `MAX_NESTING`)
     depth: usize,
+    /// whether there is an introduction for `it` (without one, `it` is rare)
+    intro: bool,
 }
 
 impl Sentences<'_> {
@@ -509,13 +514,19 @@ impl Sentences<'_> {
         if r.chance(0.05) {
             w.push("anything else".into());
         } else {
-            if r.chance(0.2) {
+            if r.chance(0.1) {
                 w.push(r.pick(&["a", "an", "any", "another"]).to_string());
             }
             if r.chance(0.1) {
                 w.push("other".into());
             }
-            for _ in 0..r.below(4) {
+            // at most one word per attribute, in CLEVR's order; rarely a clash
+            for group in [SIZES, COLORS, MATERIALS] {
+                if r.chance(0.35) {
+                    w.push(r.pick(group).to_string());
+                }
+            }
+            if r.chance(0.03) {
                 w.push(r.pick(ADJECTIVES).to_string());
             }
             if r.chance(0.02) {
@@ -541,7 +552,7 @@ impl Sentences<'_> {
     }
 
     fn anchor(&mut self) -> String {
-        if self.rng.chance(0.25) {
+        if self.rng.chance(if self.intro { 0.3 } else { 0.02 }) {
             return "it".into();
         }
         self.depth = self.depth.saturating_sub(1);
@@ -588,13 +599,15 @@ impl Sentences<'_> {
             5 => format!("How many {} are either {} or {}", self.np(true), self.np(true), self.np(true)),
             6 => format!("How many {} are {} {}", self.np(true), self.relation(), self.anchor()),
             7 => format!("How many {} have {}", self.np(true), self.same()),
-            8 => format!("What is its {a}"),
+            8 if self.intro => format!("What is its {a}"),
+            8 => format!("What is the {a} of {}", self.anchor()),
             9 => format!("What is the {a} of {}", self.anchor()),
             10 => format!("What {a} is {} made of", self.anchor()),
             11 => format!("How big is {}", self.anchor()),
             12 => format!("{} is made of what {a}", self.anchor()),
             13 => format!("Do {} and {} have the same {a}", self.anchor(), self.anchor()),
-            14 => format!("Is its {a} the same as {}", self.anchor()),
+            14 if self.intro => format!("Is its {a} the same as {}", self.anchor()),
+            14 => format!("Is the {a} of {} the same as {}", self.anchor(), self.anchor()),
             15 => format!("Is {} made of the same {a} as {}", self.anchor(), self.anchor()),
             16 => {
                 let cmp = self.rng.pick(&["an equal number of", "the same number of", "more", "fewer", "less"]);
@@ -650,6 +663,7 @@ impl Sentences<'_> {
                 self.np(false)
             };
             s.push_str(&format!("There is a {np}{} ", self.rng.pick(&[";", ","])));
+            self.intro = true;
         }
         s.push_str(&self.question());
         s.push_str(self.rng.pick(&["?", "?", "", " ?"]));
@@ -740,6 +754,8 @@ fn mutate(rng: &mut Rng, mut b: Vec<u8>, dict: &[&str], corpus: &[String]) -> Ve
 #[derive(Debug, Default)]
 struct Report {
     inputs: u64,
+    /// inputs the front end accepted (the rest were refused with an error)
+    accepted: u64,
     panics: u64,
     violations: u64,
     max: Duration,
@@ -772,12 +788,14 @@ fn campaign(
     n: u64,
     seed: u64,
     mut input: impl FnMut(&mut Rng) -> String,
-    check: impl Fn(&str) -> Result<(), String>,
+    check: impl Fn(&str) -> Result<bool, String>,
 ) -> Report {
     quiet_panics();
     let mut rng =
         Rng(seed ^ name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3)));
     let mut r = Report::default();
+    // warm up (the shipped families load on first use), untimed and uncounted
+    let _ = catch_unwind(AssertUnwindSafe(|| check("")));
     let start = Instant::now();
     for _ in 0..n {
         let s = input(&mut rng);
@@ -792,7 +810,10 @@ fn campaign(
             r.slowest = s.chars().take(120).collect();
         }
         let failure = match out {
-            Ok(Ok(())) => None,
+            Ok(Ok(accepted)) => {
+                r.accepted += u64::from(accepted);
+                None
+            }
             Ok(Err(v)) => {
                 r.violations += 1;
                 Some(format!("violation: {v}"))
@@ -812,8 +833,9 @@ fn campaign(
     }
     r.wall = start.elapsed();
     println!(
-        "| {name} | {} | {} | {} | {:.1} s | {:.1} µs | {:.2} ms |",
+        "| {name} | {} | {:.1} % | {} | {} | {:.1} s | {:.1} µs | {:.2} ms |",
         r.inputs,
+        100.0 * r.accepted as f64 / r.inputs.max(1) as f64,
         r.panics,
         r.violations,
         r.wall.as_secs_f64(),
@@ -836,7 +858,7 @@ fn assert_clean(r: &Report, max_per_input: Duration) {
 
 // ── the targets ──
 
-fn check_instruction(s: &str) -> Result<(), String> {
+fn check_instruction(s: &str) -> Result<bool, String> {
     match lang::parse(s) {
         Ok(p) => {
             let again: Program = p.to_string().parse().map_err(|e| format!("{p} does not parse back: {e}"))?;
@@ -849,6 +871,7 @@ fn check_instruction(s: &str) -> Result<(), String> {
                     other => return Err(format!("{p} renders as {text:?}, which parses to {other:?}")),
                 }
             }
+            Ok(true)
         }
         Err(e) => {
             if e.problems.is_empty() {
@@ -863,12 +886,12 @@ fn check_instruction(s: &str) -> Result<(), String> {
             }
             let _ = e.to_string();
             let _ = render(&e);
+            Ok(false)
         }
     }
-    Ok(())
 }
 
-fn check_program_text(s: &str) -> Result<(), String> {
+fn check_program_text(s: &str) -> Result<bool, String> {
     match s.parse::<Program>() {
         Ok(p) => {
             let again: Program = p.to_string().parse().map_err(|e| format!("{p} does not parse back: {e}"))?;
@@ -879,19 +902,22 @@ fn check_program_text(s: &str) -> Result<(), String> {
             if p.eval(&g).ok() != p.eval_compiled(&g) {
                 return Err(format!("{p}: the evaluators disagree"));
             }
+            Ok(true)
         }
         Err(e) => {
             if !within(s, e.span()) {
                 return Err(format!("span {:?} outside the text", e.span()));
             }
             let _ = render(&e);
+            Ok(false)
         }
     }
-    Ok(())
 }
 
-fn check_clevr_json(s: &str) -> Result<(), String> {
-    if let Ok(p) = Program::from_clevr_json(s) {
+fn check_clevr_json(s: &str) -> Result<bool, String> {
+    let parsed = Program::from_clevr_json(s);
+    let accepted = parsed.is_ok();
+    if let Ok(p) = parsed {
         let back = Program::from_clevr_json(&p.to_clevr_json().to_string()).map_err(|e| e.to_string())?;
         if back != p {
             return Err(format!("{p} does not round-trip through JSON"));
@@ -905,10 +931,10 @@ fn check_clevr_json(s: &str) -> Result<(), String> {
         let scene = Scene::from_json(FUZZ_SCENE).unwrap();
         let _ = hal::clevr::SceneView::new(&scene).answer(&nodes);
     }
-    Ok(())
+    Ok(accepted)
 }
 
-fn check_scene(s: &str) -> Result<(), String> {
+fn check_scene(s: &str) -> Result<bool, String> {
     match Scene::from_json(s) {
         Ok(scene) => {
             let back = Scene::from_json(&scene.to_json()).map_err(|e| format!("to_json does not read back: {e}"))?;
@@ -920,31 +946,33 @@ fn check_scene(s: &str) -> Result<(), String> {
                 let p = lang::parse("There is a red ball; are there any cubes left of it?").unwrap();
                 let _ = p.eval(&g);
             }
+            Ok(true)
         }
         Err(e) => {
             let _ = render(&e);
             let _ = e.line_col();
+            Ok(false)
         }
     }
-    Ok(())
 }
 
-fn check_family(s: &str) -> Result<(), String> {
+fn check_family(s: &str) -> Result<bool, String> {
     match Family::parse("fuzz.family", s) {
         Ok(f) => {
             // small families are expanded too
             if f.templates.iter().map(|t| f.bindings(t).len()).sum::<usize>() <= 64 {
                 let _ = f.instructions();
             }
+            Ok(true)
         }
         Err(e) => {
             if e.line < 1 || e.column < 1 || e.line > s.matches('\n').count() + 1 {
                 return Err(format!("located at {}:{} outside the file", e.line, e.column));
             }
             let _ = render(&e);
+            Ok(false)
         }
     }
-    Ok(())
 }
 
 const FUZZ_SCENE: &str = r#"{"objects":[
@@ -970,7 +998,7 @@ fn instruction_corpus() -> Vec<String> {
         .map(|i| i.text.clone())
         .collect();
     let mut rng = Rng(7);
-    c.extend((0..200).map(|_| Sentences { rng: &mut rng, depth: 3 }.sentence()));
+    c.extend((0..200).map(|_| Sentences { rng: &mut rng, depth: 3, intro: false }.sentence()));
     c
 }
 
@@ -978,7 +1006,7 @@ fn instruction_input(corpus: &[String]) -> impl FnMut(&mut Rng) -> String + '_ {
     move |rng| {
         if rng.chance(0.6) {
             let depth = if rng.chance(0.02) { 40 } else { rng.below(4) };
-            let s = Sentences { rng: &mut *rng, depth }.sentence();
+            let s = Sentences { rng: &mut *rng, depth, intro: false }.sentence();
             noise(rng, s)
         } else {
             let base = rng.choose(corpus).clone().into_bytes();
@@ -1203,7 +1231,8 @@ fn seed() -> u64 {
 
 /// Every target, `n` inputs each.
 fn all_targets(n: u64, limit: Duration) {
-    println!("| target | inputs | panics | violations | wall | mean per input | slowest input |\n|---|---|---|---|---|---|---|");
+    println!("| target | inputs | accepted | panics | violations | wall | mean per input | slowest input |");
+    println!("|---|---|---|---|---|---|---|---|");
     let ic = instruction_corpus();
     let fc = family_corpus();
     let reports = [
