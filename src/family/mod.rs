@@ -24,8 +24,20 @@
 //! the `phrase` rules give its value), `<S>s` its plural, `(a|b)` a choice and
 //! `[a|b]` an optional choice. Every expanded text must parse, through the
 //! family's lexicon, to the template's program (modulo the `assume`d values):
-//! [`Family::verify`] checks it, and the test suite runs it on every shipped
-//! family.
+//! [`Family::verify`] checks every expansion, and the test suite runs it on
+//! every shipped family.
+//!
+//! Loading a family ([`Family::parse`], [`Family::load`]) checks the file
+//! whole and reports every problem at once, each at its line and column
+//! ([`FamilyError::problems`]): a template, `phrase` or `split` declared
+//! twice, a second `program` in a template, a lexicon word that is a keyword
+//! of the instruction grammar or that already means something else (in
+//! either order of `use` and `lexicon`), `<C>s` on a slot that is not a
+//! shape, more than [`MAX_GROUND`] ground items, a template larger than
+//! [`MAX_INSTRUCTIONS`], and — the fast part of `verify` — a few expansions
+//! of every text that together use every alternative, phrase and slot value
+//! must parse to the template's program. [`Family::instructions`] refuses a
+//! text that two expansions give with different programs.
 //!
 //! ```
 //! use hal::family::Family;
@@ -132,6 +144,8 @@ pub struct Template {
     pub(crate) program_src: Arc<str>,
     /// byte offset of the program in the family file, and the file
     pub(crate) program_at: (usize, Arc<FileSource>),
+    /// byte span of each text (inside its quotes) in the family file
+    pub(crate) text_at: Vec<(usize, usize)>,
 }
 
 /// A family file's name and text, kept for error messages.
@@ -364,6 +378,48 @@ impl Family {
         })
     }
 
+    /// How many expansions [`Self::expand_nth`] needs so that every
+    /// alternative and every slot rendering of `pieces` appears in one.
+    pub(crate) fn choices(&self, pieces: &[Piece]) -> usize {
+        let relation_forms = self.phrases.values().map(Vec::len).max().unwrap_or(1);
+        pieces
+            .iter()
+            .map(|p| match p {
+                Piece::Text(_) => 1,
+                Piece::Slot(s, _) if self.slots[*s].ty == SlotType::Relation => relation_forms,
+                Piece::Slot(..) => 1,
+                Piece::Choice(alts) | Piece::Optional(alts) => {
+                    let inner = alts.iter().map(|a| self.choices(a)).max().unwrap_or(1);
+                    (alts.len() + usize::from(matches!(p, Piece::Optional(_)))).max(inner)
+                }
+            })
+            .max()
+            .unwrap_or(1)
+    }
+
+    /// The `i`-th covering expansion of `pieces`: alternative `i` (modulo
+    /// their number) of every choice, rendering `i` of every slot.
+    pub(crate) fn expand_nth(&self, pieces: &[Piece], binding: &HashMap<usize, SlotValue>, i: usize) -> String {
+        let mut out = String::new();
+        for p in pieces {
+            match p {
+                Piece::Text(t) => out.push_str(t),
+                Piece::Slot(s, plural) => {
+                    let r = self.slot_renderings(*s, binding[s], *plural);
+                    if !r.is_empty() {
+                        out.push_str(&r[i % r.len()]);
+                    }
+                }
+                Piece::Choice(alts) => out.push_str(&self.expand_nth(&alts[i % alts.len()], binding, i)),
+                Piece::Optional(alts) => match i % (alts.len() + 1) {
+                    0 => {}
+                    k => out.push_str(&self.expand_nth(&alts[k - 1], binding, i)),
+                },
+            }
+        }
+        out
+    }
+
     /// Every surface text of `template` under `binding` (slot index → value).
     pub fn expand_texts(&self, template: &Template, binding: &HashMap<usize, SlotValue>) -> Vec<String> {
         let mut out = Vec::new();
@@ -457,13 +513,30 @@ impl Family {
     }
 
     /// The family's whole instruction set.
+    /// A text that two expansions give with different programs is an error,
+    /// located at the text statement of the second (one text, one meaning).
     pub fn instructions(&self) -> Result<InstructionSet, FamilyError> {
         let mut set = InstructionSet::default();
-        for t in &self.templates {
+        // the template and text statement each instruction first came from
+        let mut origin: Vec<(usize, usize)> = Vec::new();
+        for (ti, t) in self.templates.iter().enumerate() {
             for b in self.bindings(t) {
                 let m = self.meaning(t, &b)?;
-                for text in self.expand_texts(t, &b) {
-                    set.push(text, m.clone());
+                for (k, pieces) in t.texts.iter().enumerate() {
+                    let mut partial = vec![String::new()];
+                    self.expand_pieces(pieces, &b, &mut partial);
+                    for text in partial.into_iter().map(|s| normalise(&s)) {
+                        if let Some(i) = set.find(&text) {
+                            let first = &set.meanings()[set.instructions()[i].meaning];
+                            if first.program != m.program {
+                                let (ft, fk) = origin[i];
+                                return Err(FamilyError::two_meanings(self, &text, (ft, fk), (ti, k), first, &m));
+                            }
+                            continue;
+                        }
+                        set.push(text, m.clone());
+                        origin.push((ti, k));
+                    }
                 }
             }
         }
@@ -501,5 +574,27 @@ fn normalise(s: &str) -> String {
     match c.next() {
         Some(f) => f.to_uppercase().chain(c).collect(),
         None => out,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_text_with_two_meanings_is_refused_where_it_is_written() {
+        let text = "family two\nuse clevr_standard\n\
+            template t {\n    text \"Is there a ball?\"\n    program scene | filter_shape[sphere] | exist\n}\n\
+            template u {\n    text \"Is there a [rubber] ball?\"\n    program scene | filter_shape[sphere] | exist\n}\n\
+            template w {\n    text \"Is there a cube?\"\n    program scene | filter_shape[cube] | exist\n}\n";
+        let mut f = Family::parse("two.family", text).unwrap();
+        assert_eq!(f.instructions().unwrap().len(), 3, "one text shared by t and u, with one meaning");
+        // give u another meaning (the check at load rules this out for texts it expands)
+        f.templates[1].program = f.templates[2].program.clone();
+        f.templates[1].program_src = f.templates[2].program_src.clone();
+        let e = f.instructions().unwrap_err();
+        assert_eq!((e.line, e.column), (8, 11), "at u's text");
+        assert!(e.message.starts_with("the text `Is there a ball?` has two meanings"), "{}", e.message);
+        assert!(e.message.contains("from line 4 (template `t`)"), "{}", e.message);
     }
 }

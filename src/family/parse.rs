@@ -34,9 +34,25 @@ pub struct FamilyError {
     #[label("{label}")]
     span: SourceSpan,
     label: String,
+    /// The file's other problems, in file order (a file is checked whole).
+    #[related]
+    pub others: Vec<FamilyError>,
 }
 
 impl FamilyError {
+    /// This problem and the others, in file order.
+    pub fn problems(&self) -> impl Iterator<Item = &FamilyError> {
+        std::iter::once(self).chain(self.others.iter())
+    }
+
+    /// One error of several problems (at least one), in file order.
+    fn collect(mut problems: Vec<FamilyError>) -> FamilyError {
+        problems.sort_by_key(|p| (p.line, p.column));
+        let mut first = problems.remove(0);
+        first.others = problems;
+        first
+    }
+
     fn at(file: &FileSource, span: (usize, usize), message: String, label: &str) -> FamilyError {
         let before = &file.text[..span.0.min(file.text.len())];
         let line = before.matches('\n').count() + 1;
@@ -49,6 +65,7 @@ impl FamilyError {
             src: NamedSource::new(file.name.clone(), file.text.clone()),
             span: (span.0, span.1.saturating_sub(span.0)).into(),
             label: label.into(),
+            others: vec![],
         }
     }
 
@@ -60,6 +77,36 @@ impl FamilyError {
             (err.line, err.column) = (line, column);
         }
         err
+    }
+
+    /// `text` comes from two text statements (template, text index) with different meanings.
+    pub(crate) fn two_meanings(
+        f: &Family,
+        text: &str,
+        first: (usize, usize),
+        second: (usize, usize),
+        a: &super::Meaning,
+        b: &super::Meaning,
+    ) -> FamilyError {
+        let (t1, t2) = (&f.templates[first.0], &f.templates[second.0]);
+        let file = &t2.program_at.1;
+        let line = file.text[..t1.text_at[first.1].0.min(file.text.len())].matches('\n').count() + 1;
+        let whence = |t: &super::Template, m: &super::Meaning| {
+            let b: Vec<String> = m.binding.iter().map(|(n, v)| format!("{n} = {}", v.name())).collect();
+            if b.is_empty() {
+                format!("template `{}`", t.name)
+            } else {
+                format!("template `{}`, {}", t.name, b.join(", "))
+            }
+        };
+        let message = format!(
+            "the text `{text}` has two meanings: here ({}) it is\n  {}\nbut from line {line} ({}) it is\n  {}",
+            whence(t2, b),
+            b.program,
+            whence(t1, a),
+            a.program
+        );
+        FamilyError::at(file, t2.text_at[second.1], message, "this text")
     }
 
     pub(crate) fn program(at: &(usize, Arc<FileSource>), e: ProgramParseError) -> FamilyError {
@@ -130,6 +177,10 @@ struct Builder<'s> {
     src: &'s str,
     family: Family,
     slot_index: HashMap<String, usize>,
+    /// every problem found so far (the file is checked whole)
+    problems: Vec<FamilyError>,
+    /// where this file declared each template, phrase and split (for "declared twice")
+    declared: HashMap<(&'static str, String), usize>,
 }
 
 pub(super) fn parse_family(
@@ -162,6 +213,8 @@ pub(super) fn parse_family(
             heldout: "red".into(),
         },
         slot_index: HashMap::new(),
+        problems: vec![],
+        declared: HashMap::new(),
     };
     for p in top.into_inner() {
         match p.as_rule() {
@@ -173,10 +226,20 @@ pub(super) fn parse_family(
                     b.family.description = string_body(d);
                 }
             }
-            Rule::item => b.item(p.into_inner().next().expect("grammar: item"))?,
+            Rule::item => {
+                if let Err(e) = b.item(p.into_inner().next().expect("grammar: item")) {
+                    b.problems.push(e);
+                }
+            }
             Rule::EOI => {}
             r => unreachable!("grammar: {r:?} at top level"),
         }
+    }
+    if b.problems.is_empty() {
+        b.verify_templates();
+    }
+    if !b.problems.is_empty() {
+        return Err(FamilyError::collect(b.problems));
     }
     Ok(b.family)
 }
@@ -188,6 +251,40 @@ fn string_body(p: Pair<'_, Rule>) -> String {
 impl Builder<'_> {
     fn err(&self, sp: (usize, usize), message: String) -> FamilyError {
         FamilyError::at(&self.file, sp, message, "here")
+    }
+
+    fn line_of(&self, offset: usize) -> usize {
+        self.src[..offset.min(self.src.len())].matches('\n').count() + 1
+    }
+
+    /// Record that `what` (`template`, `phrase`, `split`) named `name` is
+    /// declared at `sp`; a second declaration is a problem.
+    fn declare(&mut self, what: &'static str, name: &str, sp: (usize, usize)) {
+        match self.declared.get(&(what, name.to_string())) {
+            Some(&first) => {
+                let line = self.line_of(first);
+                let e = self.err(sp, format!("{what} `{name}` is declared twice (first on line {line})"));
+                self.problems.push(e);
+            }
+            None => {
+                self.declared.insert((what, name.to_string()), sp.0);
+            }
+        }
+    }
+
+    /// Check a lexicon word before it is added with meaning `sense`: not a
+    /// grammar keyword, and not a word that already means something else
+    /// (which `use` order would then decide).
+    fn check_word(&mut self, w: &Pair<'_, Rule>, sense: &str, now: Option<String>) {
+        let word = w.as_str().to_ascii_lowercase();
+        // `big` is a keyword ("how big is …") that the grammar also reads as a content word
+        if word != "big" && crate::lang::KEYWORDS.contains(&word.as_str()) {
+            let e = self.err(span(w), format!("`{word}` is a word of the instruction grammar, not a lexicon word"));
+            self.problems.push(e);
+        } else if let Some(old) = now.filter(|old| old != sense) {
+            let e = self.err(span(w), format!("`{word}` already means {old}; a word has one meaning (here: {sense})"));
+            self.problems.push(e);
+        }
     }
 
     fn item(&mut self, p: Pair<'_, Rule>) -> Result<(), FamilyError> {
@@ -203,6 +300,30 @@ impl Builder<'_> {
                         format!("unknown family `{}` (shipped: clevr, clevr_standard, clevr_diverse)", n.as_str()),
                     )
                 })?;
+                // a base word that this file's lexicon already gave another meaning
+                let mut clashes: Vec<String> = vec![];
+                for (w, sense) in base.lexicon.content_words() {
+                    if let Some(old) = self.family.lexicon.content(w).filter(|old| *old != sense) {
+                        clashes.push(format!("`{w}` ({old} here, {sense} in `{}`)", n.as_str()));
+                    }
+                }
+                for (w, r) in base.lexicon.relation_entries() {
+                    if let Some(old) = self.family.lexicon.relation(w).filter(|old| *old != r) {
+                        clashes.push(format!("`{w}` (relation {old} here, relation {r} in `{}`)", n.as_str()));
+                    }
+                }
+                if !clashes.is_empty() {
+                    clashes.sort();
+                    let e = self.err(
+                        sp,
+                        format!(
+                            "`use {}` after the lexicon gives words another meaning: {}; put `use` first and keep one meaning per word",
+                            n.as_str(),
+                            clashes.join(", ")
+                        ),
+                    );
+                    self.problems.push(e);
+                }
                 self.family.lexicon.extend(&base.lexicon);
                 for (r, ph) in &base.phrases {
                     self.family.phrases.entry(*r).or_insert_with(|| ph.clone());
@@ -233,6 +354,7 @@ impl Builder<'_> {
                 let r = it.next().expect("grammar: relation");
                 let rel: Relation =
                     r.as_str().parse().map_err(|e: crate::scene::UnknownValue| self.err(span(&r), e.to_string()))?;
+                self.declare("phrase", rel.name(), span(&r));
                 let forms: Vec<String> = it.map(string_body).collect();
                 self.family.phrases.insert(rel, forms);
             }
@@ -272,6 +394,7 @@ impl Builder<'_> {
                 if kind.as_str() != "systematic" || key.as_str() != "heldout" {
                     return Err(self.err(sp, "expected `split systematic: heldout <word>`".into()));
                 }
+                self.declare("split", kind.as_str(), span(&kind));
                 self.family.heldout = word.as_str().to_ascii_lowercase();
             }
             r => unreachable!("grammar: {r:?} as item"),
@@ -299,33 +422,32 @@ impl Builder<'_> {
     }
 
     fn lexicon_entry(&mut self, p: Pair<'_, Rule>) -> Result<(), FamilyError> {
+        use crate::lang::Sense;
         let mut it = p.into_inner().filter(|q| !is_token(q.as_rule()));
         let kind = it.next().expect("grammar: kind");
         let value = it.next().expect("grammar: value");
-        let words: Vec<&str> = it.map(|w| w.as_str()).collect();
+        let words: Vec<Pair<'_, Rule>> = it.collect();
         let bad = |this: &Self, e: String| this.err(span(&value), e);
+        let content = |this: &Self, w: &Pair<'_, Rule>| this.family.lexicon.content(w.as_str()).map(|s| s.to_string());
         match kind.as_str() {
-            "noun" => {
-                let shape = match value.as_str() {
-                    "thing" => None,
-                    s => Some(
+            "noun" | "shape" => {
+                let shape = match (kind.as_str(), value.as_str()) {
+                    ("noun", "thing") => None,
+                    ("noun", s) => Some(
                         s.parse::<Shape>().map_err(|e| bad(self, format!("{e}; a noun names a shape or `thing`")))?,
                     ),
+                    (_, s) => Some(s.parse::<Shape>().map_err(|e| bad(self, e.to_string()))?),
                 };
-                for w in words {
-                    self.family.lexicon.add_noun(shape, w, None);
-                }
-            }
-            "shape" => {
-                let s: Shape =
-                    value.as_str().parse().map_err(|e: crate::scene::UnknownValue| bad(self, e.to_string()))?;
-                for w in words {
-                    self.family.lexicon.add_noun(Some(s), w, None);
+                let sense = Sense::Noun(shape).to_string();
+                for w in &words {
+                    let now = content(self, w);
+                    self.check_word(w, &sense, now);
+                    self.family.lexicon.add_noun(shape, w.as_str(), None);
                 }
             }
             "plural" => {
                 let shape = match self.family.lexicon.content(value.as_str()) {
-                    Some(crate::lang::Sense::Noun(shape)) => shape,
+                    Some(Sense::Noun(shape)) => shape,
                     _ => {
                         return Err(bad(
                             self,
@@ -337,15 +459,21 @@ impl Builder<'_> {
                         ))
                     }
                 };
-                for w in words {
-                    self.family.lexicon.add_noun(shape, value.as_str(), Some(w));
+                let sense = Sense::Noun(shape).to_string();
+                for w in &words {
+                    let now = content(self, w);
+                    self.check_word(w, &sense, now);
+                    self.family.lexicon.add_noun(shape, value.as_str(), Some(w.as_str()));
                 }
             }
             "relation" => {
                 let r: Relation =
                     value.as_str().parse().map_err(|e: crate::scene::UnknownValue| bad(self, e.to_string()))?;
-                for w in words {
-                    self.family.lexicon.add_relation(r, w);
+                let sense = format!("relation {r}");
+                for w in &words {
+                    let now = self.family.lexicon.relation(w.as_str()).map(|r| format!("relation {r}"));
+                    self.check_word(w, &sense, now);
+                    self.family.lexicon.add_relation(r, w.as_str());
                 }
             }
             k => {
@@ -353,8 +481,11 @@ impl Builder<'_> {
                     self.err(span(&kind), format!("unknown lexicon kind `{k}` (expected size, color, material, shape, noun, plural or relation)"))
                 })?;
                 let v = AttrValue::parse_in(a, value.as_str()).map_err(|e| bad(self, e.to_string()))?;
-                for w in words {
-                    self.family.lexicon.add_value(v, w);
+                let sense = Sense::Value(v).to_string();
+                for w in &words {
+                    let now = content(self, w);
+                    self.check_word(w, &sense, now);
+                    self.family.lexicon.add_value(v, w.as_str());
                 }
             }
         }
@@ -375,6 +506,7 @@ impl Builder<'_> {
 
     fn template<'a>(&mut self, mut it: impl Iterator<Item = Pair<'a, Rule>>) -> Result<(), FamilyError> {
         let name = it.next().expect("grammar: template name");
+        self.declare("template", name.as_str(), span(&name));
         let mut t = Template {
             name: name.as_str().to_string(),
             slots: vec![],
@@ -385,6 +517,7 @@ impl Builder<'_> {
             program: crate::program::text::PipelineAst { stages: vec![], span: (0, 0) },
             program_src: Arc::from(""),
             program_at: (0, self.file.clone()),
+            text_at: vec![],
         };
         let mut used = std::collections::BTreeSet::new();
         let mut have_program = false;
@@ -437,6 +570,15 @@ impl Builder<'_> {
                     let off = body.as_span().start();
                     let pieces = self.text_template(body.as_str(), off, &mut used)?;
                     t.texts.push(pieces);
+                    t.text_at.push((off, off + body.as_str().len()));
+                }
+                Rule::program_stmt if have_program => {
+                    let line = self.line_of(t.program_at.0);
+                    let e = self.err(
+                        sp,
+                        format!("a second `program` in template `{}` (its program is on line {line})", name.as_str()),
+                    );
+                    self.problems.push(e);
                 }
                 Rule::program_stmt => {
                     let pipe = parts.into_iter().next().expect("grammar: pipeline");
@@ -540,6 +682,7 @@ impl Builder<'_> {
         Ok(match p.as_rule() {
             Rule::literal | Rule::literal_in_choice => Piece::Text(p.as_str().to_string()),
             Rule::slot_ref => {
+                let p_span = p.clone();
                 let mut it = p.into_inner();
                 let id = it.next().expect("grammar: ident");
                 let plural = it.next().is_some();
@@ -547,6 +690,23 @@ impl Builder<'_> {
                     let (a, b) = span(&id);
                     self.err((off + a, off + b), format!("unknown slot `{}` in the text", id.as_str()))
                 })?;
+                if plural {
+                    let slot = &self.family.slots[k];
+                    if slot.ty != SlotType::Attr(Attribute::Shape) {
+                        let (a, b) = span(&p_span);
+                        let kind = match slot.ty {
+                            SlotType::Relation => "relation".to_string(),
+                            SlotType::Attr(a) => a.to_string(),
+                        };
+                        return Err(self.err(
+                            (off + a, off + b),
+                            format!(
+                                "`<{0}>s`: only a shape slot has a plural, and `{0}` is a {kind} slot",
+                                id.as_str()
+                            ),
+                        ));
+                    }
+                }
                 used.insert(k);
                 Piece::Slot(k, plural)
             }
@@ -568,6 +728,55 @@ impl Builder<'_> {
             }
             r => unreachable!("grammar: {r:?} in text"),
         })
+    }
+}
+
+impl Builder<'_> {
+    /// The fast check at load: for every text of every template, a few
+    /// expansions that together use every alternative of every choice, every
+    /// relation phrase and every value of every slot must parse, through the
+    /// family's lexicon, to the template's program. (`Family::verify` checks
+    /// every expansion.)
+    fn verify_templates(&mut self) {
+        let fam = &self.family;
+        let mut problems = vec![];
+        for t in &fam.templates {
+            let bindings = fam.bindings(t);
+            // bindings that together give every slot every one of its values
+            let mut seen = std::collections::HashSet::new();
+            let mut cover: Vec<&HashMap<usize, SlotValue>> =
+                bindings.iter().filter(|b| b.iter().fold(false, |new, (&s, &v)| seen.insert((s, v)) || new)).collect();
+            if cover.is_empty() {
+                // no slots: the one empty binding
+                cover.extend(bindings.first());
+            }
+            if cover.is_empty() {
+                continue;
+            }
+            for (k, pieces) in t.texts.iter().enumerate() {
+                let n = cover.len().max(fam.choices(pieces));
+                for i in 0..n {
+                    let b = cover[i % cover.len()];
+                    let text = super::normalise(&fam.expand_nth(pieces, b, i));
+                    let want = match fam.meaning(t, b) {
+                        Ok(m) => m.program,
+                        Err(e) => {
+                            problems.push(e);
+                            break;
+                        }
+                    };
+                    let got = crate::lang::parse_with(&text, &fam.lexicon).map(|p| p.simplify(&fam.domain));
+                    let message = match got {
+                        Ok(p) if p == want => continue,
+                        Ok(p) => format!("the text `{text}` means\n  {p}\nbut template `{}` says\n  {want}", t.name),
+                        Err(e) => format!("the text `{text}` does not parse: {e}"),
+                    };
+                    problems.push(FamilyError::at(&self.file, t.text_at[k], message, "this text"));
+                    break;
+                }
+            }
+        }
+        self.problems.extend(problems);
     }
 }
 

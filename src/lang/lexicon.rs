@@ -31,6 +31,17 @@ pub enum Sense {
     Noun(Option<Shape>),
 }
 
+impl std::fmt::Display for Sense {
+    /// As a family file's lexicon writes it: `color red`, `shape cube`, `noun thing`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Sense::Value(v) => write!(f, "{} {v}", v.attribute()),
+            Sense::Noun(Some(s)) => write!(f, "shape {s}"),
+            Sense::Noun(None) => f.write_str("noun thing"),
+        }
+    }
+}
+
 /// Word → meaning tables (all keys lowercase).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Lexicon {
@@ -133,6 +144,16 @@ impl Lexicon {
     /// Every head word of relation `r`, preferred first.
     pub fn relation_words(&self, r: Relation) -> &[String] {
         self.relation_words.get(&r).map_or(&[], Vec::as_slice)
+    }
+
+    /// Every content word (plurals included) and its meaning, in no particular order.
+    pub fn content_words(&self) -> impl Iterator<Item = (&str, Sense)> + '_ {
+        self.content.iter().map(|(w, s)| (w.as_str(), *s))
+    }
+
+    /// Every relation head word and its relation, in no particular order.
+    pub fn relation_entries(&self) -> impl Iterator<Item = (&str, Relation)> + '_ {
+        self.relations.iter().map(|(w, r)| (w.as_str(), *r))
     }
 
     /// Number of content and relation words.
