@@ -454,7 +454,8 @@ fn scene_json_edge_cases_do_not_panic() {
 //
 //     cargo test -p hal --no-default-features --release --test fuzz -- --ignored fuzz_campaign --nocapture
 //
-// (`HAL_FUZZ_CASES=N` changes the count per target, `HAL_FUZZ_SEED` the seed).
+// (`HAL_FUZZ_CASES=N` changes the count per target, `HAL_FUZZ_SEED` the seed,
+// `HAL_FUZZ_ONLY=family` runs the targets whose name contains `family`).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::{Duration, Instant};
@@ -1235,13 +1236,25 @@ fn all_targets(n: u64, limit: Duration) {
     println!("|---|---|---|---|---|---|---|---|");
     let ic = instruction_corpus();
     let fc = family_corpus();
-    let reports = [
-        campaign("instructions", n, seed(), instruction_input(&ic), check_instruction),
-        campaign("program texts", n, seed(), program_input, check_program_text),
-        campaign("CLEVR JSON programs", n, seed(), clevr_json_input, check_clevr_json),
-        campaign("scene JSON", n, seed(), scene_input, check_scene),
-        campaign("family files", n, seed(), family_input(&fc), check_family),
-    ];
+    // `HAL_FUZZ_ONLY=family` runs the targets whose name contains `family`
+    let only = std::env::var("HAL_FUZZ_ONLY").unwrap_or_default();
+    let run = |name: &str| name.contains(only.as_str());
+    let mut reports = vec![];
+    if run("instructions") {
+        reports.push(campaign("instructions", n, seed(), instruction_input(&ic), check_instruction));
+    }
+    if run("program texts") {
+        reports.push(campaign("program texts", n, seed(), program_input, check_program_text));
+    }
+    if run("CLEVR JSON programs") {
+        reports.push(campaign("CLEVR JSON programs", n, seed(), clevr_json_input, check_clevr_json));
+    }
+    if run("scene JSON") {
+        reports.push(campaign("scene JSON", n, seed(), scene_input, check_scene));
+    }
+    if run("family files") {
+        reports.push(campaign("family files", n, seed(), family_input(&fc), check_family));
+    }
     for r in &reports {
         assert_clean(r, limit);
     }

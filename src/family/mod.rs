@@ -71,7 +71,7 @@ pub const MAX_GROUND: usize = 8;
 
 /// The most instructions one template may expand to (slot bindings × texts),
 /// checked when the family is loaded.
-pub const MAX_INSTRUCTIONS: u64 = 4_000_000;
+pub const MAX_INSTRUCTIONS: u64 = 1_000_000;
 
 /// The type of a template slot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
