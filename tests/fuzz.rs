@@ -318,7 +318,8 @@ fn spans(p: &Problem) -> Vec<(usize, usize)> {
         | Problem::DanglingIt { span }
         | Problem::ItInIntro { span }
         | Problem::TooDeep { span }
-        | Problem::TooLarge { span } => vec![*span],
+        | Problem::TooLarge { span }
+        | Problem::OtherWithoutAnchor { span } => vec![*span],
         Problem::TwoValues { first, second, .. } => vec![*first, *second],
         Problem::DoubleRestriction { span, second } => vec![*span, *second],
     }

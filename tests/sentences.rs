@@ -477,3 +477,42 @@ fn bug_is_x_made_of_the_same_material_as_y() {
         .unwrap();
     assert_eq!(got, want);
 }
+
+/// "other", "another" and "anything else" mean what CLEVR means: not the
+/// object compared against, which `relate` and `same_*` already exclude; a
+/// noun phrase compared with no object is refused where the word is.
+#[test]
+fn other_means_not_the_anchor_or_is_refused() {
+    let g = RelationGraph::new(&scene(), &RelationRule::clevr());
+    for (with, without) in [
+        (
+            "Are there any other things that have the same color as the blue cube?",
+            "Are there any things that have the same color as the blue cube?",
+        ),
+        ("Is there another cube left of the red sphere?", "Is there a cube left of the red sphere?"),
+        ("How many other things are left of the cube?", "How many things are left of the cube?"),
+        ("Push the other sphere left of the blue cube", "Push the sphere left of the blue cube"),
+    ] {
+        let (a, b) = (lang::parse(with).unwrap(), lang::parse(without).unwrap());
+        assert_eq!(a, b, "{with}");
+    }
+    // the anchor itself is never counted: same_* and relate exclude it
+    let p = lang::parse("Is there anything else that is the same size as the cyan sphere?").unwrap();
+    let anchor = lang::parse("What size is the cyan sphere?").unwrap();
+    let size = anchor.eval(&g).unwrap().to_string();
+    let others = scene().objects.iter().filter(|o| o.size.name() == size).count() - 1;
+    assert_eq!(p.eval(&g).unwrap().to_string(), if others > 0 { "yes" } else { "no" });
+    for (text, word) in [
+        ("Are there any other cubes?", "other"),
+        ("Is there anything else?", "anything else"),
+        ("Is there another red sphere?", "another"),
+        ("There is another cube; what color is it?", "another"),
+        ("How many other things are either cubes or spheres?", "other"),
+        ("Is the sphere left of the other cube?", "other"),
+    ] {
+        let e = lang::parse(text).expect_err(text);
+        let [lang::Problem::OtherWithoutAnchor { span }] = e.problems[..] else { panic!("{text}: {:?}", e.problems) };
+        assert_eq!(&text[span.0..span.1], word, "{text}");
+        assert!(e.to_string().starts_with("other than what?"), "{e}");
+    }
+}

@@ -101,6 +101,8 @@ pub struct Np<'a> {
     pub words: Vec<Word<'a>>,
     /// "other"/"another"/"anything else" was said
     pub other: bool,
+    /// where it was said
+    pub other_at: Option<Span>,
     /// "anything else"
     pub anything: bool,
     /// the restriction after the words
@@ -334,19 +336,25 @@ impl<'a> Np<'a> {
     }
 
     fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Np<'a> {
-        let mut np = Np { span: span(cx, &p), words: vec![], other: false, anything: false, post: None };
+        let mut np =
+            Np { span: span(cx, &p), words: vec![], other: false, other_at: None, anything: false, post: None };
         for q in p.into_inner() {
             match q.as_rule() {
                 Rule::anything_else => {
                     np.anything = true;
                     np.other = true;
+                    np.other_at = Some(span(cx, &q));
                 }
                 Rule::determiner => {
-                    if q.into_inner().next().is_some_and(|k| k.as_rule() == Rule::k_another) {
+                    if q.clone().into_inner().next().is_some_and(|k| k.as_rule() == Rule::k_another) {
                         np.other = true;
+                        np.other_at = Some(span(cx, &q));
                     }
                 }
-                Rule::other => np.other = true,
+                Rule::other => {
+                    np.other = true;
+                    np.other_at = Some(span(cx, &q));
+                }
                 Rule::np_words => np.words = q.into_inner().map(|w| Word::from_pair(cx, w)).collect(),
                 Rule::post_modifier => {
                     np.post = Some(Box::new(PostMod::from_pair(cx, q.into_inner().next().expect("grammar"))))

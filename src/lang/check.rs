@@ -214,6 +214,15 @@ impl<'l, 'a> Checker<'l, 'a> {
     /// The set a noun phrase denotes; `extra` is a trailing predicate
     /// ("how many cubes *are left of …*") that restricts it like a post-modifier.
     fn np_set(&mut self, np: &Np<'a>, extra: Option<&PostMod<'a>>) -> Id {
+        // "other", "another", "anything else": CLEVR says them with `same_*`
+        // and `relate`, which exclude the object compared against already;
+        // without such an object there is nothing to be other than
+        if let Some(at) = np.other_at {
+            let restriction = np.post.as_deref().or(extra);
+            if matches!(restriction, None | Some(PostMod::Either(..))) {
+                self.problems.push(Problem::OtherWithoutAnchor { span: at });
+            }
+        }
         let base = match (np.post.as_deref(), extra) {
             (Some(pm), _) | (None, Some(pm)) => self.post_set(pm),
             (None, None) => self.push(Op::Scene, &[]),

@@ -35,8 +35,11 @@
 //!   `exist(X ∩ relate[R](unique(Y)))`, the same program as the reference's
 //!   "There is a Y; are there any X R it?" — so a goal and its question are
 //!   one meaning. Goals joined by "and" are `and`ed.
-//! - "other", "another", "anything else" add nothing: `same_*` and `relate`
-//!   already exclude the object compared against.
+//! - "other", "another", "anything else" mean what CLEVR means by them: not
+//!   the object compared against. `same_*` and `relate` exclude that object
+//!   already, so they add no operation; a noun phrase that compares with no
+//!   object ("Are there any other cubes?", "… other things are either …")
+//!   is an error ([`Problem::OtherWithoutAnchor`]).
 
 pub mod ast;
 mod check;
@@ -142,6 +145,12 @@ pub enum Problem {
         /// the first noun phrase past the limit
         span: (usize, usize),
     },
+    /// "other", "another" or "anything else" in a noun phrase that is not
+    /// compared with an object (by a relation or `the same … as`)
+    OtherWithoutAnchor {
+        /// the word(s)
+        span: (usize, usize),
+    },
     /// more operations than a program holds (65535)
     TooLarge {
         /// where the program outgrew the limit
@@ -195,6 +204,9 @@ impl Problem {
             Problem::TooLarge { .. } => {
                 format!("this instruction means a program of more than {} operations", u16::MAX)
             }
+            Problem::OtherWithoutAnchor { .. } => "other than what? this noun phrase is compared with no object: \
+                 say e.g. `… left of the cube` or `… of the same size as the cube`"
+                .into(),
         }
     }
 
@@ -217,6 +229,7 @@ impl Problem {
             Problem::ItInIntro { span } => vec![l(span, "inside its own introduction")],
             Problem::TooDeep { span } => vec![l(span, "too deep")],
             Problem::TooLarge { span } => vec![l(span, "too large")],
+            Problem::OtherWithoutAnchor { span } => vec![l(span, "other than what?")],
         }
     }
 }
