@@ -11,59 +11,9 @@ use hal::program::Program;
 use hal::scene::Scene;
 use proptest::prelude::*;
 
-/// Instruction keywords, lexicon words, relation phrases and punctuation.
-const INSTRUCTION_VOCAB: &[&str] = &[
-    "a",
-    "an",
-    "the",
-    "any",
-    "another",
-    "other",
-    "anything",
-    "else",
-    "there",
-    "is",
-    "are",
-    "it",
-    "its",
-    "that",
-    "of",
-    "to",
-    "on",
-    "in",
-    "side",
-    "and",
-    "or",
-    "either",
-    "both",
-    "same",
-    "as",
-    "than",
-    "more",
-    "fewer",
-    "less",
-    "greater",
-    "number",
-    "equal",
-    "how",
-    "many",
-    "what",
-    "does",
-    "do",
-    "have",
-    "has",
-    "made",
-    "size",
-    "color",
-    "colour",
-    "material",
-    "shape",
-    "big",
-    "push",
-    "move",
-    "put",
-    "place",
-    "get",
+/// Lexicon words, capitalised keywords, misspellings and punctuation; the
+/// keywords themselves come from the one table, [`lang::KEYWORDS`].
+const OTHER_VOCAB: &[&str] = &[
     "There",
     "Is",
     "Are",
@@ -127,6 +77,10 @@ const INSTRUCTION_VOCAB: &[&str] = &[
     "İ",
     "\u{301}",
 ];
+
+/// The instruction vocabulary: the grammar's keywords and [`OTHER_VOCAB`].
+static INSTRUCTION_VOCAB: std::sync::LazyLock<Vec<&'static str>> =
+    std::sync::LazyLock::new(|| lang::KEYWORDS.iter().chain(OTHER_VOCAB).copied().collect());
 
 /// Family-file keywords and punctuation.
 const FAMILY_VOCAB: &[&str] = &[
@@ -304,7 +258,7 @@ fn shuffled(vocab: &'static [&'static str], sep: &'static [&'static str]) -> Box
 }
 
 fn instruction_text() -> BoxedStrategy<String> {
-    prop_oneof![any::<String>(), "\\PC{0,60}", shuffled(INSTRUCTION_VOCAB, &[" ", " ", " ", "", "  "]),].boxed()
+    prop_oneof![any::<String>(), "\\PC{0,60}", shuffled(&INSTRUCTION_VOCAB[..], &[" ", " ", " ", "", "  "]),].boxed()
 }
 
 fn spans(p: &Problem) -> Vec<(usize, usize)> {
@@ -1012,7 +966,7 @@ fn instruction_input(corpus: &[String]) -> impl FnMut(&mut Rng) -> String + '_ {
             noise(rng, s)
         } else {
             let base = rng.choose(corpus).clone().into_bytes();
-            String::from_utf8_lossy(&mutate(rng, base, INSTRUCTION_VOCAB, corpus)).into_owned()
+            String::from_utf8_lossy(&mutate(rng, base, &INSTRUCTION_VOCAB, corpus)).into_owned()
         }
     }
 }

@@ -61,7 +61,107 @@ impl Lexicon {
 
     /// The shipped CLEVR v1.0 vocabulary (`grammar/families/clevr.family`).
     pub fn clevr() -> Lexicon {
-        crate::family::Family::clevr().lexicon.clone()
+        clevr().clone()
+    }
+
+    /// The words of a family file's `lexicon { … }` blocks, and nothing else
+    /// of the file (no `use`, phrases or templates): the reader the language
+    /// needs for its base vocabulary, without the family machinery. Entries
+    /// mean what they mean in a family file (`grammar/family.pest`).
+    pub fn from_lexicon_blocks(text: &str) -> Result<Lexicon, String> {
+        let mut lex = Lexicon::new();
+        // tokens of the blocks: words, `:` and `,`, with their line numbers
+        let mut tokens: Vec<(usize, &str)> = vec![];
+        let mut inside = false;
+        for (n, line) in text.lines().enumerate() {
+            let line = match line.find('#') {
+                Some(k) if !line[..k].contains('"') => &line[..k],
+                _ => line,
+            };
+            let mut rest = line.trim();
+            if !inside {
+                match rest.strip_prefix("lexicon") {
+                    Some(r) if r.trim_start().starts_with('{') => {
+                        inside = true;
+                        rest = r.trim_start()[1..].trim_start();
+                    }
+                    _ => continue,
+                }
+            }
+            let body = match rest.find('}') {
+                Some(k) => {
+                    inside = false;
+                    &rest[..k]
+                }
+                None => rest,
+            };
+            let mut word_start = None;
+            for (i, c) in body.char_indices().chain([(body.len(), ' ')]) {
+                let sep = c.is_whitespace() || c == ':' || c == ',';
+                match (sep, word_start) {
+                    (false, None) => word_start = Some(i),
+                    (true, Some(a)) => {
+                        tokens.push((n + 1, &body[a..i]));
+                        word_start = None;
+                    }
+                    _ => {}
+                }
+                if c == ':' || c == ',' {
+                    tokens.push((n + 1, &body[i..i + 1]));
+                }
+            }
+        }
+        let mut it = tokens.into_iter().peekable();
+        while let Some((line, kind)) = it.next() {
+            let bad = |what: &str| format!("line {line}: {what} in the lexicon entry `{kind} …`");
+            let (_, value) = it.next().ok_or_else(|| bad("no value"))?;
+            if it.next().map(|t| t.1) != Some(":") {
+                return Err(bad("no `:`"));
+            }
+            let mut words = vec![];
+            loop {
+                let (_, w) = it.next().ok_or_else(|| bad("no word"))?;
+                words.push(w);
+                if it.peek().map(|t| t.1) != Some(",") {
+                    break;
+                }
+                it.next();
+            }
+            let unknown = |e: crate::scene::UnknownValue| bad(&e.to_string());
+            match kind {
+                "noun" | "shape" => {
+                    let shape = match (kind, value) {
+                        ("noun", "thing") => None,
+                        (_, v) => Some(v.parse::<Shape>().map_err(unknown)?),
+                    };
+                    for w in words {
+                        lex.add_noun(shape, w, None);
+                    }
+                }
+                "plural" => {
+                    let Some(Sense::Noun(shape)) = lex.content(value) else {
+                        return Err(bad(&format!("`{value}` is not a noun yet")));
+                    };
+                    for w in words {
+                        lex.add_noun(shape, value, Some(w));
+                    }
+                }
+                "relation" => {
+                    let r: Relation = value.parse().map_err(unknown)?;
+                    for w in words {
+                        lex.add_relation(r, w);
+                    }
+                }
+                k => {
+                    let a: crate::scene::Attribute = k.parse().map_err(unknown)?;
+                    let v = AttrValue::parse_in(a, value).map_err(unknown)?;
+                    for w in words {
+                        lex.add_value(v, w);
+                    }
+                }
+            }
+        }
+        Ok(lex)
     }
 
     /// Declare `word` as an adjective for `v`.
@@ -167,6 +267,15 @@ impl Lexicon {
     }
 }
 
+/// The CLEVR vocabulary, read once from the shipped `clevr` family's lexicon.
+pub(crate) fn clevr() -> &'static Lexicon {
+    static CLEVR: std::sync::OnceLock<Lexicon> = std::sync::OnceLock::new();
+    CLEVR.get_or_init(|| {
+        Lexicon::from_lexicon_blocks(include_str!("../../grammar/families/clevr.family"))
+            .unwrap_or_else(|e| panic!("grammar/families/clevr.family: {e}"))
+    })
+}
+
 fn push_unique(v: &mut Vec<String>, w: String) {
     if !v.contains(&w) {
         v.push(w);
@@ -188,4 +297,39 @@ fn lookup<T: Copy>(map: &Map<String, T>, word: &str) -> Option<T> {
         return map.get(&word.to_ascii_lowercase()).copied();
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lexicon_reader_reads_what_the_family_reader_reads() {
+        for (name, text) in crate::family::SHIPPED {
+            let lex = Lexicon::from_lexicon_blocks(text).unwrap();
+            let own = crate::family::Family::parse(name, &format!("family {name}\n{}", lexicon_only(text))).unwrap();
+            assert_eq!(lex, own.lexicon, "{name}");
+        }
+        assert_eq!(clevr(), &crate::family::Family::clevr().lexicon);
+        let e = Lexicon::from_lexicon_blocks("lexicon {\n  color red crimson\n}").unwrap_err();
+        assert_eq!(e, "line 2: no `:` in the lexicon entry `color …`");
+        let custom =
+            Lexicon::from_lexicon_blocks("lexicon { color red: crimson }  # one line\nphrase left: \"x\"").unwrap();
+        assert_eq!(custom.content("crimson"), Some(Sense::Value(AttrValue::Color(crate::scene::Color::Red))));
+    }
+
+    /// The lexicon blocks of a family file, for the family reader.
+    fn lexicon_only(text: &str) -> String {
+        let mut out = String::new();
+        let mut inside = false;
+        for line in text.lines() {
+            inside |= line.trim_start().starts_with("lexicon");
+            if inside {
+                out.push_str(line);
+                out.push('\n');
+            }
+            inside &= !line.contains('}');
+        }
+        out
+    }
 }

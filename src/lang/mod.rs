@@ -312,13 +312,15 @@ fn rule_phrase(r: &Rule) -> &'static str {
     }
 }
 
-/// Parse an instruction with the CLEVR lexicon.
+/// Parse an instruction with the CLEVR lexicon (read once, by
+/// [`Lexicon::from_lexicon_blocks`], from `grammar/families/clevr.family`:
+/// the language does not depend on the family module).
 pub fn parse(text: &str) -> Result<Program, InstructionError> {
     parse_with(text, clevr_lexicon())
 }
 
 fn clevr_lexicon() -> &'static Lexicon {
-    &crate::family::Family::clevr().lexicon
+    lexicon::clevr()
 }
 
 /// Parse an instruction, resolving words through `lexicon`.
