@@ -35,6 +35,8 @@ pub mod program;
 pub mod render;
 pub mod rollout;
 pub mod scene;
+#[cfg(feature = "proptest")]
+pub mod strategies;
 pub mod supervisor;
 pub mod viz;
 pub mod world;
