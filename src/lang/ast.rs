@@ -145,38 +145,22 @@ fn structural(p: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
     p.into_inner().filter(|q| !is_keyword(q.as_rule()))
 }
 
+/// Whether a rule is a keyword of the grammar. The grammar names every
+/// keyword rule `k_<word>` (and `lang::KEYWORDS` is tested against those
+/// rules' literals), so the table is read off the grammar's rule names once,
+/// not written out a second time.
 fn is_keyword(r: Rule) -> bool {
-    use Rule::*;
-    matches!(
-        r,
-        k_a | k_an
-            | k_the
-            | k_another
-            | k_there
-            | k_is
-            | k_are
-            | k_it
-            | k_its
-            | k_of
-            | k_and
-            | k_or
-            | k_same
-            | k_as
-            | k_than
-            | k_more
-            | k_greater
-            | k_number
-            | k_equal
-            | k_big
-            | k_what
-            | k_have
-            | k_has
-            | k_made
-            | k_size
-            | k_color
-            | k_material
-            | k_shape
-    )
+    static KEYWORD: std::sync::OnceLock<Vec<bool>> = std::sync::OnceLock::new();
+    let table = KEYWORD.get_or_init(|| {
+        // (`all_rules` leaves out `EOI`, so size the table by the largest index)
+        let n = Rule::all_rules().iter().map(|&r| r as usize + 1).max().unwrap_or(0);
+        let mut t = vec![false; n.max(Rule::EOI as usize + 1)];
+        for &rule in Rule::all_rules() {
+            t[rule as usize] = format!("{rule:?}").starts_with("k_");
+        }
+        t
+    });
+    table.get(r as usize).copied().unwrap_or(false)
 }
 
 impl<'a> Sentence<'a> {
