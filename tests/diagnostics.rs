@@ -187,3 +187,29 @@ fn scene_too_many_objects() {
     let objs = vec![OBJ; 33].join(",\n");
     scene("scene_too_many_objects", &format!("{{\"objects\":[\n{objs}\n]}}"));
 }
+
+// ───────────────────────────── limits and checks ─────────────────────────────
+
+#[test]
+fn it_inside_its_introduction() {
+    instruction("it_in_intro", "There is a ball left of it; are there any cubes right of it?");
+}
+
+#[test]
+fn nesting_too_deep() {
+    instruction("too_deep", &format!("Are there any cubes {}?", "left of the cube ".repeat(lang::MAX_NESTING)));
+}
+
+#[test]
+fn other_without_an_anchor() {
+    instruction("other_without_anchor", "Are there any other cubes?");
+}
+
+#[test]
+fn family_problems_are_collected() {
+    let e = family(
+        "family_collected",
+        "family bad\nuse clevr\nlexicon { color red: the }\nslot C: color\ntemplate t {\n    text \"Is there a <C>s ball?\"\n    program scene | exist\n}\ntemplate t {\n    text \"Is there a ball?\"\n    program scene | filter_shape[sphere] | exist\n    program scene | exist\n}\n",
+    );
+    assert_eq!(e.problems().count(), 4, "{e:?}");
+}
