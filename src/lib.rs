@@ -27,6 +27,7 @@ pub mod bench;
 pub mod clevr;
 pub mod env;
 pub mod family;
+pub mod input;
 pub mod lang;
 #[cfg(feature = "learn")]
 pub mod learn;
@@ -34,6 +35,8 @@ pub mod program;
 pub mod render;
 pub mod rollout;
 pub mod scene;
+#[cfg(feature = "proptest")]
+pub mod strategies;
 pub mod supervisor;
 pub mod task;
 pub mod viz;

@@ -4,7 +4,7 @@
 use clap::Subcommand;
 use hal::scene::Scene;
 use hal::task::{ConstraintKind, Task};
-use miette::{IntoDiagnostic, Result, WrapErr};
+use miette::{IntoDiagnostic, Result};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -76,9 +76,7 @@ pub fn run(c: TaskCommand, out: &mut impl Write) -> Result<()> {
         }
         TaskCommand::Check { task, scene, json } => {
             let t = Task::resolve(&task).map_err(miette::Report::new)?;
-            let text = std::fs::read_to_string(&scene)
-                .into_diagnostic()
-                .wrap_err_with(|| format!("cannot read {}", scene.display()))?;
+            let text = hal::input::read_text(&scene).map_err(miette::Report::new)?;
             let s = Scene::from_json_named(&scene.display().to_string(), &text).map_err(miette::Report::new)?;
             if s.len() < 2 {
                 return Err(miette::miette!("{}: a task needs a scene of at least 2 objects", scene.display()));

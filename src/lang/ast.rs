@@ -101,6 +101,8 @@ pub struct Np<'a> {
     pub words: Vec<Word<'a>>,
     /// "other"/"another"/"anything else" was said
     pub other: bool,
+    /// where it was said
+    pub other_at: Option<Span>,
     /// "anything else"
     pub anything: bool,
     /// the restriction after the words
@@ -143,38 +145,22 @@ fn structural(p: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
     p.into_inner().filter(|q| !is_keyword(q.as_rule()))
 }
 
+/// Whether a rule is a keyword of the grammar. The grammar names every
+/// keyword rule `k_<word>` (and `lang::KEYWORDS` is tested against those
+/// rules' literals), so the table is read off the grammar's rule names once,
+/// not written out a second time.
 fn is_keyword(r: Rule) -> bool {
-    use Rule::*;
-    matches!(
-        r,
-        k_a | k_an
-            | k_the
-            | k_another
-            | k_there
-            | k_is
-            | k_are
-            | k_it
-            | k_its
-            | k_of
-            | k_and
-            | k_or
-            | k_same
-            | k_as
-            | k_than
-            | k_more
-            | k_greater
-            | k_number
-            | k_equal
-            | k_big
-            | k_what
-            | k_have
-            | k_has
-            | k_made
-            | k_size
-            | k_color
-            | k_material
-            | k_shape
-    )
+    static KEYWORD: std::sync::OnceLock<Vec<bool>> = std::sync::OnceLock::new();
+    let table = KEYWORD.get_or_init(|| {
+        // (`all_rules` leaves out `EOI`, so size the table by the largest index)
+        let n = Rule::all_rules().iter().map(|&r| r as usize + 1).max().unwrap_or(0);
+        let mut t = vec![false; n.max(Rule::EOI as usize + 1)];
+        for &rule in Rule::all_rules() {
+            t[rule as usize] = format!("{rule:?}").starts_with("k_");
+        }
+        t
+    });
+    table.get(r as usize).copied().unwrap_or(false)
 }
 
 impl<'a> Sentence<'a> {
@@ -334,19 +320,25 @@ impl<'a> Np<'a> {
     }
 
     fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Np<'a> {
-        let mut np = Np { span: span(cx, &p), words: vec![], other: false, anything: false, post: None };
+        let mut np =
+            Np { span: span(cx, &p), words: vec![], other: false, other_at: None, anything: false, post: None };
         for q in p.into_inner() {
             match q.as_rule() {
                 Rule::anything_else => {
                     np.anything = true;
                     np.other = true;
+                    np.other_at = Some(span(cx, &q));
                 }
                 Rule::determiner => {
-                    if q.into_inner().next().is_some_and(|k| k.as_rule() == Rule::k_another) {
+                    if q.clone().into_inner().next().is_some_and(|k| k.as_rule() == Rule::k_another) {
                         np.other = true;
+                        np.other_at = Some(span(cx, &q));
                     }
                 }
-                Rule::other => np.other = true,
+                Rule::other => {
+                    np.other = true;
+                    np.other_at = Some(span(cx, &q));
+                }
                 Rule::np_words => np.words = q.into_inner().map(|w| Word::from_pair(cx, w)).collect(),
                 Rule::post_modifier => {
                     np.post = Some(Box::new(PostMod::from_pair(cx, q.into_inner().next().expect("grammar"))))

@@ -26,13 +26,20 @@
 //!
 //! # Semantics of the sentence forms
 //! - "There is a X; … it …": `it` is `unique(X)`; no X or several X: no answer.
+//!   An `it` inside the introduction itself refers to nothing and is an error.
+//! - Noun phrases nest at most [`MAX_NESTING`] deep; deeper sentences, and
+//!   sentences whose program would outgrow 65535 operations, are refused with
+//!   a located error, never a stack overflow.
 //! - "the X" (an anchor): `unique(X)`.
 //! - "The X is R the Y", "Push the X R the Y", "Is the X R the Y?" all mean
 //!   `exist(X ∩ relate[R](unique(Y)))`, the same program as the reference's
 //!   "There is a Y; are there any X R it?" — so a goal and its question are
 //!   one meaning. Goals joined by "and" are `and`ed.
-//! - "other", "another", "anything else" add nothing: `same_*` and `relate`
-//!   already exclude the object compared against.
+//! - "other", "another", "anything else" mean what CLEVR means by them: not
+//!   the object compared against. `same_*` and `relate` exclude that object
+//!   already, so they add no operation; a noun phrase that compares with no
+//!   object ("Are there any other cubes?", "… other things are either …")
+//!   is an error ([`Problem::OtherWithoutAnchor`]).
 
 pub mod ast;
 mod check;
@@ -43,6 +50,13 @@ pub mod token;
 pub use lexicon::{Lexicon, Sense};
 pub use render::{render, RenderError};
 pub use token::{tokenize, Tokens, KEYWORDS};
+
+/// The most noun phrases an instruction may nest inside each other ("the
+/// cube left of the sphere behind the …" nests three). The syntax tree and
+/// the checker recurse once per level, so deeper sentences are refused with
+/// [`Problem::TooDeep`] (CLEVR's deepest questions nest 5). The same bound
+/// holds for parenthesised inputs of program texts.
+pub const MAX_NESTING: usize = 32;
 
 use crate::program::Program;
 use crate::scene::Attribute;
@@ -121,6 +135,27 @@ pub enum Problem {
         /// where
         span: (usize, usize),
     },
+    /// `it` inside the introduction that `it` refers to ("There is a ball left of it; …")
+    ItInIntro {
+        /// where
+        span: (usize, usize),
+    },
+    /// noun phrases nested deeper than [`MAX_NESTING`]
+    TooDeep {
+        /// the first noun phrase past the limit
+        span: (usize, usize),
+    },
+    /// "other", "another" or "anything else" in a noun phrase that is not
+    /// compared with an object (by a relation or `the same … as`)
+    OtherWithoutAnchor {
+        /// the word(s)
+        span: (usize, usize),
+    },
+    /// more operations than a program holds (65535)
+    TooLarge {
+        /// where the program outgrew the limit
+        span: (usize, usize),
+    },
     /// a noun phrase restricted twice ("how many cubes left of X are left of Y")
     DoubleRestriction {
         /// the noun phrase
@@ -159,6 +194,19 @@ impl Problem {
             }
             Problem::DanglingIt { .. } => "`it` refers to nothing: begin with \"There is a …;\"".into(),
             Problem::DoubleRestriction { .. } => "this noun phrase is restricted twice".into(),
+            Problem::ItInIntro { .. } => {
+                "`it` inside \"There is a …;\" refers to the introduction itself: name the object instead (`the …`)"
+                    .into()
+            }
+            Problem::TooDeep { .. } => {
+                format!("nesting deeper than {MAX_NESTING}: at most {MAX_NESTING} noun phrases inside each other")
+            }
+            Problem::TooLarge { .. } => {
+                format!("this instruction means a program of more than {} operations", u16::MAX)
+            }
+            Problem::OtherWithoutAnchor { .. } => "other than what? this noun phrase is compared with no object: \
+                 say e.g. `… left of the cube` or `… of the same size as the cube`"
+                .into(),
         }
     }
 
@@ -178,6 +226,10 @@ impl Problem {
             Problem::DoubleRestriction { span, second } => {
                 vec![l(span, "restricted"), l(second, "again")]
             }
+            Problem::ItInIntro { span } => vec![l(span, "inside its own introduction")],
+            Problem::TooDeep { span } => vec![l(span, "too deep")],
+            Problem::TooLarge { span } => vec![l(span, "too large")],
+            Problem::OtherWithoutAnchor { span } => vec![l(span, "other than what?")],
         }
     }
 }
@@ -260,21 +312,33 @@ fn rule_phrase(r: &Rule) -> &'static str {
     }
 }
 
-/// Parse an instruction with the CLEVR lexicon.
+/// Parse an instruction with the CLEVR lexicon (read once, by
+/// [`Lexicon::from_lexicon_blocks`], from `grammar/families/clevr.family`:
+/// the language does not depend on the family module).
 pub fn parse(text: &str) -> Result<Program, InstructionError> {
     parse_with(text, clevr_lexicon())
 }
 
 fn clevr_lexicon() -> &'static Lexicon {
-    &crate::family::Family::clevr().lexicon
+    lexicon::clevr()
 }
 
 /// Parse an instruction, resolving words through `lexicon`.
 pub fn parse_with(text: &str, lexicon: &Lexicon) -> Result<Program, InstructionError> {
     let tokens = tokenize(text);
     let sentence = syntax(&tokens)?;
-    check::Checker::check(lexicon, &sentence).map_err(|mut ps| {
+    let whole = tokens.span(0, tokens.text().len());
+    check::Checker::check(lexicon, &sentence, whole).map_err(|mut ps| {
         ps.sort_by_key(|p| p.labels()[0].offset());
+        // the introduction is resolved once per `it`: report its problems once
+        let mut seen: Vec<Problem> = Vec::with_capacity(ps.len());
+        ps.retain(|p| {
+            let new = !seen.contains(p);
+            if new {
+                seen.push(p.clone());
+            }
+            new
+        });
         InstructionError { problems: ps, src: NamedSource::new("instruction", text.to_string()) }
     })
 }
@@ -287,8 +351,16 @@ pub fn parse_ast(text: &str) -> Result<ast::Sentence<'_>, InstructionError> {
 /// Run the grammar over the token text and build the spanned AST, whose spans
 /// point into the sentence (not the token text).
 fn syntax<'a>(tokens: &Tokens<'a>) -> Result<ast::Sentence<'a>, InstructionError> {
+    let too_deep = |span| InstructionError {
+        problems: vec![Problem::TooDeep { span }],
+        src: NamedSource::new("instruction", tokens.source().to_string()),
+    };
     let mut pairs = InstructionGrammar::parse(Rule::instruction, tokens.text()).map_err(|e| {
         let (at, expected) = crate::program::text::pest_error_parts(&e, rule_phrase);
+        if crate::program::text::is_limit_error(&e) {
+            // the parser guards its own stack: a sentence nested far too deep
+            return too_deep(tokens.error_span(at.0).0);
+        }
         // point at the whole offending token; at the end, at the last word ("after this")
         let (span, at_end) = tokens.error_span(at.0);
         let expected = if at_end { format!("{expected} after this") } else { expected };
@@ -297,5 +369,20 @@ fn syntax<'a>(tokens: &Tokens<'a>) -> Result<ast::Sentence<'a>, InstructionError
             src: NamedSource::new("instruction", tokens.source().to_string()),
         }
     })?;
+    // The syntax tree is built by recursion, one level per noun phrase:
+    // measure the nesting first, on the flat token list of the parse.
+    let mut depth = 0;
+    for t in pairs.clone().tokens() {
+        match t {
+            pest::Token::Start { rule: Rule::np | Rule::subject_np | Rule::relation_np, pos } => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Err(too_deep(tokens.error_span(pos.pos()).0));
+                }
+            }
+            pest::Token::End { rule: Rule::np | Rule::subject_np | Rule::relation_np, .. } => depth -= 1,
+            _ => {}
+        }
+    }
     Ok(ast::Sentence::from_pair(tokens, pairs.next().expect("grammar: instruction")))
 }

@@ -243,12 +243,8 @@ impl Task {
     /// Reads and parses a task file.
     pub fn load(path: &std::path::Path) -> Result<Task, TaskError> {
         let name = path.display().to_string();
-        if path.is_dir() {
-            return Err(TaskError::file(&name, "is a directory, not a task file".into()));
-        }
-        let bytes =
-            std::fs::read(path).map_err(|e| TaskError::file(&name, format!("cannot read the task file: {e}")))?;
-        let text = String::from_utf8(bytes).map_err(|e| TaskError::file(&name, format!("is not UTF-8 text ({e})")))?;
+        // bounded and checked: missing, a directory, empty, binary, too large
+        let text = crate::input::read_text(path).map_err(|e| TaskError::file(&name, e.reason()))?;
         Task::parse(&name, &text)
     }
 
@@ -376,7 +372,7 @@ impl TaskError {
     fn file(file: &str, message: String) -> TaskError {
         TaskError {
             problems: vec![TaskProblem {
-                message: format!("{file} {message}"),
+                message: format!("{file}: {message}"),
                 file: file.into(),
                 line: 1,
                 column: 1,

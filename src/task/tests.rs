@@ -191,7 +191,9 @@ fn errors_are_located_and_collected() {
     let e = Task::resolve("no_such_task").unwrap_err();
     assert!(e.to_string().contains("neither a shipped task"), "{e}");
     let e = Task::resolve("/nonexistent/x.task").unwrap_err();
-    assert!(e.to_string().contains("cannot read"), "{e}");
+    assert!(e.to_string().starts_with("/nonexistent/x.task: ") && e.to_string().contains("No such file"), "{e}");
+    let e = Task::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR"))).unwrap_err();
+    assert!(e.to_string().contains("a directory"), "{e}");
 }
 
 #[test]
