@@ -76,21 +76,27 @@ fn set_desc(p: &Program, i: usize) -> Option<SetDesc> {
     }
 }
 
+/// The relation goals of the conjunction rooted at node `i`, in text order.
+/// Iterative (an explicit stack), so a conjunction of any length is safe.
 fn goals_at(p: &Program, i: usize, out: &mut Vec<RelationGoal>) -> Option<()> {
-    let node = p.nodes()[i];
-    match node.op {
-        Op::And => {
-            goals_at(p, node.inputs()[0] as usize, out)?;
-            goals_at(p, node.inputs()[1] as usize, out)
+    let mut stack = vec![i];
+    while let Some(i) = stack.pop() {
+        let node = p.nodes()[i];
+        match node.op {
+            Op::And => {
+                // the left operand first: push it last
+                stack.push(node.inputs()[1] as usize);
+                stack.push(node.inputs()[0] as usize);
+            }
+            Op::Exist => {
+                let d = set_desc(p, node.inputs()[0] as usize)?;
+                let (relation, anchor) = d.relate?;
+                out.push(RelationGoal { target: d.filters, relation, anchor });
+            }
+            _ => return None,
         }
-        Op::Exist => {
-            let d = set_desc(p, node.inputs()[0] as usize)?;
-            let (relation, anchor) = d.relate?;
-            out.push(RelationGoal { target: d.filters, relation, anchor });
-            Some(())
-        }
-        _ => None,
     }
+    Some(())
 }
 
 impl RelationGoal {
@@ -244,4 +250,28 @@ pub fn goal_program(goal: &RelationGoal) -> Program {
     let related = Program::apply(Op::Relate(goal.relation), &[&anchor]).expect("relate of an object");
     let target = goal.target.iter().fold(related, |p, &v| Program::apply(Op::Filter(v), &[&p]).expect("filter"));
     Program::apply(Op::Exist, &[&target]).expect("exist of a set")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Color;
+
+    #[test]
+    fn a_long_conjunction_is_read_without_recursion() {
+        let goal = RelationGoal {
+            target: vec![AttrValue::Color(Color::Blue)],
+            relation: Relation::Left,
+            anchor: vec![AttrValue::Color(Color::Red)],
+        };
+        let one = goal_program(&goal);
+        // 4,000 conjuncts, nested to the left as the parser builds "A and B and …"
+        let mut p = one.clone();
+        for _ in 1..4000 {
+            p = Program::apply(Op::And, &[&p, &one]).unwrap();
+        }
+        let goals = RelationGoal::from_program(&p).unwrap();
+        assert_eq!(goals.len(), 4000);
+        assert!(goals.iter().all(|g| *g == goal));
+    }
 }
