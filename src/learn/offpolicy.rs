@@ -407,26 +407,41 @@ pub struct EpisodeResult {
     pub instructions_held: u64,
 }
 
-/// Runs one episode, choosing actions with `choose(state, rng)`;
-/// `on_step` sees every transition (state, action, step).
+impl EpisodeResult {
+    /// An episode before its first step.
+    pub fn new() -> EpisodeResult {
+        EpisodeResult { success: false, ret: 0.0, steps: 0, low_steps: 0, instructions_held: 0 }
+    }
+
+    /// Counts one step.
+    pub fn add(&mut self, s: &TaskStep) {
+        self.instructions_held += u64::from(s.instruction_holds == Some(true));
+        self.ret += f64::from(s.reward);
+        self.steps += 1;
+        self.low_steps += u64::from(s.low_steps);
+        self.success |= s.success;
+    }
+}
+
+impl Default for EpisodeResult {
+    fn default() -> Self {
+        EpisodeResult::new()
+    }
+}
+
+/// Runs one episode, choosing actions with `choose(state, rng)`.
 pub fn run_episode<E: TaskEnv>(
     env: &mut E,
     seed: u64,
     rng: &mut ChaCha8Rng,
     mut choose: impl FnMut(&[f32], &mut ChaCha8Rng) -> usize,
-    mut on_step: impl FnMut(&[f32], usize, &TaskStep, &mut ChaCha8Rng) -> Result<(), TrainError>,
 ) -> Result<EpisodeResult, TrainError> {
     let mut state = env.reset(seed).map_err(|e| TrainError::Env(e.to_string()))?;
-    let mut r = EpisodeResult { success: false, ret: 0.0, steps: 0, low_steps: 0, instructions_held: 0 };
+    let mut r = EpisodeResult::new();
     loop {
         let a = choose(&state, rng);
         let s = env.step(a).map_err(|e| TrainError::Env(e.to_string()))?;
-        r.instructions_held += u64::from(s.instruction_holds == Some(true));
-        r.ret += s.reward as f64;
-        r.steps += 1;
-        r.low_steps += s.low_steps as u64;
-        r.success |= s.success;
-        on_step(&state, a, &s, rng)?;
+        r.add(&s);
         if s.terminated || s.truncated {
             return Ok(r);
         }
@@ -445,15 +460,7 @@ pub fn evaluate<E: TaskEnv, Q: QFunction>(
     let n = env.num_actions();
     let mut rng = cycle_rng(seed, 3, 0);
     (0..episodes)
-        .map(|i| {
-            run_episode(
-                env,
-                seed.wrapping_add(i),
-                &mut rng,
-                |s, rng| learner.act(s, n, epsilon, rng),
-                |_, _, _, _| Ok(()),
-            )
-        })
+        .map(|i| run_episode(env, seed.wrapping_add(i), &mut rng, |s, rng| learner.act(s, n, epsilon, rng)))
         .collect()
 }
 
@@ -462,9 +469,7 @@ pub fn evaluate<E: TaskEnv, Q: QFunction>(
 pub fn evaluate_random<E: TaskEnv>(env: &mut E, episodes: u64, seed: u64) -> Result<Vec<EpisodeResult>, TrainError> {
     let n = env.num_actions();
     let mut rng = cycle_rng(seed, 3, 0);
-    (0..episodes)
-        .map(|i| run_episode(env, seed.wrapping_add(i), &mut rng, |_, rng| rng.random_range(0..n), |_, _, _, _| Ok(())))
-        .collect()
+    (0..episodes).map(|i| run_episode(env, seed.wrapping_add(i), &mut rng, |_, rng| rng.random_range(0..n))).collect()
 }
 
 /// Success rate and mean return of some episodes.
@@ -615,16 +620,13 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             let env_seed = self.seed.wrapping_mul(1_000_003) ^ e.wrapping_mul(0x9E37_79B9);
             let learning = e >= self.schedule.learning_starts;
             let mut state = self.env.reset(env_seed).map_err(|e| TrainError::Env(e.to_string()))?;
-            let mut r = EpisodeResult { success: false, ret: 0.0, steps: 0, low_steps: 0, instructions_held: 0 };
+            let mut r = EpisodeResult::new();
             loop {
                 let eps = self.learner.config().epsilon(self.state.steps, total);
                 let a = self.learner.act(&state, n, eps, &mut rng);
                 let s = self.env.step(a).map_err(|e| TrainError::Env(e.to_string()))?;
                 self.store(&state, a, &s)?;
-                (r.ret, r.steps, r.low_steps) =
-                    (r.ret + s.reward as f64, r.steps + 1, r.low_steps + s.low_steps as u64);
-                r.success |= s.success;
-                r.instructions_held += u64::from(s.instruction_holds == Some(true));
+                r.add(&s);
                 if learning && self.state.steps.is_multiple_of(self.schedule.train_every) && self.buffer.len() >= batch
                 {
                     let u = self.train_step(&mut rng)?;
@@ -715,38 +717,21 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
     /// Writes weights, replay, priorities and progress to `dir/checkpoint/`
     /// atomically (`checkpoint.new/`, then renames).
     pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
-        let io = |p: &Path| {
-            let p = p.display().to_string();
-            move |error| TrainError::Io { path: p, error }
-        };
-        let (new, cur, old) = (dir.join("checkpoint.new"), dir.join("checkpoint"), dir.join("checkpoint.old"));
-        if new.exists() {
-            std::fs::remove_dir_all(&new).map_err(io(&new))?;
-        }
-        std::fs::create_dir_all(&new).map_err(io(&new))?;
-        self.learner.save(&new)?;
-        self.buffer.save(&new.join("replay.bin"))?;
-        if let Some((_, pr)) = &self.priorities {
-            pr.save(&new.join("priorities.bin"))?;
-        }
-        let sp = new.join("state.json");
-        std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes")).map_err(io(&sp))?;
-        if old.exists() {
-            std::fs::remove_dir_all(&old).map_err(io(&old))?;
-        }
-        if cur.exists() {
-            std::fs::rename(&cur, &old).map_err(io(&cur))?;
-        }
-        std::fs::rename(&new, &cur).map_err(io(&new))?;
-        if old.exists() {
-            std::fs::remove_dir_all(&old).map_err(io(&old))?;
-        }
-        Ok(())
+        super::train::write_checkpoint(dir, |new| {
+            self.learner.save(new)?;
+            self.buffer.save(&new.join("replay.bin"))?;
+            if let Some((_, pr)) = &self.priorities {
+                pr.save(&new.join("priorities.bin"))?;
+            }
+            let sp = new.join("state.json");
+            std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
+                .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
+        })
     }
 
     /// The checkpoint directory of a run, if one was written.
     pub fn checkpoint_dir(dir: &Path) -> Option<PathBuf> {
-        [dir.join("checkpoint"), dir.join("checkpoint.old")].into_iter().find(|d| d.join("state.json").exists())
+        super::train::find_checkpoint(dir)
     }
 
     /// Restores weights, replay and progress.
@@ -796,20 +781,7 @@ pub fn append_task_metrics(path: &Path, m: &TaskMetrics) -> Result<(), TrainErro
 /// Drops metrics rows at or after `rows` (written after the checkpoint a
 /// resumed run starts from).
 pub fn truncate_task_metrics(path: &Path, rows: u64) -> Result<(), TrainError> {
-    if !path.exists() {
-        return Ok(());
-    }
-    let io = |error| TrainError::Io { path: path.display().to_string(), error };
-    let text = std::fs::read_to_string(path).map_err(io)?;
-    let kept: Vec<&str> = text
-        .lines()
-        .enumerate()
-        .filter(|(i, l)| *i == 0 || l.split(',').next().and_then(|c| c.parse::<u64>().ok()).is_some_and(|c| c < rows))
-        .map(|(_, l)| l)
-        .collect();
-    let tmp = super::replay::tmp_path(path);
-    std::fs::write(&tmp, kept.join("\n") + "\n").map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    super::train::truncate_metrics(path, rows as usize)
 }
 
 #[cfg(test)]

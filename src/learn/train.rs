@@ -495,38 +495,22 @@ impl<E: GoalEnv> Trainer<E> {
 
     /// Writes weights, buffer and progress to `dir/checkpoint/` atomically.
     pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
-        let new = dir.join("checkpoint.new");
-        let cur = dir.join("checkpoint");
-        let old = dir.join("checkpoint.old");
-        if new.exists() {
-            std::fs::remove_dir_all(&new).map_err(io_err(&new))?;
-        }
-        std::fs::create_dir_all(&new).map_err(io_err(&new))?;
-        self.agent.save(&new)?;
-        self.buffer.save(&new.join("replay.bin"))?;
-        if let Some((_, pr)) = &self.priorities {
-            pr.save(&new.join("priorities.bin"))?;
-        }
-        let state = serde_json::to_string_pretty(&self.state).expect("state serializes");
-        let sp = new.join("state.json");
-        std::fs::write(&sp, state).map_err(io_err(&sp))?;
-        if old.exists() {
-            std::fs::remove_dir_all(&old).map_err(io_err(&old))?;
-        }
-        if cur.exists() {
-            std::fs::rename(&cur, &old).map_err(io_err(&cur))?;
-        }
-        std::fs::rename(&new, &cur).map_err(io_err(&new))?;
-        if old.exists() {
-            std::fs::remove_dir_all(&old).map_err(io_err(&old))?;
-        }
-        Ok(())
+        write_checkpoint(dir, |new| {
+            self.agent.save(new)?;
+            self.buffer.save(&new.join("replay.bin"))?;
+            if let Some((_, pr)) = &self.priorities {
+                pr.save(&new.join("priorities.bin"))?;
+            }
+            let state = serde_json::to_string_pretty(&self.state).expect("state serializes");
+            let sp = new.join("state.json");
+            std::fs::write(&sp, state).map_err(io_err(&sp))
+        })
     }
 
     /// The checkpoint directory of a run, if one was written (after a kill
     /// between the two renames, the previous one).
     pub fn checkpoint_dir(dir: &Path) -> Option<PathBuf> {
-        [dir.join("checkpoint"), dir.join("checkpoint.old")].into_iter().find(|d| d.join("state.json").exists())
+        find_checkpoint(dir)
     }
 
     /// Restores weights, buffer and progress from a run directory.
@@ -567,6 +551,35 @@ impl<E: GoalEnv> Trainer<E> {
         self.state = state;
         Ok(())
     }
+}
+
+/// Writes a run's checkpoint atomically: `write` fills `dir/checkpoint.new/`,
+/// which then replaces `dir/checkpoint/` by two renames (the old one kept as
+/// `checkpoint.old/` in between), so a kill leaves one whole checkpoint.
+pub fn write_checkpoint(dir: &Path, write: impl FnOnce(&Path) -> Result<(), TrainError>) -> Result<(), TrainError> {
+    let (new, cur, old) = (dir.join("checkpoint.new"), dir.join("checkpoint"), dir.join("checkpoint.old"));
+    if new.exists() {
+        std::fs::remove_dir_all(&new).map_err(io_err(&new))?;
+    }
+    std::fs::create_dir_all(&new).map_err(io_err(&new))?;
+    write(&new)?;
+    if old.exists() {
+        std::fs::remove_dir_all(&old).map_err(io_err(&old))?;
+    }
+    if cur.exists() {
+        std::fs::rename(&cur, &old).map_err(io_err(&cur))?;
+    }
+    std::fs::rename(&new, &cur).map_err(io_err(&new))?;
+    if old.exists() {
+        std::fs::remove_dir_all(&old).map_err(io_err(&old))?;
+    }
+    Ok(())
+}
+
+/// The checkpoint directory of a run directory, if one was written (after a
+/// kill between the two renames of [`write_checkpoint`], the previous one).
+pub fn find_checkpoint(dir: &Path) -> Option<PathBuf> {
+    [dir.join("checkpoint"), dir.join("checkpoint.old")].into_iter().find(|d| d.join("state.json").exists())
 }
 
 /// Appends a metrics row, creating the file with its header.
