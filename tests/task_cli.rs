@@ -2,7 +2,7 @@
 //! located errors in a user's task file, and (feature `learn`) the high-level
 //! and flat agents training, resuming, evaluating and recording from the CLI.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn hal(args: &[&str]) -> Output {
@@ -82,7 +82,7 @@ fn a_bad_task_file_is_located() {
 }
 
 #[cfg(feature = "learn")]
-fn lines_of(p: &Path) -> usize {
+fn lines_of(p: &std::path::Path) -> usize {
     std::fs::read_to_string(p).unwrap().lines().count()
 }
 
