@@ -1,5 +1,5 @@
 //! `hal bench`: the speed figures of the language layer, measured on this
-//! machine and printed beside the reference's (DESIGN §4, reference Python +
+//! machine and printed beside the reference's (docs/design.md §4, reference Python +
 //! MuJoCo). Timing lives here, never in tests.
 
 use crate::family::Family;

@@ -1,4 +1,4 @@
-//! Gym-shaped environments over a [`World`] (DESIGN §5.7).
+//! Gym-shaped environments over a [`World`] (docs/design.md §5.7).
 //!
 //! [`LowLevelEnv`] is the instruction-following task of the paper's §4.2 and
 //! Appendix D.1: the agent sees the state and an instruction `g`, pushes, and

@@ -1,6 +1,6 @@
 //! The instruction language: text → spanned AST → typed [`Program`], and back.
 //!
-//! Parsing runs in three stages (DESIGN §5.2): the pest grammar
+//! Parsing runs in three stages (docs/design.md §5.2): the pest grammar
 //! (`grammar/instruction.pest`) gives pairs; [`ast`] turns them into a
 //! spanned tree of words; the checker resolves every word through a
 //! [`Lexicon`] and builds the program, collecting every problem it finds.

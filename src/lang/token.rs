@@ -12,7 +12,7 @@
 //! every non-keyword word by the placeholder `_` leaves pest with one
 //! case-sensitive string comparison per token, and
 //! `grammar/instruction.pest` still decides — alone — what is a sentence
-//! (paper §3–4: a grammar of instructions; DESIGN §5.1: the grammar is the
+//! (paper §3–4: a grammar of instructions; docs/design.md §5.1: the grammar is the
 //! spec).
 //!
 //! | text | token text |

@@ -4,7 +4,7 @@
 //! - Target: y = r + γ·(1 − terminated)·Q_target(s′, argmax_a Q_online(s′, a)),
 //!   clipped to [−1/(1−γ), 1/(1−γ)] as the reference code does (with γ = 0.9:
 //!   [−10, 10]). Truncated transitions are bootstrapped like any other
-//!   (DESIGN §5.7); only `terminated` stops the bootstrap.
+//!   (docs/design.md §5.7); only `terminated` stops the bootstrap.
 //! - Loss: Huber (δ = 1) between Q_online(s, a) and y; Adam.
 //! - Target network: a Polyak average target ← τ·target + (1 − τ)·online with
 //!   τ = 0.95, applied once at the beginning of every cycle.

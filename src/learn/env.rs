@@ -42,12 +42,12 @@ pub enum BackendKind {
     Kinematic,
     /// rapier3d rigid-body physics
     Rapier,
-    /// the kinematic backend's first push model, which the figures of
-    /// sessions 1–3 in docs/results used (see hal_kinematic::PushModel)
+    /// the kinematic backend's first push model, which the earliest figures
+    /// of docs/results/learn.md used (see hal_kinematic::PushModel)
     #[serde(rename = "kinematic-transfer")]
     #[value(name = "kinematic-transfer")]
     KinematicTransfer,
-    /// the drive model without friction, which session 4's first kinematic
+    /// the drive model without friction, which the first drive-model kinematic
     /// figures used (see hal_kinematic::KinematicConfig::friction)
     #[serde(rename = "kinematic-frictionless")]
     #[value(name = "kinematic-frictionless")]
@@ -96,8 +96,8 @@ pub struct LowConfig {
     /// Seed of the run (weights, exploration, episodes, sampling).
     pub seed: u64,
     /// Physics backend: `kinematic` (the drive push model), `rapier`, `kinematic-transfer`
-    /// (the first kinematic push model, which the figures of sessions 1–3 used) or
-    /// `kinematic-frictionless` (the drive model without friction, session 4's first figures).
+    /// (the first kinematic push model, which the earliest figures used) or
+    /// `kinematic-frictionless` (the drive model without friction, the first drive-model figures).
     pub backend: BackendKind,
     /// World objects: `standard` (5 spheres) or `diverse`.
     pub setting: Setting,

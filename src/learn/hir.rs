@@ -5,7 +5,7 @@
 //! An episode is recorded as [`EpisodeStep`]s, each with the achieved set
 //! V_t = U_t ∖ {g ∈ Ω(s_{t+1}) | Ψ(s_{t+1}, g) = 0}: the instructions that were
 //! unsatisfied before the step and satisfied after it. Relabeling works on
-//! these sets (DESIGN §5.9), never on the flattened observations.
+//! these sets (docs/design.md §5.9), never on the flattened observations.
 //!
 //! For each step t, in this order:
 //! 1. the tuple with its own goal and reward (always);

@@ -6,7 +6,7 @@
 //!
 //! The loop runs against [`GoalEnv`], a small trait that the low-level
 //! environment implements (see [`super::env`]); tests drive it with a toy
-//! environment. Each run writes into its own directory (DESIGN §5.10):
+//! environment. Each run writes into its own directory (docs/design.md §5.10):
 //!
 //! ```text
 //! runs/<name>__<seed>__<time>/
@@ -207,7 +207,7 @@ pub struct CycleMetrics {
     pub updates_per_s: f64,
 }
 
-/// The metrics CSV header (namespaced as DESIGN §5.11 asks).
+/// The metrics CSV header (namespaced as docs/design.md §5.11 asks).
 pub const METRICS_HEADER: &str = "cycle,charts/env_steps,charts/updates,charts/epsilon,charts/goals_per_episode,losses/huber,losses/q_mean,charts/buffer_len,charts/transitions_per_step,charts/eval_goals_per_episode,perf/wall_s,perf/env_steps_per_s,perf/updates_per_s";
 
 impl CycleMetrics {

@@ -5,7 +5,7 @@
 //! point; its forward direction is `(cos e · cos a, cos e · sin a, sin e)`, it
 //! sits `distance` behind the look-at point along that direction, its right
 //! vector is `forward × z` and its field of view `fovy` is vertical (MuJoCo's
-//! default 45°). [`Camera::reference`] is the CLEVR-Robot camera of DESIGN §3
+//! default 45°). [`Camera::reference`] is the CLEVR-Robot camera of docs/design.md §3
 //! moved into our frame (see the module docs of [`crate::render`] for the
 //! height offset).
 
@@ -42,7 +42,7 @@ pub struct Camera {
     pub projection: Projection,
 }
 
-/// The reference's camera parameters (DESIGN §3), in MuJoCo's frame.
+/// The reference's camera parameters (docs/design.md §3), in MuJoCo's frame.
 pub mod reference {
     /// azimuth, degrees
     pub const AZIMUTH_DEG: f64 = 90.0;

@@ -1,6 +1,6 @@
 //! The image observation: `height × width × 3` RGB values in `[0, 1]`, row
 //! major (HWC), the layout the image observations of the environments use
-//! (DESIGN §3 "Observations"), and its PNG encoding (8-bit sRGB-tagged RGB via
+//! (docs/design.md §3 "Observations"), and its PNG encoding (8-bit sRGB-tagged RGB via
 //! the `png` crate).
 
 use super::RenderError;

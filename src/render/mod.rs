@@ -1,5 +1,5 @@
 //! A deterministic software renderer for the 64×64 image observations of the
-//! image setting (paper §5.1 and Appendix D "image-based observation"; DESIGN
+//! image setting (paper §5.1 and Appendix D "image-based observation"; docs/design.md
 //! §3 "Observations"), and the PNG encoding behind `hal render`.
 //!
 //! # What it matches
@@ -10,7 +10,7 @@
 //! scene in our frame, where the table surface is z = 0:
 //!
 //! * **Height offset.** Fitting the table's silhouette in
-//!   `reference/clevr_robot_view_300.png` fixes the table up to a scale about
+//!   `docs/reference/clevr_robot_view_300.png` fixes the table up to a scale about
 //!   the camera centre (a larger, lower plane projects identically); the
 //!   spheres' apparent diameters (46, 43, 40, 42, 36 px for radius 0.13) pin
 //!   the scale, and put the table surface at MuJoCo z ≈ −0.30…−0.33 with a

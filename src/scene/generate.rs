@@ -1,4 +1,4 @@
-//! Seeded scenes following the reference reset rules (DESIGN §3): objects of
+//! Seeded scenes following the reference reset rules (docs/design.md §3): objects of
 //! radius 0.13 at x ~ U(−0.5, 0.5), y ~ U(−0.3, 0.5), at least 0.1 apart
 //! surface to surface (rejection sampling).
 

@@ -1,4 +1,4 @@
-//! Observability at the edges (DESIGN.md §5.11): the [`Logger`] trait and its
+//! Observability at the edges (docs/design.md §5.11): the [`Logger`] trait and its
 //! implementations, a CSV logger and a [rerun](https://rerun.io) recorder.
 //!
 //! What a step shows is what the paper's low-level loop is made of
@@ -11,7 +11,7 @@
 //!
 //! Loggers are plain sinks: they borrow the step's data through
 //! [`StepRecord`] and never reach back into the world or the learner, so the
-//! world layer does not depend on any of them (DESIGN.md §1).
+//! world layer does not depend on any of them (docs/design.md §1).
 //!
 //! * [`NullLogger`] discards everything (the default for benchmarks).
 //! * [`CsvLogger`] writes one row per step and one row per scalar to two CSV
@@ -226,7 +226,7 @@ pub struct TableView {
 }
 
 impl TableView {
-    /// The CLEVR-Robot table inside its walls: x ∈ [−0.6, 0.6], y ∈ [−0.3, 0.7] (DESIGN.md §3).
+    /// The CLEVR-Robot table inside its walls: x ∈ [−0.6, 0.6], y ∈ [−0.3, 0.7] (docs/design.md §3).
     pub fn standard() -> TableView {
         TableView { x: (-0.6, 0.6), y: (-0.3, 0.7) }
     }
@@ -400,7 +400,7 @@ impl StepRecord<'_> {
     }
 }
 
-/// A sink for rollout steps and training curves (DESIGN.md §5.11).
+/// A sink for rollout steps and training curves (docs/design.md §5.11).
 ///
 /// Call order: `begin_episode` at every reset, then `log_step` for each step
 /// of that episode; `log_scalar` at any time; `flush` before reading the

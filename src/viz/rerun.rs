@@ -62,7 +62,7 @@ pub const APPLICATION_ID: &str = "hal";
 /// Length of the push arrow per unit of push direction (metres).
 pub const PUSH_ARROW_LENGTH: f64 = 0.3;
 
-/// Radius of the pusher sphere (DESIGN.md §3).
+/// Radius of the pusher sphere (docs/design.md §3).
 pub const PUSHER_RADIUS: f64 = 0.05;
 
 /// Thickness of the drawn table slab (metres).

@@ -6,7 +6,7 @@
 //! nothing of instructions; the environments in [`crate::env`] put the
 //! supervisor on top.
 //!
-//! - **Settings** (DESIGN §3): *standard* — `k` large rubber spheres (the
+//! - **Settings** (docs/design.md §3): *standard* — `k` large rubber spheres (the
 //!   five reference colours red, blue, green, purple, cyan, then gray, brown,
 //!   yellow for `k > 5`); *diverse* — `k` distinct (colour, shape) pairs drawn
 //!   without repetition from the 5 colours × 3 shapes at every reset.
