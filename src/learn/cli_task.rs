@@ -248,6 +248,17 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
     Ok(())
 }
 
+/// The frozen configuration and directory of a `hal train high|flat` run
+/// (given as the run or its checkpoint/).
+fn load_run(p: &Path) -> Result<(TaskRunConfig, PathBuf)> {
+    let dir = run_dir(p);
+    let cp = dir.join("config.toml");
+    if !cp.exists() {
+        return Err(miette!("{} is not a run directory of `hal train high|flat` (no config.toml)", dir.display()));
+    }
+    Ok((TaskRunConfig::load(&cp).map_err(report)?, dir))
+}
+
 /// Runs `hal eval high` or `hal eval flat`.
 pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) -> Result<()> {
     if !(0.0..=1.0).contains(&args.epsilon) {
@@ -255,15 +266,8 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
     }
     let (mut cfg, dir) = match &args.checkpoint {
         Some(p) => {
-            let dir = run_dir(p);
-            let cp = dir.join("config.toml");
-            if !cp.exists() {
-                return Err(miette!(
-                    "{} is not a run directory of `hal train {agent}` (no config.toml)",
-                    dir.display()
-                ));
-            }
-            (TaskRunConfig::load(&cp).map_err(report)?, Some(dir))
+            let (cfg, dir) = load_run(p)?;
+            (cfg, Some(dir))
         }
         None if args.random => {
             let task = args.task.clone().ok_or_else(|| miette!("--random without --checkpoint needs --task"))?;
@@ -393,15 +397,8 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
     use rand::{Rng, SeedableRng};
     let (mut cfg, dir) = match &r.checkpoint {
         Some(p) => {
-            let dir = run_dir(p);
-            let cp = dir.join("config.toml");
-            if !cp.exists() {
-                return Err(miette!(
-                    "{} is not a run directory of `hal train high|flat` (no config.toml)",
-                    dir.display()
-                ));
-            }
-            (TaskRunConfig::load(&cp).map_err(report)?, Some(dir))
+            let (cfg, dir) = load_run(p)?;
+            (cfg, Some(dir))
         }
         None if r.random => {
             let low = r.low.as_ref().ok_or_else(|| {

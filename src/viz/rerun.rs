@@ -158,42 +158,41 @@ impl RerunLogger {
 
     /// Sends the default layout of a task rollout (see the module docs).
     pub fn send_task_blueprint(&self) -> Result<(), VizError> {
-        use ::rerun::blueprint::{
-            Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TextDocumentView, TextLogView, TimeSeriesView,
-            Vertical,
-        };
-        let side = Vertical::new([
-            TextDocumentView::new("instruction").with_origin("high/instruction").into(),
-            TextDocumentView::new("constraints").with_origin("task/constraints").into(),
-            TimeSeriesView::new("task reward").with_origin("task").into(),
-            TextLogView::new("instructions given").with_origin("high/log").into(),
-        ])
-        .with_row_shares([1.0, 2.0, 2.0, 2.0]);
-        let root = Horizontal::new([Spatial3DView::new("scene").with_origin("world").into(), side.into()])
-            .with_column_shares([3.0, 2.0]);
-        Blueprint::new(root)
-            .send(&self.rec, BlueprintActivation { make_active: true, make_default: true })
-            .map_err(|source| VizError::Rerun { action: "send the task layout".into(), source })
+        use ::rerun::blueprint::{TextDocumentView, TextLogView, TimeSeriesView};
+        self.send_blueprint(
+            "the task layout",
+            vec![
+                TextDocumentView::new("instruction").with_origin("high/instruction").into(),
+                TextDocumentView::new("constraints").with_origin("task/constraints").into(),
+                TimeSeriesView::new("task reward").with_origin("task").into(),
+                TextLogView::new("instructions given").with_origin("high/log").into(),
+            ],
+        )
     }
 
     /// Sends the default layout of a low-level rollout (see the module docs).
     pub fn send_rollout_blueprint(&self) -> Result<(), VizError> {
-        use ::rerun::blueprint::{
-            Blueprint, BlueprintActivation, Horizontal, Spatial2DView, Spatial3DView, TextDocumentView, TextLogView,
-            TimeSeriesView, Vertical,
-        };
-        let side = Vertical::new([
-            TextDocumentView::new("instruction").with_origin("instruction").into(),
-            TimeSeriesView::new("reward").with_origin("reward").into(),
-            TextLogView::new("achieved (V_t)").with_origin("achieved").into(),
-            Spatial2DView::new("image observation").with_origin("observation").into(),
-        ])
-        .with_row_shares([1.0, 2.0, 2.0, 2.0]);
+        use ::rerun::blueprint::{Spatial2DView, TextDocumentView, TextLogView, TimeSeriesView};
+        self.send_blueprint(
+            "the rollout layout",
+            vec![
+                TextDocumentView::new("instruction").with_origin("instruction").into(),
+                TimeSeriesView::new("reward").with_origin("reward").into(),
+                TextLogView::new("achieved (V_t)").with_origin("achieved").into(),
+                Spatial2DView::new("image observation").with_origin("observation").into(),
+            ],
+        )
+    }
+
+    /// The 3-D scene on the left (3/5 of the width), `side` stacked on the right.
+    fn send_blueprint(&self, what: &str, side: Vec<::rerun::blueprint::ContainerLike>) -> Result<(), VizError> {
+        use ::rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Vertical};
+        let side = Vertical::new(side).with_row_shares([1.0, 2.0, 2.0, 2.0]);
         let root = Horizontal::new([Spatial3DView::new("scene").with_origin("world").into(), side.into()])
             .with_column_shares([3.0, 2.0]);
         Blueprint::new(root)
             .send(&self.rec, BlueprintActivation { make_active: true, make_default: true })
-            .map_err(|source| VizError::Rerun { action: "send the rollout layout".into(), source })
+            .map_err(|source| VizError::Rerun { action: format!("send {what}"), source })
     }
 
     /// The underlying recording stream, e.g. to log extra entities.
