@@ -266,8 +266,32 @@ pub struct TaskEpisode {
     pub low_steps: u32,
 }
 
-fn task_record_constraints(task: &crate::task::Task, check: &crate::task::Check) -> Vec<(String, bool)> {
-    task.constraints.iter().zip(check.constraints()).map(|(c, h)| (c.text.clone(), h)).collect()
+/// Logs the end of a task step (its constraints and reward) and counts it in
+/// `out`; returns whether the episode is over.
+fn end_task_step(
+    task: &crate::task::Task,
+    step: &crate::env::high::TaskStep,
+    high_step: u64,
+    t: u32,
+    action: &str,
+    log: &mut dyn crate::viz::TaskLogger,
+    out: &mut TaskEpisode,
+) -> Result<bool, VizError> {
+    let constraints: Vec<(String, bool)> =
+        task.constraints.iter().zip(step.check.constraints()).map(|(c, h)| (c.text.clone(), h)).collect();
+    log.log_task_step(&crate::viz::TaskRecord {
+        high_step,
+        t,
+        action,
+        constraints: &constraints,
+        reward: step.reward,
+        success: step.success,
+    })?;
+    out.ret += f64::from(step.reward);
+    out.steps += 1;
+    out.low_steps += step.low_steps;
+    out.success |= step.success;
+    Ok(step.terminated || step.truncated)
 }
 
 fn push_view(p: &hal_physics::Push, object: Option<usize>, sizes: &ShapeSizes) -> PushView {
@@ -321,20 +345,7 @@ pub fn record_high_episode<B: Backend, P: crate::env::high::LowPolicy<B>>(
             Ok(())
         })?;
         logged?;
-        let constraints = task_record_constraints(env.task(), &step.check);
-        log.log_task_step(&crate::viz::TaskRecord {
-            high_step: high_step0 + u64::from(t),
-            t,
-            action: &text,
-            constraints: &constraints,
-            reward: step.reward,
-            success: step.success,
-        })?;
-        out.ret += f64::from(step.reward);
-        out.steps += 1;
-        out.low_steps += step.low_steps;
-        out.success |= step.success;
-        if step.terminated || step.truncated {
+        if end_task_step(env.task(), &step, high_step0 + u64::from(t), t, &text, log, &mut out)? {
             return Ok(out);
         }
         state = step.state;
@@ -375,20 +386,7 @@ pub fn record_flat_episode<B: Backend>(
             achieved: &[],
             image: None,
         })?;
-        let constraints = task_record_constraints(env.task(), &step.check);
-        log.log_task_step(&crate::viz::TaskRecord {
-            high_step: high_step0 + u64::from(t),
-            t,
-            action: &text,
-            constraints: &constraints,
-            reward: step.reward,
-            success: step.success,
-        })?;
-        out.ret += f64::from(step.reward);
-        out.steps += 1;
-        out.low_steps += step.low_steps;
-        out.success |= step.success;
-        if step.terminated || step.truncated {
+        if end_task_step(env.task(), &step, high_step0 + u64::from(t), t, &text, log, &mut out)? {
             return Ok(out);
         }
         state = step.state;
