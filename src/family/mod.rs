@@ -64,6 +64,7 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ("clevr", include_str!("../../grammar/families/clevr.family")),
     ("clevr_standard", include_str!("../../grammar/families/clevr_standard.family")),
     ("clevr_diverse", include_str!("../../grammar/families/clevr_diverse.family")),
+    ("clevr_diverse_colors", include_str!("../../grammar/families/clevr_diverse_colors.family")),
 ];
 
 /// The most ground items (objects) one template may name for Ω.

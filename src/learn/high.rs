@@ -382,6 +382,8 @@ pub fn run_dir(p: &Path) -> PathBuf {
 /// random actions.
 pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
     use crate::bench::{measure, Figure, Report};
+    // one libtorch thread, as every training run uses by default
+    tch::set_num_threads(1);
     fn stepping<E: TaskEnv>(env: &mut E, seconds: f64) -> crate::bench::Timing {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let n = env.num_actions();
@@ -417,12 +419,38 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
     let mut fk = FlatEnv::new(kin(), task.clone(), 500).map_err(err)?;
     let mut fr = FlatEnv::new(RapierBackend::default(), task, 500).map_err(err)?;
     let fig = |name, timing, target| Figure { name, timing, reference: "—", target };
+    let updating = |hidden: Vec<i64>, actions: i64| -> Result<crate::bench::Timing, TrainError> {
+        tch::manual_seed(0);
+        let width = (5 * crate::env::FEATURES) as i64;
+        let cfg = TaskDqnConfig { hidden: hidden.clone(), ..TaskDqnConfig::default() };
+        let mut learner = DqnLearner::new(cfg, (-10.0, 0.0), |p| Mlp::new(p, width, &hidden, actions))?;
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let n = learner.config().batch_size;
+        let mut f = |len: usize| (0..len).map(|_| rng.random_range(-0.5f32..0.5)).collect::<Vec<_>>();
+        let (states, next_states) = (f(n * width as usize), f(n * width as usize));
+        let batch = super::replay::Batch {
+            states,
+            next_states,
+            actions: (0..n).map(|i| (i as u32 * 7) % actions as u32).collect(),
+            goals: vec![0; n],
+            rewards: (0..n).map(|i| if i % 9 == 0 { 0.0 } else { -10.0 }).collect(),
+            terminated: (0..n).map(|i| if i % 9 == 0 { 1.0 } else { 0.0 }).collect(),
+            truncated: vec![0.0; n],
+        };
+        Ok(measure(seconds, |_| {
+            learner.update(&batch, None);
+        }))
+    };
+    let high_update = updating(vec![128, 128], 80)?;
+    let flat_update = updating(vec![512, 512], 40)?;
     Ok(Report {
         figures: vec![
             fig("HAL step, kinematic (5 low-level passes + 5 pushes)", stepping(&mut hk, seconds), "—"),
             fig("HAL step, rapier (5 low-level passes + 5 pushes)", stepping(&mut hr, seconds), "—"),
             fig("flat step, kinematic (1 push + the task's check)", stepping(&mut fk, seconds), "—"),
             fig("flat step, rapier (1 push + the task's check)", stepping(&mut fr, seconds), "—"),
+            fig("high-level DQN update (batch 256, MLP 128-128, 80 actions)", high_update, "—"),
+            fig("flat DQN update (batch 256, MLP 512-512, 40 actions)", flat_update, "—"),
         ],
     })
 }
