@@ -204,6 +204,42 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+#[test]
+fn the_diverse_tasks_train_over_a_diverse_low_level() {
+    let d = tmp("diverse");
+    let low = d.join("low");
+    let l = low.to_str().unwrap();
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/low_diverse.toml");
+    let quick = ["--preset", "quick", "--backend", "kinematic", "--quiet"];
+    let mut args = vec!["train", "low", "--config", cfg, "--cycles", "2", "--out", l];
+    args.extend(quick);
+    let out = stdout(&hal(&args));
+    assert!(out.contains("240 training meanings"), "{out}");
+    // --setting without --task picks the setting's ordering task; I is the low level's 240 instructions
+    let h = d.join("high");
+    let mut args = vec!["train", "high", "--setting", "diverse", "--low", l, "--steps", "200", "--out", h.to_str().unwrap()];
+    args.extend(quick);
+    let out = stdout(&hal(&args));
+    assert!(out.contains("task color_ordering") && out.contains("240 actions"), "{out}");
+    // a task of the other setting is refused, naming both
+    let mut args = vec!["train", "flat", "--setting", "diverse", "--task", "object_sorting", "--out", "unused"];
+    args.extend(quick);
+    let o = hal(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("object_sorting is set in the standard setting") && err.contains("diverse"), "{err}");
+    // a diverse task over the standard low level is refused too
+    let std_low = d.join("std-low");
+    let mut args = vec!["train", "low", "--cycles", "1", "--out", std_low.to_str().unwrap()];
+    args.extend(quick);
+    stdout(&hal(&args));
+    let mut args = vec!["train", "high", "--task", "shape_ordering", "--low", std_low.to_str().unwrap(), "--out", "unused"];
+    args.extend(quick);
+    let o = hal(&args);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("standard setting"), "{o:?}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 /// The task file of the README's "Tasks and the hierarchy" section parses and
 /// means what the text says.
 #[test]

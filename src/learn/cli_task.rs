@@ -9,6 +9,7 @@ use super::offpolicy::{
 };
 use super::train::TrainError;
 use crate::env::high::TaskEnv;
+use crate::world::Setting;
 use clap::Args;
 use miette::{miette, IntoDiagnostic, Result};
 use std::io::Write;
@@ -23,6 +24,11 @@ pub struct TrainTaskArgs {
     /// run directory of the frozen low level (`hal train low`); `hal train high` only
     #[arg(long)]
     pub low: Option<PathBuf>,
+    /// standard (5 spheres) or diverse (5 of 15 kinds): the task must be set in
+    /// it; without --task, the setting's first ordering task (object_ordering,
+    /// color_ordering)
+    #[arg(long)]
+    pub setting: Option<Setting>,
     /// configuration file (TOML; e.g. configs/high_paper.toml)
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -101,6 +107,14 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
     }
     if let Some(t) = &args.task {
         c.task = t.clone();
+    } else if let Some(setting) = args.setting {
+        if c.load_task().map_err(report)?.setting != setting {
+            c.task = match setting {
+                Setting::Standard => "object_ordering",
+                Setting::Diverse => "color_ordering",
+            }
+            .into();
+        }
     }
     if let Some(l) = &args.low {
         if agent == AgentKind::Flat {
@@ -118,6 +132,9 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
         c.schedule.total_steps = s;
     }
     let task = c.load_task().map_err(report)?;
+    if let Some(setting) = args.setting.filter(|&s| s != task.setting) {
+        return Err(miette!("the task {} is set in the {} setting, not in the {setting} one (--setting)", task.name, task.setting));
+    }
     c.name = format!("{}_{}", c.name, task.name);
     Ok(c)
 }
