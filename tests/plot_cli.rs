@@ -78,3 +78,25 @@ fn bad_inputs_are_named() {
     let e = err(&["plot", bad.to_str().unwrap(), "--column", "eval", "--out", out]);
     has(&e, "no evaluation figures");
 }
+
+#[test]
+fn mean_merges_the_runs_of_one_label_into_a_band() {
+    let dir = tempfile::tempdir().unwrap();
+    let runs: Vec<String> = [("s0", 0.4), ("s1", 0.6), ("flat", 0.1)]
+        .iter()
+        .map(|(n, slope)| metrics(dir.path(), n, *slope).to_str().unwrap().to_string())
+        .collect();
+    let svg = dir.path().join("mean.svg");
+    let mut args = vec!["plot"];
+    args.extend(runs.iter().map(String::as_str));
+    args.extend(["--labels", "HAL,HAL,flat", "--mean", "--out", svg.to_str().unwrap()]);
+    let out = hal(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains(">HAL (mean ± std, 2 runs)<") && text.contains(">flat (mean ± std, 1 run)<"), "{text}");
+    assert_eq!(text.matches("<polygon").count(), 2, "one band per curve");
+    args.extend(["--column", "eval"]);
+    let out = hal(&args);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--mean draws training curves"));
+}

@@ -69,6 +69,10 @@ pub struct PlotArgs {
     /// a horizontal reference line, LABEL=Y (repeatable), e.g. "random=1.21"
     #[arg(long, value_name = "LABEL=Y")]
     pub hline: Vec<String>,
+    /// merge the runs that share a label into one curve: their mean, with a
+    /// band of ± their standard deviation (seeds of one agent, as Fig. 5 draws them)
+    #[arg(long)]
+    pub mean: bool,
     /// chart title
     #[arg(long, default_value = "goals per episode")]
     pub title: String,
@@ -145,7 +149,12 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
     if !args.labels.is_empty() && args.labels.len() != args.runs.len() {
         return Err(miette!("--labels has {} names for {} runs", args.labels.len(), args.runs.len()));
     }
+    if args.mean && args.column == Column::Eval {
+        return Err(miette!("--mean draws training curves; the evaluations are too sparse (use --column train)"));
+    }
     let mut series = Vec::new();
+    // --mean: (label, curves) in the order the labels first appear
+    let mut groups: Vec<(String, Vec<Vec<(f64, f64)>>)> = Vec::new();
     for (i, run) in args.runs.iter().enumerate() {
         let path = metrics_path(run);
         let mut pts = if args.metric == Metric::Goals {
@@ -158,7 +167,22 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
             pts.retain(|p| p.0 <= xmax);
         }
         let label = args.labels.get(i).cloned().unwrap_or_else(|| label_of(run));
-        series.push(if args.column == Column::Eval { Series::dots(label, pts) } else { Series::line(label, pts) });
+        if args.mean {
+            match groups.iter_mut().find(|g| g.0 == label) {
+                Some(g) => g.1.push(pts),
+                None => groups.push((label, vec![pts])),
+            }
+        } else {
+            series.push(if args.column == Column::Eval { Series::dots(label, pts) } else { Series::line(label, pts) });
+        }
+    }
+    for (label, runs) in groups {
+        let n = runs.len();
+        let s = Series::mean(format!("{label} (mean ± std, {n} run{})", if n == 1 { "" } else { "s" }), &runs, 100);
+        if s.points.is_empty() {
+            return Err(miette!("--mean: the runs labelled {label:?} share no range of the x axis"));
+        }
+        series.push(s);
     }
     let xmax = series.iter().flat_map(|s: &Series| &s.points).map(|p| p.0).fold(0.0, f64::max);
     for (i, h) in args.hline.iter().enumerate() {

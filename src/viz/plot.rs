@@ -27,7 +27,7 @@ use embedded_graphics::mono_font::iso_8859_7::{FONT_6X10, FONT_7X13, FONT_7X13_B
 use embedded_graphics::mono_font::{MonoFont, MonoTextStyle};
 use embedded_graphics::pixelcolor::Rgb888;
 use embedded_graphics::prelude::*;
-use embedded_graphics::primitives::{Circle, Line, PrimitiveStyle, Rectangle};
+use embedded_graphics::primitives::{Circle, Line, PrimitiveStyle, Rectangle, Triangle};
 use embedded_graphics::text::{Alignment, Baseline, Text, TextStyleBuilder};
 use std::path::Path;
 
@@ -65,18 +65,85 @@ pub struct Series {
     pub color: Option<[u8; 3]>,
     /// line or line with dots
     pub style: Style,
+    /// a shaded band of ± this around each point (empty: none), e.g. a
+    /// standard deviation over seeds; one value per point
+    pub spread: Vec<f64>,
 }
 
 impl Series {
     /// A plain line in the next palette colour.
     pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>) -> Series {
-        Series { label: label.into(), points, color: None, style: Style::Line }
+        Series { label: label.into(), points, color: None, style: Style::Line, spread: Vec::new() }
+    }
+
+    /// The mean of several curves with a band of ± their standard deviation
+    /// ([`mean_and_std`] on `grid` points).
+    pub fn mean(label: impl Into<String>, runs: &[Vec<(f64, f64)>], grid: usize) -> Series {
+        let m = mean_and_std(runs, grid);
+        Series {
+            label: label.into(),
+            points: m.iter().map(|&(x, y, _)| (x, y)).collect(),
+            color: None,
+            style: Style::Line,
+            spread: m.iter().map(|p| p.2).collect(),
+        }
+    }
+
+    /// The band's (x, low, high) points, where there is one.
+    fn band(&self) -> Vec<(f64, f64, f64)> {
+        self.points
+            .iter()
+            .zip(&self.spread)
+            .filter(|(p, d)| p.0.is_finite() && p.1.is_finite() && d.is_finite())
+            .map(|(&(x, y), &d)| (x, y - d, y + d))
+            .collect()
     }
 
     /// A line with a dot at each point.
     pub fn dots(label: impl Into<String>, points: Vec<(f64, f64)>) -> Series {
-        Series { label: label.into(), points, color: None, style: Style::LineDots }
+        Series { label: label.into(), points, color: None, style: Style::LineDots, spread: Vec::new() }
     }
+}
+
+/// Curves sampled at different x (runs whose rows fall at different steps)
+/// brought onto one grid of `points` evenly spaced x over the range every
+/// curve covers, by linear interpolation: `(x, mean, standard deviation)`,
+/// the deviation over the curves (population, n in the denominator). Each
+/// curve's x must be non-decreasing; curves with fewer than two finite
+/// points are left out. Empty when no range is shared.
+pub fn mean_and_std(runs: &[Vec<(f64, f64)>], points: usize) -> Vec<(f64, f64, f64)> {
+    let runs: Vec<Vec<(f64, f64)>> = runs
+        .iter()
+        .map(|r| r.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect::<Vec<_>>())
+        .filter(|r| r.len() >= 2)
+        .collect();
+    if runs.is_empty() || points == 0 {
+        return Vec::new();
+    }
+    let lo = runs.iter().map(|r| r[0].0).fold(f64::NEG_INFINITY, f64::max);
+    let hi = runs.iter().map(|r| r[r.len() - 1].0).fold(f64::INFINITY, f64::min);
+    if hi < lo {
+        return Vec::new();
+    }
+    let at = |r: &[(f64, f64)], x: f64| {
+        let i = r.partition_point(|p| p.0 < x).clamp(1, r.len() - 1);
+        let ((x0, y0), (x1, y1)) = (r[i - 1], r[i]);
+        if x1 > x0 {
+            y0 + (y1 - y0) * (x - x0) / (x1 - x0)
+        } else {
+            y1
+        }
+    };
+    (0..points)
+        .map(|k| {
+            let x = if points == 1 { lo } else { lo + (hi - lo) * k as f64 / (points - 1) as f64 };
+            let ys: Vec<f64> = runs.iter().map(|r| at(r, x)).collect();
+            let n = ys.len() as f64;
+            let mean = ys.iter().sum::<f64>() / n;
+            let var = ys.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / n;
+            (x, mean, var.sqrt())
+        })
+        .collect()
 }
 
 /// A line chart: axes from zero to a rounded maximum, ticks, legend.
@@ -128,12 +195,21 @@ pub enum PlotError {
 
 /// Ticks from 0 to at least `max`: a step of 1, 2 or 5 × 10ᵏ giving 4–8 ticks.
 pub fn ticks(max: f64) -> Vec<f64> {
-    let max = if max.is_finite() && max > 0.0 { max } else { 1.0 };
-    let raw = max / 5.0;
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| max / s <= 7.0).unwrap_or(10.0 * mag);
-    let n = (max / step - 1e-9).ceil() as usize;
-    (0..=n).map(|i| i as f64 * step).collect()
+    ticks_between(0.0, max)
+}
+
+/// Round ticks from at most `min.min(0)` to at least `max.max(0)`: an axis
+/// that always shows zero, below it for negative figures (returns).
+pub fn ticks_between(min: f64, max: f64) -> Vec<f64> {
+    let lo = if min.is_finite() { min.min(0.0) } else { 0.0 };
+    let hi = if max.is_finite() { max.max(0.0) } else { 0.0 };
+    let (lo, hi) = if hi - lo > 0.0 { (lo, hi) } else { (0.0, 1.0) };
+    let span = hi - lo;
+    let mag = 10f64.powf((span / 5.0).log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= 7.0).unwrap_or(10.0 * mag);
+    let first = (lo / step + 1e-9).floor() as i64;
+    let last = (hi / step - 1e-9).ceil() as i64;
+    (first..=last).map(|i| i as f64 * step).collect()
 }
 
 /// A tick label: integers plainly, thousands as `k`, millions as `M`, else one or two decimals.
@@ -169,20 +245,24 @@ impl Frame {
         let finite = || chart.series.iter().flat_map(|s| &s.points).filter(|p| p.0.is_finite() && p.1.is_finite());
         let xmax = finite().map(|p| p.0).fold(0.0, f64::max);
         let ymax = finite().map(|p| p.1).fold(0.0, f64::max);
+        let ymax = chart.series.iter().flat_map(Series::band).map(|b| b.2).fold(ymax, f64::max);
+        let ymin = finite().map(|p| p.1).fold(0.0, f64::min);
+        let ymin = chart.series.iter().flat_map(Series::band).map(|b| b.1).fold(ymin, f64::min);
         Frame {
             left: 60.0,
             right: w as f64 - 20.0,
             top: 50.0,
             bottom: h as f64 - 45.0,
             xt: ticks(xmax),
-            yt: ticks(ymax),
+            yt: ticks_between(ymin, ymax),
         }
     }
     fn x(&self, v: f64) -> f64 {
         self.left + v / self.xt.last().copied().unwrap_or(1.0) * (self.right - self.left)
     }
     fn y(&self, v: f64) -> f64 {
-        self.bottom - v / self.yt.last().copied().unwrap_or(1.0) * (self.bottom - self.top)
+        let (lo, hi) = (self.yt.first().copied().unwrap_or(0.0), self.yt.last().copied().unwrap_or(1.0));
+        self.bottom - (v - lo) / (hi - lo) * (self.bottom - self.top)
     }
 }
 
@@ -279,6 +359,16 @@ impl Chart {
             f.right - f.left,
             f.bottom - f.top
         );
+        for (s, c) in self.series.iter().zip(&cols) {
+            let band = s.band();
+            if band.len() >= 2 {
+                let color = format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2]);
+                let upper = band.iter().map(|&(x, _, hi)| (f.x(x), f.y(hi)));
+                let lower = band.iter().rev().map(|&(x, lo, _)| (f.x(x), f.y(lo)));
+                let list = upper.chain(lower).map(|(x, y)| format!("{x:.1},{y:.1}")).collect::<Vec<_>>().join(" ");
+                o += &format!("<polygon fill=\"{color}\" fill-opacity=\"0.2\" stroke=\"none\" points=\"{list}\"/>\n");
+            }
+        }
         for (i, (s, c)) in self.series.iter().zip(&cols).enumerate() {
             let color = format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2]);
             let pts: Vec<(f64, f64)> = s
@@ -347,7 +437,20 @@ impl Chart {
         text(cv, &self.title, f.left, 18.0, &FONT_7X13_BOLD, Alignment::Left, black);
         text(cv, &self.y_label, f.left - 40.0, f.top - 12.0, &FONT_7X13, Alignment::Left, black);
         text(cv, &self.x_label, (f.left + f.right) / 2.0, f.bottom + 32.0, &FONT_7X13, Alignment::Center, black);
-        for (i, (s, c)) in self.series.iter().zip(colors(self)).enumerate() {
+        let cols = colors(self);
+        for (s, c) in self.series.iter().zip(&cols) {
+            // the band: a fifth of the colour over white, as quads of two triangles
+            let tint = |v: u8| (255.0 - (255.0 - f64::from(v)) * 0.2).round() as u8;
+            let fill = PrimitiveStyle::with_fill(Rgb888::new(tint(c[0]), tint(c[1]), tint(c[2])));
+            for w in s.band().windows(2) {
+                let (a, b) = (w[0], w[1]);
+                let (a_lo, a_hi, b_lo, b_hi) =
+                    (p(f.x(a.0), f.y(a.1)), p(f.x(a.0), f.y(a.2)), p(f.x(b.0), f.y(b.1)), p(f.x(b.0), f.y(b.2)));
+                let _ = Triangle::new(a_lo, a_hi, b_hi).into_styled(fill).draw(cv);
+                let _ = Triangle::new(a_lo, b_hi, b_lo).into_styled(fill).draw(cv);
+            }
+        }
+        for (i, (s, c)) in self.series.iter().zip(cols).enumerate() {
             let color = Rgb888::new(c[0], c[1], c[2]);
             let pts: Vec<Point> = s
                 .points
@@ -497,6 +600,39 @@ pub fn smooth(y: &[f64], window: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn negative_figures_get_an_axis_below_zero() {
+        assert_eq!(ticks_between(-950.0, 0.0), vec![-1000.0, -800.0, -600.0, -400.0, -200.0, 0.0]);
+        assert_eq!(ticks_between(-3.0, 7.0).first().copied(), Some(-4.0));
+        let chart = Chart {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series: vec![Series::line("r", vec![(0.0, -1000.0), (10.0, -200.0)])],
+        };
+        let f = Frame::new(&chart, 800, 480);
+        assert!((f.y(-1000.0) - f.bottom).abs() < 1e-9 && (f.y(0.0) - f.top).abs() < 1e-9);
+        // the curve is drawn inside the frame (it was drawn below it, invisible, before)
+        let png = chart.png(800, 480).unwrap();
+        assert!(png.len() > 1000);
+    }
+
+    #[test]
+    fn mean_and_std_interpolates_onto_the_shared_range() {
+        let a = vec![(0.0, 0.0), (10.0, 10.0)];
+        let b = vec![(2.0, 4.0), (6.0, 4.0), (12.0, 4.0)];
+        let m = mean_and_std(&[a, b], 5);
+        assert_eq!(m.iter().map(|p| p.0).collect::<Vec<_>>(), vec![2.0, 4.0, 6.0, 8.0, 10.0]);
+        // at x = 2: a = 2, b = 4 → mean 3, std 1; at x = 10: a = 10, b = 4 → 7, 3
+        assert!((m[0].1 - 3.0).abs() < 1e-12 && (m[0].2 - 1.0).abs() < 1e-12, "{m:?}");
+        assert!((m[4].1 - 7.0).abs() < 1e-12 && (m[4].2 - 3.0).abs() < 1e-12, "{m:?}");
+        assert!(mean_and_std(&[vec![(0.0, 1.0), (1.0, 1.0)], vec![(5.0, 1.0), (6.0, 1.0)]], 3).is_empty());
+        let s = Series::mean("HAL", &[vec![(0.0, 1.0), (4.0, 1.0)], vec![(0.0, 3.0), (4.0, 3.0)]], 3);
+        assert_eq!((s.points[1], s.spread[1]), ((2.0, 2.0), 1.0));
+        let chart = Chart { title: "t".into(), x_label: "x".into(), y_label: "y".into(), series: vec![s] };
+        assert!(chart.svg(400, 300).contains("<polygon"));
+    }
 
     #[test]
     fn ticks_are_round_and_cover_the_maximum() {
