@@ -52,7 +52,9 @@ fn diverse_colors_family_is_the_240_instructions_of_the_diverse_tasks() {
     let holds: Vec<String> =
         omega.iter().filter(|m| m.1).map(|&(m, _)| sup.instructions().text_of(m).to_string()).collect();
     assert!(
-        holds.iter().any(|t| t == "There is a large red rubber cube; are there any large green rubber objects right it?"),
+        holds
+            .iter()
+            .any(|t| t == "There is a large red rubber cube; are there any large green rubber objects right it?"),
         "{holds:?}"
     );
 }

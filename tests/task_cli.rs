@@ -217,7 +217,8 @@ fn the_diverse_tasks_train_over_a_diverse_low_level() {
     assert!(out.contains("240 training meanings"), "{out}");
     // --setting without --task picks the setting's ordering task; I is the low level's 240 instructions
     let h = d.join("high");
-    let mut args = vec!["train", "high", "--setting", "diverse", "--low", l, "--steps", "200", "--out", h.to_str().unwrap()];
+    let mut args =
+        vec!["train", "high", "--setting", "diverse", "--low", l, "--steps", "200", "--out", h.to_str().unwrap()];
     args.extend(quick);
     let out = stdout(&hal(&args));
     assert!(out.contains("task color_ordering") && out.contains("240 actions"), "{out}");
@@ -233,7 +234,8 @@ fn the_diverse_tasks_train_over_a_diverse_low_level() {
     let mut args = vec!["train", "low", "--cycles", "1", "--out", std_low.to_str().unwrap()];
     args.extend(quick);
     stdout(&hal(&args));
-    let mut args = vec!["train", "high", "--task", "shape_ordering", "--low", std_low.to_str().unwrap(), "--out", "unused"];
+    let mut args =
+        vec!["train", "high", "--task", "shape_ordering", "--low", std_low.to_str().unwrap(), "--out", "unused"];
     args.extend(quick);
     let o = hal(&args);
     assert!(String::from_utf8_lossy(&o.stderr).contains("standard setting"), "{o:?}");

@@ -61,8 +61,9 @@ pub struct EvalTaskArgs {
     /// episodes
     #[arg(long, default_value_t = 100)]
     pub episodes: u64,
-    /// ε of the policy
-    #[arg(long, default_value_t = 0.0)]
+    /// ε of the policy (0.05, as DQN's evaluations use: a greedy policy in a
+    /// deterministic world can repeat an instruction that no longer changes the scene)
+    #[arg(long, default_value_t = 0.05)]
     pub epsilon: f64,
     /// the random baseline: uniform actions (random instructions, or random pushes)
     #[arg(long)]
@@ -133,7 +134,11 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
     }
     let task = c.load_task().map_err(report)?;
     if let Some(setting) = args.setting.filter(|&s| s != task.setting) {
-        return Err(miette!("the task {} is set in the {} setting, not in the {setting} one (--setting)", task.name, task.setting));
+        return Err(miette!(
+            "the task {} is set in the {} setting, not in the {setting} one (--setting)",
+            task.name,
+            task.setting
+        ));
     }
     c.name = format!("{}_{}", c.name, task.name);
     Ok(c)
