@@ -152,7 +152,7 @@ pub fn language(seconds: f64) -> Report {
     figures.push(Figure {
         name: "Ω, full description of one standard scene",
         timing: measure(seconds, |i| {
-            black_box(sup.describe(&scenes[i % scenes.len()]).len());
+            black_box(sup.describe(&scenes[i % scenes.len()]).expect("standard scenes are large and rubber").len());
         }),
         target: "≤ 20 µs",
         reference: "51 ms",
@@ -160,7 +160,7 @@ pub fn language(seconds: f64) -> Report {
     figures.push(Figure {
         name: "Ω, full description of one diverse scene (900 meanings)",
         timing: measure(seconds, |i| {
-            black_box(dsup.describe(&dscenes[i % dscenes.len()]).len());
+            black_box(dsup.describe(&dscenes[i % dscenes.len()]).expect("diverse scenes are large and rubber").len());
         }),
         target: "≤ 20 µs",
         reference: "—",

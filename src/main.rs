@@ -291,7 +291,7 @@ fn main() -> Result<()> {
     let mut out = std::io::BufWriter::new(out.lock());
     match cli.command {
         Command::Parse { text, format, families } => {
-            let lex = lexicon(&families)?;
+            let lex = lexicon(&resolve_families(&families)?);
             let p = lang::parse_with(&text, &lex).map_err(miette::Report::new)?;
             match format {
                 Format::Text => writeln!(out, "{p}").into_diagnostic()?,
@@ -299,7 +299,8 @@ fn main() -> Result<()> {
             }
         }
         Command::Check { text, scene, scenes, instructions, rule, families } => {
-            let lex = lexicon(&families)?;
+            let families = resolve_families(&families)?;
+            let lex = lexicon(&families);
             let rule = rule.relation_rule();
             match (scenes, instructions) {
                 (Some(scenes), Some(instructions)) => {
@@ -314,7 +315,8 @@ fn main() -> Result<()> {
                     let mut set = hal::program::CompiledSet::new();
                     let ids: Vec<usize> = programs.iter().map(|p| set.add(p)).collect();
                     let mut ev = set.evaluation();
-                    for_each_scene(&scenes, |_, s| {
+                    for_each_scene(&scenes, |at, s| {
+                        check_assumptions(&families, &s, at)?;
                         let g = RelationGraph::new(&s, &rule);
                         set.run(&g, &mut ev);
                         let vals: Vec<bool> = ids.iter().map(|&i| ev.holds(i)).collect();
@@ -326,6 +328,7 @@ fn main() -> Result<()> {
                     let scene = scene.ok_or_else(|| miette!("give --scene <file>"))?;
                     let s = read_scene(&scene)?;
                     let p = lang::parse_with(&text, &lex).map_err(miette::Report::new)?;
+                    check_assumptions(&families, &s, &scene.display().to_string())?;
                     writeln!(out, "{}", p.holds(&RelationGraph::new(&s, &rule))).into_diagnostic()?;
                 }
             }
@@ -368,7 +371,11 @@ fn main() -> Result<()> {
                     let scene = scene.ok_or_else(|| miette!("give --scene <file>"))?;
                     let g = RelationGraph::new(&read_scene(&scene)?, &rule);
                     let p = lang::parse(&text).map_err(miette::Report::new)?;
-                    let v = p.eval(&g).map_err(|e| miette!("the question has no answer on this scene: {e}"))?;
+                    // a `unique` that fails underlines the words that had to name one object
+                    let v = p.eval(&g).map_err(|e| {
+                        miette::Report::new(e.located("question", &text))
+                            .wrap_err("the question has no answer on this scene")
+                    })?;
                     writeln!(out, "{v}").into_diagnostic()?;
                 }
             }
@@ -385,14 +392,15 @@ fn main() -> Result<()> {
             let set = instruction_set(&families)?;
             let s = read_scene(&scene)?;
             let mut sup = Supervisor::new(set, rule.relation_rule());
+            let misfit = |e| scene_misfit(e, &scene.display().to_string());
             if all_forms {
-                for (i, truth) in sup.describe_texts(&s) {
+                for (i, truth) in sup.describe_texts(&s).map_err(misfit)? {
                     if truth || !true_only {
                         writeln!(out, "{truth}\t{}", sup.instructions().instructions()[i].text).into_diagnostic()?;
                     }
                 }
             } else {
-                for (m, truth) in sup.describe(&s) {
+                for (m, truth) in sup.describe(&s).map_err(misfit)? {
                     if truth || !true_only {
                         writeln!(out, "{truth}\t{}", sup.instructions().text_of(m)).into_diagnostic()?;
                     }
@@ -433,15 +441,32 @@ fn main() -> Result<()> {
 
 fn answer(q: &str, g: &RelationGraph) -> std::result::Result<String, String> {
     let p = lang::parse(q).map_err(|e| e.to_string())?;
-    p.eval(g).map(|v| v.to_string()).map_err(|e| format!("no answer: {e}"))
+    p.eval(g).map(|v| v.to_string()).map_err(|e| format!("no answer: {}", e.located("question", q)))
 }
 
-fn lexicon(families: &[String]) -> Result<Lexicon> {
+fn resolve_families(names: &[String]) -> Result<Vec<Family>> {
+    names.iter().map(|f| Family::resolve(f).map_err(miette::Report::new)).collect()
+}
+
+/// The CLEVR lexicon and the families' words.
+fn lexicon(families: &[Family]) -> Lexicon {
     let mut lex = Family::clevr().lexicon.clone();
     for f in families {
-        lex.extend(&Family::resolve(f).map_err(miette::Report::new)?.lexicon);
+        lex.extend(&f.lexicon);
     }
-    Ok(lex)
+    lex
+}
+
+/// The scene (`at` names it) must satisfy what every family assumes of its objects.
+fn check_assumptions(families: &[Family], scene: &Scene, at: &str) -> Result<()> {
+    for f in families {
+        f.check_scene(scene).map_err(|e| scene_misfit(e, at))?;
+    }
+    Ok(())
+}
+
+fn scene_misfit(e: hal::family::AssumptionError, at: &str) -> miette::Report {
+    miette::Report::new(e).wrap_err(format!("the scene {at} breaks an assumption of the family"))
 }
 
 fn instruction_set(families: &[String]) -> Result<InstructionSet> {
@@ -463,10 +488,12 @@ fn read_lines(path: &Path) -> Result<Vec<(usize, String)>> {
     hal::input::read_lines(path).map_err(miette::Report::new)
 }
 
-fn for_each_scene(path: &Path, mut f: impl FnMut(usize, Scene) -> Result<()>) -> Result<()> {
-    for (i, (line, text)) in read_lines(path)?.into_iter().enumerate() {
-        let s = Scene::from_json_named(&format!("{}:{line}", path.display()), &text).map_err(miette::Report::new)?;
-        f(i, s)?;
+/// Every scene of a JSON-lines file, with its name (`file:line`).
+fn for_each_scene(path: &Path, mut f: impl FnMut(&str, Scene) -> Result<()>) -> Result<()> {
+    for (line, text) in read_lines(path)? {
+        let at = format!("{}:{line}", path.display());
+        let s = Scene::from_json_named(&at, &text).map_err(miette::Report::new)?;
+        f(&at, s)?;
     }
     Ok(())
 }

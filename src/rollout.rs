@@ -141,6 +141,8 @@ where
     for episode in 0..episodes {
         let s = seed.wrapping_add(episode);
         let (obs, _) = env.reset(s);
+        // the world's objects must be what the instruction set's families assume
+        env.supervisor().check_scene(env.world().scene()).map_err(EnvError::from)?;
         if let Some(g) = goal {
             env.set_goal_text(g)?;
         }

@@ -152,7 +152,7 @@ fn the_custom_example_family_loads_verifies_and_describes() {
     let id = set.find("Put the crimson ball left of the blue ball").expect("an instruction of the example");
     let scene = hal::scene::Scene::from_json(include_str!("../examples/scene.json")).unwrap();
     let mut sup = hal::supervisor::Supervisor::new(set.clone(), hal::scene::RelationRule::default());
-    let described: Vec<(usize, bool)> = sup.describe(&scene);
+    let described: Vec<(usize, bool)> = sup.describe(&scene).unwrap();
     assert!(!described.is_empty(), "Ω of the example scene is not empty");
     assert!(described.iter().any(|&(m, _)| m == set.instructions()[id].meaning));
 }

@@ -81,6 +81,12 @@ pub fn run(c: TaskCommand, out: &mut impl Write) -> Result<()> {
             if s.len() < 2 {
                 return Err(miette::miette!("{}: a task needs a scene of at least 2 objects", scene.display()));
             }
+            // the statements are read through the task's family: its world is the scene's
+            let family = hal::family::Family::resolve(&t.family).map_err(miette::Report::new)?;
+            family.check_scene(&s).map_err(|e| {
+                miette::Report::new(e)
+                    .wrap_err(format!("the scene {} breaks an assumption of the family `{}`", scene.display(), t.family))
+            })?;
             let check = t.check(&s);
             let holds = check.constraints();
             if json {

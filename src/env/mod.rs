@@ -235,6 +235,10 @@ pub enum EnvError {
     #[error("the goal `{0}` is a question whose answer is not yes/no; a goal must be a statement")]
     #[diagnostic(code(hal::env::goal_type))]
     NotAStatement(String),
+    /// the scene has an object that breaks an assumption of the instruction set's families
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Assumption(#[from] crate::family::AssumptionError),
     /// the goal pool holds no meaning applicable to the scene
     #[error("no goal of the pool applies to this scene ({pool} meanings in the pool)")]
     #[diagnostic(code(hal::env::no_goal))]
@@ -378,7 +382,10 @@ impl<B: Backend> LowLevelEnv<B> {
     }
 
     /// A new episode on a given scene (e.g. read from JSON); goals drawn with `seed`.
+    /// A scene that breaks an assumption of the instruction set's families
+    /// is refused ([`Supervisor::check_scene`]).
     pub fn reset_to(&mut self, scene: &Scene, seed: u64) -> Result<(Observation, Info), EnvError> {
+        self.sup.check_scene(scene)?;
         self.rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
         self.world.set_scene(scene)?;
         Ok(self.start())

@@ -47,9 +47,11 @@
 //! assert!(set.len() >= 20_000);
 //! ```
 
+mod assume;
 mod parse;
 mod split;
 
+pub use assume::{Assumption, AssumptionError};
 pub use parse::FamilyError;
 pub use split::{Split, SplitKind};
 
@@ -170,6 +172,8 @@ pub struct Family {
     pub phrases: HashMap<Relation, Vec<String>>,
     /// the values `assume`d of every object
     pub domain: Domain,
+    /// the same values with where they are declared, for [`Family::check_scene`]
+    pub assumptions: Vec<Assumption>,
     /// slots
     pub slots: Vec<Slot>,
     /// templates
@@ -236,6 +240,8 @@ pub struct InstructionSet {
     by_text: HashMap<String, usize>,
     by_program: HashMap<Program, usize>,
     first_text: Vec<usize>,
+    /// what the families it came from assume of every object
+    assumptions: Vec<Assumption>,
 }
 
 impl InstructionSet {
@@ -287,8 +293,11 @@ impl InstructionSet {
         self.instructions.len() - 1
     }
 
-    /// Append every instruction of `other`.
+    /// Append every instruction of `other` (and its assumptions).
     pub fn extend(&mut self, other: &InstructionSet) {
+        for a in &other.assumptions {
+            assume::add(&mut self.assumptions, a);
+        }
         for i in &other.instructions {
             self.push(i.text.clone(), other.meanings[i.meaning].clone());
         }
@@ -516,7 +525,7 @@ impl Family {
     /// A text that two expansions give with different programs is an error,
     /// located at the text statement of the second (one text, one meaning).
     pub fn instructions(&self) -> Result<InstructionSet, FamilyError> {
-        let mut set = InstructionSet::default();
+        let mut set = InstructionSet { assumptions: self.assumptions.clone(), ..InstructionSet::default() };
         // the template and text statement each instruction first came from
         let mut origin: Vec<(usize, usize)> = Vec::new();
         for (ti, t) in self.templates.iter().enumerate() {

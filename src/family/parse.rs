@@ -54,9 +54,7 @@ impl FamilyError {
     }
 
     fn at(file: &FileSource, span: (usize, usize), message: String, label: &str) -> FamilyError {
-        let before = &file.text[..span.0.min(file.text.len())];
-        let line = before.matches('\n').count() + 1;
-        let column = before.chars().count() - before.rfind('\n').map_or(0, |p| before[..=p].chars().count()) + 1;
+        let (line, column) = super::assume::line_col(&file.text, span.0);
         FamilyError {
             message,
             file: file.name.clone(),
@@ -208,6 +206,7 @@ pub(super) fn parse_family(
             lexicon: Lexicon::new(),
             phrases: HashMap::new(),
             domain: Domain::default(),
+            assumptions: vec![],
             slots: vec![],
             templates: vec![],
             heldout: "red".into(),
@@ -333,12 +332,30 @@ impl Builder<'_> {
                         self.family.domain.fixed.push(*v);
                     }
                 }
+                // a value this file assumes already keeps this file's declaration
+                for a in &base.assumptions {
+                    if !self.family.assumptions.iter().any(|b| b.value == a.value) {
+                        self.family.assumptions.push(a.clone());
+                    }
+                }
             }
             Rule::assume_decl => {
                 for tv in it {
+                    let at = span(&tv);
                     let v = self.typed_value(tv)?;
                     match v {
-                        SlotValue::Attr(a) => self.family.domain.fixed.push(a),
+                        SlotValue::Attr(a) => {
+                            if !self.family.domain.fixed.contains(&a) {
+                                self.family.domain.fixed.push(a);
+                            }
+                            // the file's own declaration replaces one that came with `use`
+                            let own = super::assume::Assumption::new(a, &self.file, at);
+                            match self.family.assumptions.iter_mut().find(|b| b.value == a) {
+                                Some(b) if b.file != self.file.name => *b = own,
+                                Some(_) => {}
+                                None => self.family.assumptions.push(own),
+                            }
+                        }
                         SlotValue::Relation(_) => {
                             return Err(self.err(sp, "only attribute values can be assumed".into()))
                         }

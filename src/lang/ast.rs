@@ -89,7 +89,21 @@ pub enum Anchor<'a> {
     /// `it`/`its`: the introduced object
     It(Span),
     /// "the …"
-    The(Box<Np<'a>>),
+    The {
+        /// where, from `the` to the end of the noun phrase
+        span: Span,
+        /// the noun phrase after `the`
+        np: Box<Np<'a>>,
+    },
+}
+
+impl Anchor<'_> {
+    /// Where the anchor is said: `it`, or `the …` with its noun phrase.
+    pub fn span(&self) -> Span {
+        match self {
+            Anchor::It(span) | Anchor::The { span, .. } => *span,
+        }
+    }
 }
 
 /// A noun phrase.
@@ -308,7 +322,9 @@ impl<'a> Anchor<'a> {
         let inner = p.into_inner().next().expect("grammar: anchor");
         match inner.as_rule() {
             Rule::k_it => Anchor::It(sp),
-            Rule::definite_np | Rule::relation_definite => Anchor::The(Box::new(Np::from_definite(cx, inner))),
+            Rule::definite_np | Rule::relation_definite => {
+                Anchor::The { span: sp, np: Box::new(Np::from_definite(cx, inner)) }
+            }
             r => unreachable!("grammar: {r:?} as anchor"),
         }
     }

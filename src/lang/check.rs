@@ -9,6 +9,8 @@ use crate::scene::{AttrValue, Relation};
 pub(super) struct Checker<'l, 'a> {
     lex: &'l Lexicon,
     nodes: Vec<Node>,
+    /// where each node was said (see `Program::span`)
+    spans: Vec<Option<Span>>,
     problems: Vec<Problem>,
     intro: Option<&'a Np<'a>>,
     /// resolving the introduction itself: an `it` here refers to nothing
@@ -30,6 +32,7 @@ impl<'l, 'a> Checker<'l, 'a> {
         let mut c = Checker {
             lex,
             nodes: Vec::with_capacity(32),
+            spans: Vec::with_capacity(32),
             problems: Vec::new(),
             intro: None,
             in_intro: false,
@@ -51,7 +54,7 @@ impl<'l, 'a> Checker<'l, 'a> {
                 let mut acc = c.goal(&goals[0]);
                 for g in &goals[1..] {
                     let b = c.goal(g);
-                    acc = c.push(Op::And, &[acc, b]);
+                    acc = c.push(Op::And, &[acc, b], None);
                     if c.too_large {
                         c.problems.push(Problem::TooLarge { span: g.subject.span });
                         break;
@@ -65,10 +68,11 @@ impl<'l, 'a> Checker<'l, 'a> {
         if !c.problems.is_empty() {
             return Err(c.problems);
         }
-        Ok(Program::from_nodes(c.nodes).expect("the checker builds well-typed trees"))
+        Ok(Program::from_spanned_nodes(c.nodes, c.spans).expect("the checker builds well-typed trees"))
     }
 
-    fn push(&mut self, op: Op, inputs: &[Id]) -> Id {
+    /// Add a node said at `span` (the words it stands for).
+    fn push(&mut self, op: Op, inputs: &[Id], span: Option<Span>) -> Id {
         if self.nodes.len() >= MAX_NODES {
             // keep checking the words, but build nothing more
             self.too_large = true;
@@ -77,6 +81,7 @@ impl<'l, 'a> Checker<'l, 'a> {
         let mut ins = [0u16; 2];
         ins[..inputs.len()].copy_from_slice(inputs);
         self.nodes.push(Node { op, inputs: ins });
+        self.spans.push(span);
         (self.nodes.len() - 1) as Id
     }
 
@@ -84,37 +89,37 @@ impl<'l, 'a> Checker<'l, 'a> {
         match q {
             Question::Exist(np) => {
                 let s = self.np_set(np, None);
-                self.push(Op::Exist, &[s])
+                self.push(Op::Exist, &[s], Some(np.span))
             }
             Question::Count(np, tail) => {
                 if let (Some(_), Some(t)) = (&np.post, tail) {
                     self.problems.push(Problem::DoubleRestriction { span: np.span, second: post_span(t) });
                 }
                 let s = self.np_set(np, tail.as_ref());
-                self.push(Op::Count, &[s])
+                self.push(Op::Count, &[s], Some(np.span))
             }
             Question::Query(a, anchor) => {
                 let o = self.anchor(anchor);
-                self.push(Op::Query(*a), &[o])
+                self.push(Op::Query(*a), &[o], Some(anchor.span()))
             }
             Question::CompareAttr(a, x, y) => {
                 let ox = self.anchor(x);
-                let qx = self.push(Op::Query(*a), &[ox]);
+                let qx = self.push(Op::Query(*a), &[ox], Some(x.span()));
                 let oy = self.anchor(y);
-                let qy = self.push(Op::Query(*a), &[oy]);
-                self.push(Op::Equal(*a), &[qx, qy])
+                let qy = self.push(Op::Query(*a), &[oy], Some(y.span()));
+                self.push(Op::Equal(*a), &[qx, qy], None)
             }
             Question::CompareCount(cmp, x, y) => {
                 let sx = self.np_set(x, None);
-                let cx = self.push(Op::Count, &[sx]);
+                let cx = self.push(Op::Count, &[sx], Some(x.span));
                 let sy = self.np_set(y, None);
-                let cy = self.push(Op::Count, &[sy]);
+                let cy = self.push(Op::Count, &[sy], Some(y.span));
                 let op = match cmp {
                     CountCmp::Equal => Op::EqualInteger,
                     CountCmp::Greater => Op::GreaterThan,
                     CountCmp::Less => Op::LessThan,
                 };
-                self.push(op, &[cx, cy])
+                self.push(op, &[cx, cy], None)
             }
             Question::Relation(g) => self.goal(g),
         }
@@ -131,19 +136,19 @@ impl<'l, 'a> Checker<'l, 'a> {
             Some(own) => {
                 let a = self.post_set(own);
                 let b = self.post_set(&pm);
-                self.push(Op::Intersect, &[a, b])
+                self.push(Op::Intersect, &[a, b], None)
             }
         };
         let s = self.filters(&g.subject, base);
-        self.push(Op::Exist, &[s])
+        self.push(Op::Exist, &[s], Some(g.subject.span))
     }
 
     fn anchor(&mut self, a: &Anchor<'a>) -> Id {
         match a {
             Anchor::It(span) if self.in_intro => {
                 self.problems.push(Problem::ItInIntro { span: *span });
-                let s = self.push(Op::Scene, &[]);
-                self.push(Op::Unique, &[s])
+                let s = self.push(Op::Scene, &[], Some(*span));
+                self.push(Op::Unique, &[s], Some(*span))
             }
             Anchor::It(span) => match self.intro {
                 Some(np) => {
@@ -154,17 +159,19 @@ impl<'l, 'a> Checker<'l, 'a> {
                     self.intro_used = true;
                     let s = self.np_set(np, None);
                     self.in_intro = false;
-                    self.push(Op::Unique, &[s])
+                    // `it` is the object the introduction names: a failing
+                    // `unique` points at the introduction's words
+                    self.push(Op::Unique, &[s], Some(np.span))
                 }
                 None => {
                     self.problems.push(Problem::DanglingIt { span: *span });
-                    let s = self.push(Op::Scene, &[]);
-                    self.push(Op::Unique, &[s])
+                    let s = self.push(Op::Scene, &[], Some(*span));
+                    self.push(Op::Unique, &[s], Some(*span))
                 }
             },
-            Anchor::The(np) => {
+            Anchor::The { span, np } => {
                 let s = self.np_set(np, None);
-                self.push(Op::Unique, &[s])
+                self.push(Op::Unique, &[s], Some(*span))
             }
         }
     }
@@ -188,25 +195,25 @@ impl<'l, 'a> Checker<'l, 'a> {
             PostMod::Relation(r, a) => {
                 let rel = self.relation(r);
                 let o = self.anchor(a);
-                self.push(Op::Relate(rel), &[o])
+                self.push(Op::Relate(rel), &[o], Some(r.word.span))
             }
             PostMod::Both(r1, a1, r2, a2) => {
                 let rel1 = self.relation(r1);
                 let o1 = self.anchor(a1);
-                let s1 = self.push(Op::Relate(rel1), &[o1]);
+                let s1 = self.push(Op::Relate(rel1), &[o1], Some(r1.word.span));
                 let rel2 = self.relation(r2);
                 let o2 = self.anchor(a2);
-                let s2 = self.push(Op::Relate(rel2), &[o2]);
-                self.push(Op::Intersect, &[s1, s2])
+                let s2 = self.push(Op::Relate(rel2), &[o2], Some(r2.word.span));
+                self.push(Op::Intersect, &[s1, s2], None)
             }
             PostMod::Same(attr, a) => {
                 let o = self.anchor(a);
-                self.push(Op::Same(*attr), &[o])
+                self.push(Op::Same(*attr), &[o], None)
             }
             PostMod::Either(x, y) => {
                 let sx = self.np_set(x, None);
                 let sy = self.np_set(y, None);
-                self.push(Op::Union, &[sx, sy])
+                self.push(Op::Union, &[sx, sy], None)
             }
         }
     }
@@ -225,7 +232,7 @@ impl<'l, 'a> Checker<'l, 'a> {
         }
         let base = match (np.post.as_deref(), extra) {
             (Some(pm), _) | (None, Some(pm)) => self.post_set(pm),
-            (None, None) => self.push(Op::Scene, &[]),
+            (None, None) => self.push(Op::Scene, &[], Some(np.span)),
         };
         self.filters(np, base)
     }
@@ -268,8 +275,8 @@ impl<'l, 'a> Checker<'l, 'a> {
             }
         }
         let mut id = base;
-        for v in values.into_iter().flatten() {
-            id = self.push(Op::Filter(v.0), &[id]);
+        for (v, span) in values.into_iter().flatten() {
+            id = self.push(Op::Filter(v), &[id], Some(span));
         }
         id
     }
@@ -293,7 +300,7 @@ fn post_span(pm: &PostMod<'_>) -> Span {
         PostMod::Relation(r, _) | PostMod::Both(r, ..) => r.word.span,
         PostMod::Same(_, a) => match a {
             Anchor::It(s) => *s,
-            Anchor::The(np) => np.span,
+            Anchor::The { np, .. } => np.span,
         },
         PostMod::Either(a, _) => a.span,
     }

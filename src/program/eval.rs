@@ -2,8 +2,9 @@
 //! written for obviousness; [`super::CompiledSet`] is the fast path and is
 //! tested against this one.
 
-use super::{Op, Program};
+use super::{Op, Program, Span};
 use crate::scene::{AttrValue, ObjSet, RelationGraph};
+use miette::{LabeledSpan, NamedSource};
 use std::fmt;
 
 /// The value of a program or sub-program.
@@ -46,7 +47,85 @@ pub enum EvalError {
         node: usize,
         /// how many objects matched
         matches: usize,
+        /// the words of the `unique` (the noun phrase that must name one
+        /// object), when the program was read from text
+        span: Option<Span>,
     },
+}
+
+impl EvalError {
+    /// Where, in the text the program was read from, the failing operation
+    /// was said (see [`Program::span`]).
+    pub fn span(&self) -> Option<Span> {
+        match self {
+            EvalError::NotUnique { span, .. } => *span,
+        }
+    }
+
+    /// This error against `text`, the text the program was read from, for
+    /// display: a [`miette::Diagnostic`] that underlines the words of the
+    /// failing operation. `name` labels the text (`question`, a file name).
+    pub fn located(self, name: &str, text: &str) -> LocatedEvalError {
+        // a span that does not fit the text (a program read from another text) is dropped
+        let span = self.span().filter(|&(a, b)| a <= b && b <= text.len() && text.is_char_boundary(a) && text.is_char_boundary(b));
+        LocatedEvalError { error: self, span, src: NamedSource::new(name, text.to_string()) }
+    }
+}
+
+/// An [`EvalError`] shown against the text of its program: the message names
+/// the words, and the diagnostic underlines them.
+///
+/// ```
+/// use hal::scene::{RelationGraph, RelationRule, Scene};
+/// let scene = Scene::from_json(r#"{"objects":[
+///   {"color":"red","shape":"cube","size":"small","material":"metal","position":[0,0,0]},
+///   {"color":"blue","shape":"cube","size":"small","material":"metal","position":[1,0,0]}]}"#).unwrap();
+/// let q = "What color is the small cube?";
+/// let e = hal::lang::parse(q).unwrap().eval(&RelationGraph::new(&scene, &RelationRule::default())).unwrap_err();
+/// assert_eq!(e.span(), Some((14, 28)));
+/// assert_eq!(e.located("question", q).to_string(), "`the small cube` must name exactly one object, but 2 match");
+/// ```
+#[derive(Debug, thiserror::Error)]
+#[error("{}", self.message())]
+pub struct LocatedEvalError {
+    /// the error
+    pub error: EvalError,
+    span: Option<Span>,
+    src: NamedSource<String>,
+}
+
+impl LocatedEvalError {
+    fn words(&self) -> Option<&str> {
+        let (a, b) = self.span?;
+        Some(&self.src.inner()[a..b])
+    }
+
+    fn message(&self) -> String {
+        match (self.error, self.words()) {
+            (EvalError::NotUnique { matches, .. }, Some(w)) => match matches {
+                0 => format!("`{w}` must name exactly one object, but none matches"),
+                n => format!("`{w}` must name exactly one object, but {n} match"),
+            },
+            (e, None) => e.to_string(),
+        }
+    }
+}
+
+impl miette::Diagnostic for LocatedEvalError {
+    fn code<'a>(&'a self) -> Option<Box<dyn fmt::Display + 'a>> {
+        Some(Box::new("hal::no_answer"))
+    }
+    fn source_code(&self) -> Option<&dyn miette::SourceCode> {
+        self.span.is_some().then_some(&self.src as &dyn miette::SourceCode)
+    }
+    fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
+        let (a, b) = self.span?;
+        let label = match self.error {
+            EvalError::NotUnique { matches: 0, .. } => "no object matches".to_string(),
+            EvalError::NotUnique { matches, .. } => format!("{matches} objects match"),
+        };
+        Some(Box::new(std::iter::once(LabeledSpan::new(Some(label), a, b - a))))
+    }
 }
 
 impl Program {
@@ -113,7 +192,7 @@ fn eval_node(
             let s = set(0)?;
             let m: Vec<usize> = members(s).collect();
             if m.len() != 1 {
-                return Err(EvalError::NotUnique { node: i, matches: m.len() });
+                return Err(EvalError::NotUnique { node: i, matches: m.len(), span: p.span(i) });
             }
             Value::Object(m[0])
         }
@@ -169,4 +248,73 @@ fn eval_node(
         }
         Op::Not => Value::Bool(!boolean(0)?),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{RelationRule, Scene};
+
+    /// Two small cubes (red left of blue), a large red sphere and a large blue sphere.
+    fn scene() -> RelationGraph {
+        let s = Scene::from_json(
+            r#"{"objects":[
+            {"color":"red","shape":"cube","size":"small","material":"metal","position":[-0.3,0,0.1]},
+            {"color":"blue","shape":"cube","size":"small","material":"rubber","position":[0.3,0,0.1]},
+            {"color":"red","shape":"sphere","size":"large","material":"rubber","position":[0,0.3,0.13]},
+            {"color":"red","shape":"sphere","size":"large","material":"metal","position":[0,-0.3,0.13]}]}"#,
+        )
+        .unwrap();
+        RelationGraph::new(&s, &RelationRule::default())
+    }
+
+    /// The words a failing evaluation of `text` underlines, and how many objects matched.
+    fn failing(text: &str) -> (&str, usize) {
+        let e = crate::lang::parse(text).unwrap().eval(&scene()).unwrap_err();
+        let EvalError::NotUnique { matches, span: Some((a, b)), .. } = e else { panic!("no span: {e:?}") };
+        (&text[a..b], matches)
+    }
+
+    #[test]
+    fn a_failing_unique_carries_the_span_of_its_noun_phrase() {
+        assert_eq!(failing("What color is the small cube?"), ("the small cube", 2));
+        assert_eq!(failing("What color is the green cube?"), ("the green cube", 0));
+        // the inner phrase, not the whole anchor, when the inner one fails
+        assert_eq!(failing("What size is the cube left of the red sphere?"), ("the red sphere", 2));
+        // and the whole phrase when the restriction leaves several
+        assert_eq!(failing("What color is the thing right of the red cube?"), ("the thing right of the red cube", 3));
+        // `it` fails where the introduction names the object
+        assert_eq!(failing("There is a red sphere; what material is it?"), ("a red sphere", 2));
+        // a comparison: the second anchor fails
+        assert_eq!(failing("Is the red cube the same size as the sphere?"), ("the sphere", 2));
+        // these words answer
+        assert!(crate::lang::parse("What color is the small metal cube?").unwrap().eval(&scene()).is_ok());
+    }
+
+    #[test]
+    fn the_located_error_names_and_underlines_the_words() {
+        let q = "What shape is the red large thing?";
+        let e = crate::lang::parse(q).unwrap().eval(&scene()).unwrap_err().located("question", q);
+        assert_eq!(e.to_string(), "`the red large thing` must name exactly one object, but 2 match");
+        let labels: Vec<_> = miette::Diagnostic::labels(&e).unwrap().collect();
+        assert_eq!(labels.len(), 1);
+        assert_eq!((labels[0].offset(), labels[0].len()), (14, 19));
+        assert_eq!(labels[0].label(), Some("2 objects match"));
+        // without a span (a program built from nodes or JSON), the plain message and no source
+        let p: Program = "scene | filter_shape[cube] | unique | query_color".parse::<Program>().unwrap().without_spans();
+        let e = p.eval(&scene()).unwrap_err();
+        assert_eq!(e.span(), None);
+        let e = e.located("program", "");
+        assert_eq!(e.to_string(), "`unique` (node 2) needs exactly one object, but 2 match");
+        assert!(miette::Diagnostic::source_code(&e).is_none());
+    }
+
+    #[test]
+    fn a_program_text_points_at_its_operation() {
+        let t = "scene | filter_shape[cube] | unique | query_color";
+        let e = t.parse::<Program>().unwrap().eval(&scene()).unwrap_err();
+        assert_eq!(e.span().map(|(a, b)| &t[a..b]), Some("unique"));
+        let p: Program = t.parse().unwrap();
+        assert_eq!(p.span(1).map(|(a, b)| &t[a..b]), Some("filter_shape[cube]"));
+    }
 }

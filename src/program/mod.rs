@@ -39,6 +39,16 @@
 //! becomes the first input: `equal_color(scene | filter_shape[cube] | unique | query_color,
 //! scene | filter_shape[sphere] | unique | query_color)`.
 //!
+//! # Spans
+//! A program read from text (an instruction, or the pipeline text form)
+//! remembers, for each node, the byte range of the words it came from
+//! ([`Program::span`]): `unique` the noun phrase that must name one object,
+//! a filter its word. A runtime error carries that span
+//! ([`EvalError::span`]), so it underlines the phrase, as a parse error does
+//! ([`EvalError::located`]). Programs built from nodes or from CLEVR JSON have
+//! no spans. Spans are not part of a program's meaning: equality and hashing
+//! look at the operations only, so paraphrases stay equal.
+//!
 //! ```
 //! use hal::program::Program;
 //! let p: Program = "scene | filter_color[red] | filter_shape[sphere] | exist".parse().unwrap();
@@ -53,7 +63,7 @@ pub(crate) mod text;
 
 pub use clevr_json::ClevrJsonError;
 pub use compiled::{CompiledSet, Evaluation};
-pub use eval::{EvalError, Value};
+pub use eval::{EvalError, LocatedEvalError, Value};
 pub use text::ProgramParseError;
 
 use crate::scene::{AttrValue, Attribute, Relation};
@@ -310,10 +320,30 @@ pub enum ProgramError {
     },
 }
 
-/// A well-typed program tree (see the module docs).
-#[derive(Clone, PartialEq, Eq, Hash)]
+/// A byte range `(start, end)` of the text a program was read from.
+pub type Span = (usize, usize);
+
+/// A well-typed program tree (see the module docs). Equality and hashing
+/// compare the operations only, never the spans.
+#[derive(Clone)]
 pub struct Program {
     nodes: Vec<Node>,
+    /// empty, or one entry per node: where in its text the node was said
+    spans: Vec<Option<Span>>,
+}
+
+impl PartialEq for Program {
+    fn eq(&self, other: &Program) -> bool {
+        self.nodes == other.nodes
+    }
+}
+
+impl Eq for Program {}
+
+impl std::hash::Hash for Program {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        self.nodes.hash(state);
+    }
 }
 
 impl Program {
@@ -324,6 +354,22 @@ impl Program {
     /// nodes is refused ([`ProgramError::TooLargeExpanded`]) in time linear in
     /// the list, however large the tree.
     pub fn from_nodes(nodes: Vec<Node>) -> Result<Program, ProgramError> {
+        Program::from_spanned_nodes(nodes, Vec::new())
+    }
+
+    /// [`Self::from_nodes`], with the span of each node in the text it was
+    /// read from (`spans` is empty, or has one entry per node; a node without
+    /// a span has `None`). The spans follow their nodes into canonical order.
+    ///
+    /// # Panics
+    /// When `spans` is neither empty nor as long as `nodes`.
+    pub fn from_spanned_nodes(nodes: Vec<Node>, spans: Vec<Option<Span>>) -> Result<Program, ProgramError> {
+        assert!(
+            spans.is_empty() || spans.len() == nodes.len(),
+            "{} spans for {} nodes: give one per node, or none",
+            spans.len(),
+            nodes.len()
+        );
         if nodes.is_empty() {
             return Err(ProgramError::Empty);
         }
@@ -361,14 +407,30 @@ impl Program {
         if expanded > u16::MAX as u64 {
             return Err(ProgramError::TooLargeExpanded { expanded });
         }
-        let mut out = Vec::with_capacity(expanded as usize);
-        emit(&nodes, nodes.len() - 1, &mut out);
-        Ok(Program { nodes: out })
+        let mut out = Program { nodes: Vec::with_capacity(expanded as usize), spans: Vec::new() };
+        emit(&nodes, &spans, nodes.len() - 1, &mut out);
+        Ok(out)
     }
 
     /// The nodes, in canonical post-order; the root is last.
     pub fn nodes(&self) -> &[Node] {
         &self.nodes
+    }
+
+    /// Where node `i` was said in the text the program was read from (a byte
+    /// range), if the program was read from text and the node stands for words.
+    pub fn span(&self, i: usize) -> Option<Span> {
+        self.spans.get(i).copied().flatten()
+    }
+
+    /// Whether any node has a span.
+    pub fn has_spans(&self) -> bool {
+        self.spans.iter().any(Option::is_some)
+    }
+
+    /// The same program without spans.
+    pub fn without_spans(&self) -> Program {
+        Program { nodes: self.nodes.clone(), spans: Vec::new() }
     }
 
     /// The root node.
@@ -383,18 +445,24 @@ impl Program {
 
     /// The sub-program rooted at node `i`.
     pub fn subprogram(&self, i: usize) -> Program {
-        let mut out = Vec::new();
-        emit(&self.nodes, i, &mut out);
-        Program { nodes: out }
+        let mut out = Program { nodes: Vec::new(), spans: Vec::new() };
+        emit(&self.nodes, &self.spans, i, &mut out);
+        out
     }
 
-    /// Combine programs under a new root `op` (which must take them, in order).
+    /// Combine programs under a new root `op` (which must take them, in
+    /// order). The arguments keep their spans; the new root has none.
     pub fn apply(op: Op, args: &[&Program]) -> Result<Program, ProgramError> {
         let mut nodes = Vec::new();
+        let mut spans = Vec::new();
+        let spanned = args.iter().any(|a| !a.spans.is_empty());
         let mut inputs = [0u16; 2];
         for (k, a) in args.iter().enumerate() {
             let base = nodes.len();
             nodes.extend(a.nodes.iter().map(|n| shift(n, base)));
+            if spanned {
+                spans.extend((0..a.nodes.len()).map(|i| a.span(i)));
+            }
             if k < 2 {
                 inputs[k] = (nodes.len() - 1) as u16;
             }
@@ -403,7 +471,10 @@ impl Program {
             return Err(ProgramError::BadInput { node: nodes.len(), op, input: args.len() });
         }
         nodes.push(Node { op, inputs });
-        Program::from_nodes(nodes)
+        if spanned {
+            spans.push(None);
+        }
+        Program::from_spanned_nodes(nodes, spans)
     }
 
     /// The program with the filters that `domain` makes redundant removed: in a
@@ -417,7 +488,8 @@ impl Program {
         // Map each node to its replacement index in the new list.
         let mut map: Vec<u16> = Vec::with_capacity(self.nodes.len());
         let mut out: Vec<Node> = Vec::with_capacity(self.nodes.len());
-        for n in &self.nodes {
+        let mut spans: Vec<Option<Span>> = Vec::with_capacity(self.spans.len());
+        for (i, n) in self.nodes.iter().enumerate() {
             if let Op::Filter(v) = n.op {
                 if domain.fixed.contains(&v) {
                     map.push(map[n.inputs[0] as usize]);
@@ -429,9 +501,12 @@ impl Program {
                 m.inputs[k] = map[n.inputs[k] as usize];
             }
             out.push(m);
+            if !self.spans.is_empty() {
+                spans.push(self.span(i));
+            }
             map.push((out.len() - 1) as u16);
         }
-        Program::from_nodes(out).expect("removing identity filters keeps types")
+        Program::from_spanned_nodes(out, spans).expect("removing identity filters keeps types")
     }
 }
 
@@ -446,8 +521,9 @@ fn shift(n: &Node, base: usize) -> Node {
 /// Post-order emission of the tree rooted at `root` (inputs in order, then
 /// the node), with an explicit stack: programs may be deep (long chains of
 /// goals), and the walk must not run out of the thread's stack. The caller
-/// checks that the tree fits the u16 indices.
-fn emit(nodes: &[Node], root: usize, out: &mut Vec<Node>) -> u16 {
+/// checks that the tree fits the u16 indices. `spans` (empty, or one per
+/// node) follow their nodes into `out`.
+fn emit(nodes: &[Node], spans: &[Option<Span>], root: usize, out: &mut Program) -> u16 {
     // (node, how many of its inputs are already emitted)
     let mut todo: Vec<(usize, usize)> = vec![(root, 0)];
     // the new indices of emitted inputs whose consumer is not emitted yet
@@ -466,8 +542,11 @@ fn emit(nodes: &[Node], root: usize, out: &mut Vec<Node>) -> u16 {
         let first = done.len() - a;
         m.inputs[..a].copy_from_slice(&done[first..]);
         done.truncate(first);
-        out.push(m);
-        done.push((out.len() - 1) as u16);
+        out.nodes.push(m);
+        if !spans.is_empty() {
+            out.spans.push(spans[i]);
+        }
+        done.push((out.nodes.len() - 1) as u16);
     }
     done[0]
 }
@@ -531,5 +610,73 @@ mod tests {
         let q: Program = "scene | filter_shape[sphere] | exist".parse().unwrap();
         assert_eq!(p.simplify(&d), q);
         let _ = Shape::Sphere;
+    }
+}
+
+#[cfg(test)]
+mod span_tests {
+    use super::*;
+    use std::collections::hash_map::DefaultHasher;
+    use std::hash::{Hash, Hasher};
+
+    fn hash(p: &Program) -> u64 {
+        let mut h = DefaultHasher::new();
+        p.hash(&mut h);
+        h.finish()
+    }
+
+    #[test]
+    fn paraphrases_are_equal_and_hash_alike_whatever_their_spans() {
+        let a = crate::lang::parse("Is the red ball left of the blue ball?").unwrap();
+        let b = crate::lang::parse("There is a blue ball; are there any red balls to the left of it?").unwrap();
+        assert!(a.has_spans() && b.has_spans());
+        assert_ne!(a.span(a.nodes().len() - 1), b.span(b.nodes().len() - 1));
+        assert_eq!(a, b);
+        assert_eq!(hash(&a), hash(&b));
+        assert_eq!(a, a.without_spans());
+        assert_eq!(hash(&a), hash(&a.without_spans()));
+        assert!(!a.without_spans().has_spans());
+    }
+
+    #[test]
+    fn spans_follow_their_nodes_through_canonical_order_simplify_and_apply() {
+        let t = "There is a large red rubber ball; are there any cubes right of it?";
+        let p = crate::lang::parse(t).unwrap();
+        let words = |p: &Program, op: Op| {
+            let i = p.nodes().iter().position(|n| n.op == op).unwrap();
+            p.span(i).map(|(a, b)| &t[a..b])
+        };
+        let rubber = Op::Filter(AttrValue::Material(crate::scene::Material::Rubber));
+        assert_eq!(words(&p, rubber), Some("rubber"));
+        assert_eq!(words(&p, Op::Unique), Some("a large red rubber ball"));
+        assert_eq!(words(&p, Op::Relate(Relation::Right)), Some("right"));
+        let d = Domain { fixed: vec![AttrValue::Material(crate::scene::Material::Rubber)] };
+        let s = p.simplify(&d);
+        assert!(s.nodes().iter().all(|n| n.op != rubber));
+        assert_eq!(words(&s, Op::Unique), Some("a large red rubber ball"));
+        assert_eq!(words(&s, Op::Relate(Relation::Right)), Some("right"));
+        let n = Program::apply(Op::Not, &[&p]).unwrap();
+        assert_eq!(n.span(n.nodes().len() - 1), None);
+        assert_eq!(words(&n, Op::Unique), Some("a large red rubber ball"));
+        let sub = p.subprogram(p.nodes().iter().position(|n| n.op == Op::Unique).unwrap());
+        assert_eq!(words(&sub, Op::Unique), Some("a large red rubber ball"));
+        // a node list in any order: the spans move with the nodes
+        let nodes = vec![
+            Node { op: Op::Scene, inputs: [0, 0] },
+            Node { op: Op::Filter(AttrValue::Color(crate::scene::Color::Red)), inputs: [0, 0] },
+            Node { op: Op::Union, inputs: [1, 0] },
+        ];
+        let q = Program::from_spanned_nodes(nodes, vec![Some((0, 1)), Some((2, 3)), None]).unwrap();
+        assert_eq!(q.to_string(), "union(scene | filter_color[red], scene)");
+        assert_eq!((0..4).map(|i| q.span(i)).collect::<Vec<_>>(), [Some((0, 1)), Some((2, 3)), Some((0, 1)), None]);
+    }
+
+    #[test]
+    fn json_programs_have_no_spans() {
+        let p: Program = "scene | filter_shape[cube] | count".parse().unwrap();
+        assert!(p.has_spans());
+        let j = Program::from_clevr_json(&p.to_clevr_json().to_string()).unwrap();
+        assert_eq!(j, p);
+        assert!(!j.has_spans());
     }
 }

@@ -1,7 +1,7 @@
 //! The pipeline text form of programs: printing and parsing (with template
 //! slots, for family files).
 
-use super::{Node, Op, Program, ProgramError};
+use super::{Node, Op, Program, ProgramError, Span};
 use miette::{NamedSource, SourceSpan};
 use pest::iterators::Pair;
 use pest::Parser;
@@ -144,8 +144,21 @@ pub(crate) fn lower(
     slot: &dyn Fn(&str) -> Option<String>,
 ) -> Result<Program, ProgramParseError> {
     let mut nodes = Vec::new();
-    lower_into(src, pipe, None, slot, &mut nodes)?;
-    Program::from_nodes(nodes).map_err(|e| ProgramParseError::new(src, pipe.span, e.to_string(), "in this program"))
+    let mut spans = Vec::new();
+    lower_into(src, pipe, None, slot, &mut nodes, &mut spans)?;
+    Program::from_spanned_nodes(nodes, spans)
+        .map_err(|e| ProgramParseError::new(src, pipe.span, e.to_string(), "in this program"))
+}
+
+/// Where a stage is written: its name and its bracketed value (`filter_color[red]`).
+fn stage_span(src: &str, st: &StageAst) -> Span {
+    match &st.value {
+        Some((_, (_, end))) => {
+            let close = src[*end..].find(']').map_or(*end, |k| end + k + 1);
+            (st.name_span.0, close)
+        }
+        None => st.name_span,
+    }
 }
 
 fn lower_into(
@@ -154,6 +167,7 @@ fn lower_into(
     mut prev: Option<u16>,
     slot: &dyn Fn(&str) -> Option<String>,
     nodes: &mut Vec<Node>,
+    spans: &mut Vec<Option<Span>>,
 ) -> Result<u16, ProgramParseError> {
     for st in &pipe.stages {
         // the value, with a slot replaced by the slot's value
@@ -184,7 +198,7 @@ fn lower_into(
         };
         let mut ins: Vec<u16> = prev.into_iter().collect();
         for p in &st.inputs {
-            ins.push(lower_into(src, p, None, slot, nodes)?);
+            ins.push(lower_into(src, p, None, slot, nodes, spans)?);
         }
         if ins.len() != op.arity() {
             let msg = format!("{written} takes {} input(s), but gets {}", op.arity(), ins.len());
@@ -205,6 +219,7 @@ fn lower_into(
             return Err(ProgramParseError::new(src, st.name_span, ProgramError::TooLarge.to_string(), "here"));
         }
         nodes.push(Node { op, inputs });
+        spans.push(Some(stage_span(src, st)));
         prev = Some((nodes.len() - 1) as u16);
     }
     Ok(prev.expect("grammar: a pipeline has a stage"))

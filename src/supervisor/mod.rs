@@ -20,7 +20,7 @@
 //! assert_eq!(truth.len(), 2); // blue right of red, red left of blue
 //! ```
 
-use crate::family::InstructionSet;
+use crate::family::{AssumptionError, InstructionSet};
 use crate::program::{CompiledSet, Evaluation, Program};
 use crate::scene::{RelationGraph, RelationRule, Scene};
 
@@ -137,39 +137,54 @@ impl Supervisor {
         }
     }
 
+    /// Whether `scene` satisfies what the set's families `assume` of every
+    /// object ([`InstructionSet::check_scene`]). Ψ on a scene that does not
+    /// is not the Ψ of the instructions' words: their programs leave out the
+    /// filters on assumed values. [`Self::describe`] checks; the per-step
+    /// methods (`evaluate`, `reset`, `step`, `psi`), which see only a relation
+    /// graph, leave it to the caller, once per scene's objects.
+    pub fn check_scene(&self, scene: &Scene) -> Result<(), AssumptionError> {
+        self.set.check_scene(scene)
+    }
+
     /// Ω(s) over meanings: every meaning that applies to `scene` (its
     /// grounding names distinct objects of the scene) with its truth value,
     /// in set order. Each meaning stands for all its surface forms
-    /// ([`InstructionSet::text_of`] gives the canonical one).
-    pub fn describe(&mut self, scene: &Scene) -> Vec<(usize, bool)> {
+    /// ([`InstructionSet::text_of`] gives the canonical one). A scene with an
+    /// object that breaks an assumption of the set's families is an error
+    /// ([`Self::check_scene`]).
+    pub fn describe(&mut self, scene: &Scene) -> Result<Vec<(usize, bool)>, AssumptionError> {
+        self.check_scene(scene)?;
         let g = self.graph(scene);
         self.compiled.run(&g, &mut self.ev);
         self.truth.words.copy_from_slice(self.ev.truth_words());
         let truth = &self.truth;
-        self.set
+        Ok(self
+            .set
             .meanings()
             .iter()
             .enumerate()
             .filter(|(_, m)| m.applies_in(&g))
             .map(|(i, _)| (i, truth.contains(i)))
-            .collect()
+            .collect())
     }
 
     /// Ω(s) over every surface form: `(instruction index, truth)` for each
-    /// instruction whose meaning applies.
-    pub fn describe_texts(&mut self, scene: &Scene) -> Vec<(usize, bool)> {
-        let meanings = self.describe(scene);
+    /// instruction whose meaning applies (an error as for [`Self::describe`]).
+    pub fn describe_texts(&mut self, scene: &Scene) -> Result<Vec<(usize, bool)>, AssumptionError> {
+        let meanings = self.describe(scene)?;
         let mut applies = MeaningSet::new(self.set.meanings().len());
         for &(m, _) in &meanings {
             applies.words[m / 64] |= 1 << (m % 64);
         }
-        self.set
+        Ok(self
+            .set
             .instructions()
             .iter()
             .enumerate()
             .filter(|(_, ins)| applies.contains(ins.meaning))
             .map(|(i, ins)| (i, self.truth.contains(ins.meaning)))
-            .collect()
+            .collect())
     }
 
     /// Start an episode at state `g`: remember which meanings hold.
