@@ -317,3 +317,21 @@ fn drive_model_agrees_with_rapier_better_than_the_transfer_model() {
     );
     assert!(drive.same_became_true_solo > 0.9, "{drive:?}");
 }
+
+#[test]
+fn reset_to_refuses_a_scene_that_breaks_what_the_family_assumes() {
+    let mut env = env_on(kinematic(), Setting::Standard, LowLevelConfig::default());
+    env.reset(3);
+    let rubber = env.world().scene().clone();
+    let mut metal = rubber.clone();
+    metal.objects[2].material = hal::scene::Material::Metal;
+    match env.reset_to(&metal, 4) {
+        Err(hal::env::EnvError::Assumption(e)) => {
+            assert_eq!((e.object, e.file.as_str(), e.line), (2, "grammar/families/clevr_standard.family", 9))
+        }
+        other => panic!("a metal sphere under clevr_standard: {:?}", other.map(|_| ())),
+    }
+    // the scene the environment had is untouched, and a rubber scene still resets
+    assert_eq!(env.world().scene(), &rubber);
+    env.reset_to(&rubber, 4).unwrap();
+}

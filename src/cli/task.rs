@@ -84,8 +84,11 @@ pub fn run(c: TaskCommand, out: &mut impl Write) -> Result<()> {
             // the statements are read through the task's family: its world is the scene's
             let family = hal::family::Family::resolve(&t.family).map_err(miette::Report::new)?;
             family.check_scene(&s).map_err(|e| {
-                miette::Report::new(e)
-                    .wrap_err(format!("the scene {} breaks an assumption of the family `{}`", scene.display(), t.family))
+                miette::Report::new(e).wrap_err(format!(
+                    "the scene {} breaks an assumption of the family `{}`",
+                    scene.display(),
+                    t.family
+                ))
             })?;
             let check = t.check(&s);
             let holds = check.constraints();

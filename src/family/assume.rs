@@ -69,13 +69,7 @@ pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
 /// such objects are in [`Self::others`].
 #[derive(Debug, thiserror::Error, miette::Diagnostic)]
 #[error("{message}")]
-#[diagnostic(
-    code(hal::family::assumption),
-    help(
-        "the family's programs leave out filters on the values it assumes, so its answers on this scene \
-         would be wrong: give a scene whose objects all have them, or a family that does not assume them"
-    )
-)]
+#[diagnostic(code(hal::family::assumption))]
 pub struct AssumptionError {
     /// the object's index in the scene (from 0)
     pub object: usize,
@@ -95,6 +89,9 @@ pub struct AssumptionError {
     src: NamedSource<String>,
     #[label("every object is assumed to be {assumed}")]
     span: SourceSpan,
+    /// what to do (on the first problem only)
+    #[help]
+    help: Option<String>,
     /// the scene's other objects that break an assumption
     #[related]
     pub others: Vec<AssumptionError>,
@@ -125,6 +122,7 @@ impl AssumptionError {
             column: a.column,
             src: NamedSource::new(a.source.name.clone(), a.source.text.clone()),
             span: (a.span.0, a.span.1 - a.span.0).into(),
+            help: None,
             others: vec![],
         }
     }
@@ -154,6 +152,11 @@ fn check(assumptions: &[Assumption], scene: &Scene) -> Result<(), AssumptionErro
     }
     let mut first = problems.remove(0);
     first.others = problems;
+    first.help = Some(
+        "the family's programs leave out filters on the values it assumes, so its answers on this scene \
+         would be wrong: give a scene whose objects all have them, or a family that does not assume them"
+            .into(),
+    );
     Err(first)
 }
 
@@ -214,7 +217,10 @@ mod tests {
         let f = Family::parse("rubber.family", RUBBER).unwrap();
         let metal = scene(&[("red", "large", "rubber"), ("blue", "large", "metal")]);
         let e = f.check_scene(&metal).unwrap_err();
-        assert_eq!((e.object, e.found, e.assumed), (1, AttrValue::Material(Material::Metal), AttrValue::Material(Material::Rubber)));
+        assert_eq!(
+            (e.object, e.found, e.assumed),
+            (1, AttrValue::Material(Material::Metal), AttrValue::Material(Material::Rubber))
+        );
         // the family's own declaration, not the one that came with `use`
         assert_eq!((e.file.as_str(), e.line, e.column), ("rubber.family", 3, 8));
         assert_eq!(

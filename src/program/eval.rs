@@ -67,7 +67,9 @@ impl EvalError {
     /// failing operation. `name` labels the text (`question`, a file name).
     pub fn located(self, name: &str, text: &str) -> LocatedEvalError {
         // a span that does not fit the text (a program read from another text) is dropped
-        let span = self.span().filter(|&(a, b)| a <= b && b <= text.len() && text.is_char_boundary(a) && text.is_char_boundary(b));
+        let span = self
+            .span()
+            .filter(|&(a, b)| a <= b && b <= text.len() && text.is_char_boundary(a) && text.is_char_boundary(b));
         LocatedEvalError { error: self, span, src: NamedSource::new(name, text.to_string()) }
     }
 }
@@ -301,7 +303,8 @@ mod tests {
         assert_eq!((labels[0].offset(), labels[0].len()), (14, 19));
         assert_eq!(labels[0].label(), Some("2 objects match"));
         // without a span (a program built from nodes or JSON), the plain message and no source
-        let p: Program = "scene | filter_shape[cube] | unique | query_color".parse::<Program>().unwrap().without_spans();
+        let p: Program =
+            "scene | filter_shape[cube] | unique | query_color".parse::<Program>().unwrap().without_spans();
         let e = p.eval(&scene()).unwrap_err();
         assert_eq!(e.span(), None);
         let e = e.located("program", "");
