@@ -236,9 +236,10 @@ pub enum EnvError {
     #[diagnostic(code(hal::env::goal_type))]
     NotAStatement(String),
     /// the scene has an object that breaks an assumption of the instruction set's families
+    /// (boxed: the error carries the family file, and `EnvError` stays small)
     #[error(transparent)]
     #[diagnostic(transparent)]
-    Assumption(#[from] crate::family::AssumptionError),
+    Assumption(Box<crate::family::AssumptionError>),
     /// the goal pool holds no meaning applicable to the scene
     #[error("no goal of the pool applies to this scene ({pool} meanings in the pool)")]
     #[diagnostic(code(hal::env::no_goal))]
@@ -254,6 +255,12 @@ pub enum EnvError {
     #[error("the episode is over (step {0}); call reset")]
     #[diagnostic(code(hal::env::over))]
     EpisodeOver(u32),
+}
+
+impl From<crate::family::AssumptionError> for EnvError {
+    fn from(e: crate::family::AssumptionError) -> EnvError {
+        EnvError::Assumption(Box::new(e))
+    }
 }
 
 /// The low-level instruction-following environment. See the module docs.

@@ -25,7 +25,10 @@
 //! `[a|b]` an optional choice. Every expanded text must parse, through the
 //! family's lexicon, to the template's program (modulo the `assume`d values):
 //! [`Family::verify`] checks every expansion, and the test suite runs it on
-//! every shipped family.
+//! every shipped family. Because programs leave out filters on `assume`d
+//! values, a family applies only to scenes whose objects all have them:
+//! [`Family::check_scene`] says which object breaks which `assume`, and where
+//! the file declares it (the [`assume`] module docs).
 //!
 //! Loading a family ([`Family::parse`], [`Family::load`]) checks the file
 //! whole and reports every problem at once, each at its line and column
@@ -47,7 +50,7 @@
 //! assert!(set.len() >= 20_000);
 //! ```
 
-mod assume;
+pub mod assume;
 mod parse;
 mod split;
 

@@ -37,8 +37,9 @@ impl fmt::Display for Value {
     }
 }
 
-/// Why a program has no answer on a scene.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+/// Why a program has no answer on a scene. Like programs, errors compare
+/// without their spans: a paraphrase fails with an equal error.
+#[derive(Debug, Clone, Copy, thiserror::Error)]
 pub enum EvalError {
     /// `unique` met a set that does not have exactly one member
     #[error("`unique` (node {node}) needs exactly one object, but {matches} match")]
@@ -52,6 +53,18 @@ pub enum EvalError {
         span: Option<Span>,
     },
 }
+
+impl PartialEq for EvalError {
+    fn eq(&self, other: &EvalError) -> bool {
+        match (self, other) {
+            (EvalError::NotUnique { node: a, matches: m, .. }, EvalError::NotUnique { node: b, matches: n, .. }) => {
+                (a, m) == (b, n)
+            }
+        }
+    }
+}
+
+impl Eq for EvalError {}
 
 impl EvalError {
     /// Where, in the text the program was read from, the failing operation
@@ -310,6 +323,14 @@ mod tests {
         let e = e.located("program", "");
         assert_eq!(e.to_string(), "`unique` (node 2) needs exactly one object, but 2 match");
         assert!(miette::Diagnostic::source_code(&e).is_none());
+    }
+
+    #[test]
+    fn errors_of_paraphrases_are_equal_whatever_their_spans() {
+        let a = crate::lang::parse("What color is the small cube?").unwrap().eval(&scene());
+        let b = crate::lang::parse("What is the color of the small cube?").unwrap().eval(&scene());
+        assert_ne!(a.unwrap_err().span(), b.unwrap_err().span());
+        assert_eq!(a, b);
     }
 
     #[test]
