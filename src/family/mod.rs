@@ -25,7 +25,10 @@
 //! `[a|b]` an optional choice. Every expanded text must parse, through the
 //! family's lexicon, to the template's program (modulo the `assume`d values):
 //! [`Family::verify`] checks every expansion, and the test suite runs it on
-//! every shipped family.
+//! every shipped family. Because programs leave out filters on `assume`d
+//! values, a family applies only to scenes whose objects all have them:
+//! [`Family::check_scene`] says which object breaks which `assume`, and where
+//! the file declares it (the [`assume`] module docs).
 //!
 //! Loading a family ([`Family::parse`], [`Family::load`]) checks the file
 //! whole and reports every problem at once, each at its line and column
@@ -47,9 +50,11 @@
 //! assert!(set.len() >= 20_000);
 //! ```
 
+pub mod assume;
 mod parse;
 mod split;
 
+pub use assume::{Assumption, AssumptionError};
 pub use parse::FamilyError;
 pub use split::{Split, SplitKind};
 
@@ -171,6 +176,8 @@ pub struct Family {
     pub phrases: HashMap<Relation, Vec<String>>,
     /// the values `assume`d of every object
     pub domain: Domain,
+    /// the same values with where they are declared, for [`Family::check_scene`]
+    pub assumptions: Vec<Assumption>,
     /// slots
     pub slots: Vec<Slot>,
     /// templates
@@ -237,6 +244,8 @@ pub struct InstructionSet {
     by_text: HashMap<String, usize>,
     by_program: HashMap<Program, usize>,
     first_text: Vec<usize>,
+    /// what the families it came from assume of every object
+    assumptions: Vec<Assumption>,
 }
 
 impl InstructionSet {
@@ -288,8 +297,11 @@ impl InstructionSet {
         self.instructions.len() - 1
     }
 
-    /// Append every instruction of `other`.
+    /// Append every instruction of `other` (and its assumptions).
     pub fn extend(&mut self, other: &InstructionSet) {
+        for a in &other.assumptions {
+            assume::add(&mut self.assumptions, a);
+        }
         for i in &other.instructions {
             self.push(i.text.clone(), other.meanings[i.meaning].clone());
         }
@@ -517,7 +529,7 @@ impl Family {
     /// A text that two expansions give with different programs is an error,
     /// located at the text statement of the second (one text, one meaning).
     pub fn instructions(&self) -> Result<InstructionSet, FamilyError> {
-        let mut set = InstructionSet::default();
+        let mut set = InstructionSet { assumptions: self.assumptions.clone(), ..InstructionSet::default() };
         // the template and text statement each instruction first came from
         let mut origin: Vec<(usize, usize)> = Vec::new();
         for (ti, t) in self.templates.iter().enumerate() {
