@@ -46,7 +46,7 @@ fn diverse_colors_family_is_the_240_instructions_of_the_diverse_tasks() {
     ])
     .unwrap();
     let mut sup = Supervisor::new(set, RelationRule::default());
-    let omega = sup.describe(&scene);
+    let omega = sup.describe(&scene).unwrap();
     // red cube: blue, green; each blue one: red, green; green sphere: red, blue
     assert_eq!(omega.len(), 4 * (2 + 2 + 2 + 2));
     let holds: Vec<String> =
