@@ -273,7 +273,8 @@ enum FamilyCommand {
     Split {
         /// name or path
         family: String,
-        /// standard (random 70/30) or systematic (held-out word in the first half)
+        /// standard (random 70/30), systematic (the meanings anchored on the held-out word)
+        /// or systematic_any_form (every text with the held-out word in its first half)
         #[arg(long, default_value = "standard")]
         kind: SplitKind,
         /// seed of the standard split
@@ -515,7 +516,7 @@ fn family_command(c: FamilyCommand, out: &mut impl Write) -> Result<()> {
         FamilyCommand::Split { family, kind, seed, test } => {
             let f = Family::resolve(&family).map_err(miette::Report::new)?;
             let set = f.instructions().map_err(miette::Report::new)?;
-            let split = Split::new(&set, kind, seed, &f.heldout);
+            let split = Split::of_family(&f, &set, kind, seed);
             for &i in if test { &split.test } else { &split.train } {
                 writeln!(out, "{}", set.instructions()[i].text).into_diagnostic()?;
             }

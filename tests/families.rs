@@ -11,7 +11,78 @@ fn standard_family_has_80_meanings_and_20k_forms() {
     let set = f.instructions().unwrap();
     assert_eq!(set.meanings().len(), 80);
     assert!(set.len() >= 20_000, "only {} surface forms", set.len());
+    // 57,600 in one_hop (the count before the reference's own wording) + 12,800 new in one_hop_reference
+    assert_eq!(set.len(), 70_400);
     assert_eq!(f.verify().unwrap(), set.len());
+}
+
+/// Every text of the reference's template, "There is a <C>[ rubber| matte] (sphere|ball)(;|,)
+/// are there any <C2>[ rubber| matte] (spheres|balls) <R> it?" with its relation phrases, is
+/// an instruction of clevr_standard with the reference's meaning.
+#[test]
+fn the_references_texts_are_in_the_standard_family_with_their_meanings() {
+    let f = Family::shipped("clevr_standard").unwrap();
+    let set = f.instructions().unwrap();
+    let colors = ["red", "blue", "green", "purple", "cyan"];
+    let relations: [(&str, &[&str]); 4] = [
+        ("left", &["left of", "to the left of", "on the left side of"]),
+        ("right", &["right of", "to the right of", "on the right side of"]),
+        ("front", &["in front of"]),
+        ("behind", &["behind"]),
+    ];
+    let mut n = 0;
+    for c in colors {
+        for c2 in colors.iter().filter(|&&x| x != c) {
+            for (r, phrases) in relations {
+                let want = format!(
+                    "scene | filter_color[{c}] | filter_shape[sphere] | unique | relate[{r}] \
+                     | filter_color[{c2}] | filter_shape[sphere] | exist"
+                );
+                for m1 in ["", " rubber", " matte"] {
+                    for s1 in ["sphere", "ball"] {
+                        for sep in [";", ","] {
+                            for m2 in ["", " rubber", " matte"] {
+                                for s2 in ["spheres", "balls"] {
+                                    for p in phrases {
+                                        let text =
+                                            format!("There is a {c}{m1} {s1}{sep} are there any {c2}{m2} {s2} {p} it?");
+                                        let i =
+                                            set.find(&text).unwrap_or_else(|| panic!("`{text}` is not in the family"));
+                                        let m = &set.meanings()[set.instructions()[i].meaning];
+                                        assert_eq!(m.program.to_string(), want, "{text}");
+                                        n += 1;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(n, 20 * 8 * 72, "5 × 4 colour pairs, 8 relation phrases, 72 wordings");
+    // a pinned sample, text → meaning
+    for (text, program) in [
+        (
+            "There is a red rubber sphere; are there any blue matte balls to the left of it?",
+            "scene | filter_color[red] | filter_shape[sphere] | unique | relate[left] | filter_color[blue] | filter_shape[sphere] | exist",
+        ),
+        (
+            "There is a cyan ball, are there any purple rubber spheres on the right side of it?",
+            "scene | filter_color[cyan] | filter_shape[sphere] | unique | relate[right] | filter_color[purple] | filter_shape[sphere] | exist",
+        ),
+        (
+            "There is a green matte sphere; are there any red balls behind it?",
+            "scene | filter_color[green] | filter_shape[sphere] | unique | relate[behind] | filter_color[red] | filter_shape[sphere] | exist",
+        ),
+        (
+            "There is a blue matte ball, are there any green matte spheres in front of it?",
+            "scene | filter_color[blue] | filter_shape[sphere] | unique | relate[front] | filter_color[green] | filter_shape[sphere] | exist",
+        ),
+    ] {
+        let i = set.find(text).unwrap_or_else(|| panic!("`{text}`"));
+        assert_eq!(set.meanings()[set.instructions()[i].meaning].program.to_string(), program, "{text}");
+    }
 }
 
 #[test]
@@ -52,7 +123,9 @@ fn diverse_colors_family_is_the_240_instructions_of_the_diverse_tasks() {
     let holds: Vec<String> =
         omega.iter().filter(|m| m.1).map(|&(m, _)| sup.instructions().text_of(m).to_string()).collect();
     assert!(
-        holds.iter().any(|t| t == "There is a large red rubber cube; are there any large green rubber objects right it?"),
+        holds
+            .iter()
+            .any(|t| t == "There is a large red rubber cube; are there any large green rubber objects right it?"),
         "{holds:?}"
     );
 }

@@ -32,8 +32,8 @@ fn config() -> LowConfig {
 
 fn trainer(cfg: &LowConfig) -> Trainer<hal::learn::env::AnyEnv> {
     let setup = Setup::new(cfg).unwrap();
-    let (pool, texts) = setup.part(Part::Train);
-    let env = make_env(cfg, &setup.set, pool).unwrap();
+    let texts = setup.part(Part::Train).1;
+    let env = make_env(cfg, &setup, Part::Train).unwrap();
     let mut agent = make_agent(cfg, &setup, env.features(), None).unwrap();
     agent.restrict_texts(texts);
     Trainer::new(env, agent, cfg.hir.clone(), cfg.schedule.clone(), cfg.seed).unwrap()

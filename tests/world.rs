@@ -124,11 +124,12 @@ fn goals_are_unsatisfied_when_drawn_and_change_after_ten_steps() {
             assert!(!env.supervisor().truth().contains(g), "a drawn goal is not yet satisfied");
             let s = env.step(rng.random_range(0..40)).unwrap();
             assert_eq!(s.info.goal, Some(g));
-            assert_eq!(s.reward, s.info.goal_achieved as u8 as f32);
+            assert_eq!(s.reward, s.info.goal_reached as u8 as f32);
+            assert!(!s.info.goal_reached || s.info.goal_achieved, "reached implies Ψ");
             assert!(!s.terminated);
             assert_eq!(s.truncated, t == 100);
             on_goal += 1;
-            if s.info.goal_achieved || on_goal == 10 {
+            if s.info.goal_reached || on_goal == 10 {
                 on_goal = 0;
             } else {
                 assert_eq!(env.goal(), last, "the goal is kept for up to 10 steps");
@@ -141,7 +142,9 @@ fn goals_are_unsatisfied_when_drawn_and_change_after_ten_steps() {
 
 #[test]
 fn info_carries_the_achieved_set_and_moved_objects() {
-    let mut env = env_on(kinematic(), Setting::Diverse, LowLevelConfig::default());
+    // V_t without the anchor condition: every statement that turned true
+    let config = LowLevelConfig { anchor_achieved: false, ..LowLevelConfig::default() };
+    let mut env = env_on(kinematic(), Setting::Diverse, config);
     env.reset(11);
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let mut seen_achieved = 0;
@@ -172,7 +175,7 @@ fn xor_reward_and_movement_bonus() {
     for _ in 0..100 {
         let was = env.supervisor().truth().contains(goal);
         let s = env.step(rng.random_range(0..40)).unwrap();
-        let now = s.info.goal_achieved;
+        let now = s.info.goal_reached;
         let bonus = if s.info.unary.is_empty() { 0.0 } else { 0.25 };
         assert_eq!(s.reward, (now && !was) as u8 as f32 + bonus);
         assert_eq!(env.goal(), Some(goal), "a fixed goal stays");
@@ -316,4 +319,98 @@ fn drive_model_agrees_with_rapier_better_than_the_transfer_model() {
         "{drive:?}\n{frictionless:?}"
     );
     assert!(drive.same_became_true_solo > 0.9, "{drive:?}");
+}
+
+/// Red (the anchor, object 0) at (−0.3, 0), blue 0.27 in front of it: pushing
+/// red east by d makes "blue left of red" true once d > 0.2. The push is the
+/// same each time (object 0, east); the pusher's speed sets how far it goes.
+const ANCHOR_SCENE: &str = r#"{"objects": [
+  {"color": "red",    "shape": "sphere", "size": "large", "material": "rubber", "position": [-0.30, 0.00, 0.13]},
+  {"color": "blue",   "shape": "sphere", "size": "large", "material": "rubber", "position": [-0.30, 0.27, 0.13]},
+  {"color": "green",  "shape": "sphere", "size": "large", "material": "rubber", "position": [ 0.45, 0.55, 0.13]},
+  {"color": "purple", "shape": "sphere", "size": "large", "material": "rubber", "position": [ 0.45, -0.20, 0.13]},
+  {"color": "cyan",   "shape": "sphere", "size": "large", "material": "rubber", "position": [ 0.10, 0.55, 0.13]}
+]}"#;
+
+/// One push of the red anchor east at `speed`: (anchor displacement, Ψ, rewarded, in V_t).
+fn anchor_push(speed: f64, config: LowLevelConfig) -> (f64, bool, bool, bool) {
+    let backend = KinematicBackend::new(KinematicConfig { pusher_speed: speed, ..KinematicConfig::default() });
+    let mut env = env_on(backend, Setting::Standard, config);
+    env.reset_to(&hal::scene::Scene::from_json(ANCHOR_SCENE).unwrap(), 0).unwrap();
+    env.set_goal_text("There is a red ball; are there any blue balls left of it?").unwrap();
+    let goal = env.goal().unwrap();
+    assert!(!env.supervisor().truth().contains(goal), "false before the push");
+    let s = env.step(0).unwrap(); // object 0 (red), east
+    assert_eq!(s.reward, s.info.goal_reached as u8 as f32);
+    (s.info.displacement[0], s.info.goal_achieved, s.info.goal_reached, s.info.achieved.contains(&goal))
+}
+
+#[test]
+fn the_anchor_conditions_gate_the_reward_and_the_achieved_set() {
+    let on = LowLevelConfig::default();
+    assert_eq!((on.anchor_reward_max_move, on.anchor_achieved_max_move), (0.36, 0.26));
+    // a small anchor move: rewarded, and in V_t
+    let (d, psi, rewarded, in_v) = anchor_push(0.44, on.clone());
+    assert!(d < 0.26, "{d}");
+    assert_eq!((psi, rewarded, in_v), (true, true, true), "moved {d}");
+    // between 0.26 and 0.36: rewarded, but not in V_t
+    let (d, psi, rewarded, in_v) = anchor_push(0.62, on.clone());
+    assert!((0.26..0.36).contains(&d), "{d}");
+    assert_eq!((psi, rewarded, in_v), (true, true, false), "moved {d}");
+    // more than 0.36: the statement holds, but the step is not rewarded, and not in V_t
+    let (d, psi, rewarded, in_v) = anchor_push(0.9, on.clone());
+    assert!(d > 0.36, "{d}");
+    assert_eq!((psi, rewarded, in_v), (true, false, false), "moved {d}");
+    // each switch restores the behaviour without its condition
+    let no_reward = LowLevelConfig { anchor_reward: false, ..on.clone() };
+    let (_, psi, rewarded, in_v) = anchor_push(0.9, no_reward);
+    assert_eq!((psi, rewarded, in_v), (true, true, false));
+    let no_achieved = LowLevelConfig { anchor_achieved: false, ..on.clone() };
+    let (_, psi, rewarded, in_v) = anchor_push(0.9, no_achieved);
+    assert_eq!((psi, rewarded, in_v), (true, false, true));
+    let off = LowLevelConfig::default().without_reference_conditions();
+    let (_, psi, rewarded, in_v) = anchor_push(0.9, off);
+    assert_eq!((psi, rewarded, in_v), (true, true, true));
+}
+
+#[test]
+fn a_goal_keeps_one_text_for_its_whole_life() {
+    let mut env = env_on(kinematic(), Setting::Standard, LowLevelConfig::default());
+    let set = Family::shipped("clevr_standard").unwrap().instructions().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let (mut texts, mut goals, mut kept) = (HashSet::new(), 0, 0);
+    for seed in 0..10 {
+        env.reset(seed);
+        let mut on_goal = 0;
+        for _ in 0..100 {
+            let (m, i) = (env.goal().unwrap(), env.goal_instruction().expect("a held text"));
+            assert_eq!(set.instructions()[i].meaning, m, "the held text is one of the goal's");
+            assert_eq!(env.goal_text(), set.instructions()[i].text);
+            texts.insert(i);
+            let s = env.step(rng.random_range(0..40)).unwrap();
+            assert_eq!(s.info.text, Some(i), "the step was taken under the held text");
+            on_goal += 1;
+            if s.info.goal_reached || on_goal == 10 {
+                on_goal = 0;
+                goals += 1;
+            } else {
+                // the same goal: the same text, step after step
+                assert_eq!((env.goal(), env.goal_instruction()), (Some(m), Some(i)));
+                kept += 1;
+            }
+        }
+    }
+    // goals change, and their texts are paraphrases, not only the canonical one
+    assert!(goals > 50 && kept > 500, "{goals} goals, {kept} steps on a kept goal");
+    let canonical: HashSet<usize> = (0..80).map(|m| set.find(set.text_of(m)).unwrap()).collect();
+    assert!(texts.iter().filter(|i| !canonical.contains(i)).count() > 50);
+    // per_step: no text is held; the goal reads as its meaning's canonical text
+    let config = LowLevelConfig { paraphrase: hal::env::Paraphrase::PerStep, ..LowLevelConfig::default() };
+    let mut env = env_on(kinematic(), Setting::Standard, config);
+    env.reset(3);
+    for _ in 0..30 {
+        assert_eq!(env.goal_instruction(), None);
+        assert_eq!(env.goal_text(), set.text_of(env.goal().unwrap()));
+        assert_eq!(env.step(rng.random_range(0..40)).unwrap().info.text, None);
+    }
 }

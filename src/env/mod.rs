@@ -6,14 +6,36 @@
 //!
 //! - **Goals**: a meaning drawn uniformly among the goal pool's meanings that
 //!   apply to the scene (Ω) and are *not yet satisfied*; a new one is drawn
-//!   when the goal is achieved or after `steps_per_goal` (10) steps on it
+//!   when the goal is reached or after `steps_per_goal` (10) steps on it
 //!   (paper Appendix D: "a 10 step time limit on each instruction"). A user
 //!   can fix the goal from text ([`LowLevelEnv::set_goal_text`]); a fixed goal
 //!   is kept until the next reset.
+//! - **One text per goal** ([`Paraphrase::PerGoal`], the default): when a
+//!   goal is drawn, one of its meaning's texts (within `text_pool`) is drawn
+//!   with it and held for the goal's whole life; [`LowLevelEnv::goal_text`]
+//!   and [`LowLevelEnv::goal_instruction`] give it, and a learner reads it.
+//!   [`Paraphrase::PerStep`] holds no text: the goal reads as its meaning's
+//!   canonical text, and a learner draws a paraphrase at every action (the
+//!   behaviour before this option existed).
 //! - **Reward**: Ψ(s_{t+1}, g) by default; [`RewardKind::Xor`] is the paper's
 //!   variant Ψ(s_{t+1}, g) ∧ ¬Ψ(s_t, g) "to ensure that a_t is inducing the
 //!   reward" (§4.2); plus `movement_bonus` when some object moved more than
 //!   `movement_threshold` (the image setting's 0.25, Appendix F).
+//! - **The reference's anchor conditions** (both on by default). The
+//!   *anchor* of a statement is the object its program's first `unique`
+//!   picks — the one after "There is" ([`crate::family::anchor_program`]),
+//!   found on s_t. With `anchor_reward`, a goal counts as reached (rewarded,
+//!   counted, renewed) only if Ψ(s_{t+1}, g) and its anchor moved less than
+//!   `anchor_reward_max_move` (0.36 m: the reference's `min_change_th + 0.1`)
+//!   during the step. With `anchor_achieved`, a newly true statement enters
+//!   V_t only if its anchor moved less than `anchor_achieved_max_move`
+//!   (0.26 m, the reference's `min_change_th`). A statement without an
+//!   anchor, or whose anchor has no answer on s_t, passes both. The
+//!   reference looks the anchor up from the program's outputs, and for the
+//!   statements false before the step (those V_t is drawn from) that lookup
+//!   lands on object 0 instead of the anchor; here every statement's own
+//!   anchor is used. [`Info::goal_achieved`] stays Ψ(s_{t+1}, g);
+//!   [`Info::goal_reached`] is the condition the reward and the goal count use.
 //! - **Episodes** last `max_steps` (100) steps and end `truncated`, never
 //!   `terminated`: the task has no terminal state, and truncation must be
 //!   bootstrapped by learners.
@@ -72,7 +94,19 @@ pub enum RewardKind {
     Xor,
 }
 
-/// Parameters of the low-level environment (defaults: the paper's Appendix D).
+/// Which text of a goal's meaning a learner reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Paraphrase {
+    /// one text, drawn with the goal and held for its whole life
+    #[default]
+    PerGoal,
+    /// no held text: a learner draws a paraphrase at every action
+    PerStep,
+}
+
+/// Parameters of the low-level environment (defaults: the paper's Appendix D
+/// and the reference's reward conditions).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LowLevelConfig {
@@ -88,6 +122,19 @@ pub struct LowLevelConfig {
     pub movement_threshold: f64,
     /// meanings goals are drawn from (e.g. a training split); `None`: all
     pub goal_pool: Option<Vec<usize>>,
+    /// `per_goal`: one text drawn with each goal and held for its life; `per_step`: none held
+    pub paraphrase: Paraphrase,
+    /// instructions (indices into the set) a goal's text is drawn from (e.g. a split's
+    /// training texts; a meaning with none of them keeps all of its texts); `None`: all
+    pub text_pool: Option<Vec<usize>>,
+    /// a goal counts as reached only if its anchor moved less than `anchor_reward_max_move`
+    pub anchor_reward: bool,
+    /// the anchor's largest displacement (m) in a rewarded step (reference: 0.36)
+    pub anchor_reward_max_move: f64,
+    /// a statement enters V_t only if its anchor moved less than `anchor_achieved_max_move`
+    pub anchor_achieved: bool,
+    /// the anchor's largest displacement (m) for a statement of V_t (reference: 0.26)
+    pub anchor_achieved_max_move: f64,
     /// also observe a rendered image (the image setting); `None`: state only
     pub image: Option<ImageConfig>,
 }
@@ -130,8 +177,22 @@ impl Default for LowLevelConfig {
             movement_bonus: 0.0,
             movement_threshold: 0.05,
             goal_pool: None,
+            paraphrase: Paraphrase::PerGoal,
+            text_pool: None,
+            anchor_reward: true,
+            anchor_reward_max_move: 0.36,
+            anchor_achieved: true,
+            anchor_achieved_max_move: 0.26,
             image: None,
         }
+    }
+}
+
+impl LowLevelConfig {
+    /// The environment as it was before one text per goal and the anchor
+    /// conditions: a paraphrase per step, no anchor conditions.
+    pub fn without_reference_conditions(self) -> LowLevelConfig {
+        LowLevelConfig { paraphrase: Paraphrase::PerStep, anchor_reward: false, anchor_achieved: false, ..self }
     }
 }
 
@@ -182,7 +243,13 @@ pub struct Info {
     pub goal: Option<usize>,
     /// whether Ψ(s_{t+1}, g) = 1
     pub goal_achieved: bool,
-    /// V_t: meanings that turned true in this step
+    /// whether the goal counts as reached: Ψ(s_{t+1}, g) = 1 and, with
+    /// `anchor_reward`, its anchor moved less than `anchor_reward_max_move`
+    pub goal_reached: bool,
+    /// the instruction (index into the set) the goal was read as, when a text is held
+    pub text: Option<usize>,
+    /// V_t: meanings that turned true in this step (with `anchor_achieved`,
+    /// only those whose anchor moved less than `anchor_achieved_max_move`)
     pub achieved: Vec<usize>,
     /// objects that moved more than the threshold (unary statements)
     pub unary: Vec<usize>,
@@ -216,8 +283,15 @@ pub struct Step {
 /// A goal: one of the set's meanings, or a program given by the user.
 #[derive(Debug, Clone, PartialEq)]
 enum Goal {
-    Meaning(usize),
-    Fixed { meaning: Option<usize>, program: Program, text: String },
+    /// a drawn meaning, with the instruction it is read as when a text is held
+    Meaning { meaning: usize, text: Option<usize> },
+    Fixed {
+        meaning: Option<usize>,
+        program: Program,
+        text: String,
+        instruction: Option<usize>,
+        anchor: Option<Program>,
+    },
 }
 
 /// Errors of the environments.
@@ -259,6 +333,10 @@ pub struct LowLevelEnv<B: Backend> {
     config: LowLevelConfig,
     rng: ChaCha8Rng,
     pool: Vec<usize>,
+    /// per meaning, the instructions its held text is drawn from
+    texts: Vec<Vec<usize>>,
+    /// per meaning, the program of its anchor
+    anchors: Vec<Option<Program>>,
     applicable: Vec<usize>,
     scratch: Vec<usize>,
     goal: Goal,
@@ -279,6 +357,23 @@ impl<B: Backend> LowLevelEnv<B> {
             Some(p) => p.iter().copied().filter(|&m| m < n).collect(),
             None => (0..n).collect(),
         };
+        let set = sup.instructions();
+        let mut texts = vec![Vec::new(); n];
+        let mut all = vec![Vec::new(); n];
+        let allowed: Option<std::collections::HashSet<usize>> =
+            config.text_pool.as_ref().map(|p| p.iter().copied().collect());
+        for (i, ins) in set.instructions().iter().enumerate() {
+            all[ins.meaning].push(i);
+            if allowed.as_ref().is_none_or(|a| a.contains(&i)) {
+                texts[ins.meaning].push(i);
+            }
+        }
+        for (t, a) in texts.iter_mut().zip(all) {
+            if t.is_empty() {
+                *t = a;
+            }
+        }
+        let anchors = set.meanings().iter().map(|m| crate::family::anchor_program(&m.program)).collect();
         let graph = sup.graph(world.scene());
         let renderer = config.image.map(|c| {
             let camera = match c.view {
@@ -295,9 +390,11 @@ impl<B: Backend> LowLevelEnv<B> {
             config,
             rng: ChaCha8Rng::seed_from_u64(0),
             pool,
+            texts,
+            anchors,
             applicable: Vec::new(),
             scratch: Vec::new(),
-            goal: Goal::Meaning(0),
+            goal: Goal::Meaning { meaning: 0, text: None },
             steps_on_goal: 0,
             t: 0,
             reached: 0,
@@ -332,24 +429,46 @@ impl<B: Backend> LowLevelEnv<B> {
     /// The current goal's meaning (`None` for a fixed goal outside the set).
     pub fn goal(&self) -> Option<usize> {
         match &self.goal {
-            Goal::Meaning(m) => Some(*m),
+            Goal::Meaning { meaning, .. } => Some(*meaning),
             Goal::Fixed { meaning, .. } => *meaning,
         }
     }
 
-    /// The current goal's text (the canonical text of its meaning).
+    /// The current goal's text: the text held for it (one text per goal), a
+    /// fixed goal's own text, or else the canonical text of its meaning.
     pub fn goal_text(&self) -> &str {
         match &self.goal {
-            Goal::Meaning(m) => self.sup.instructions().text_of(*m),
+            Goal::Meaning { text: Some(i), .. } => &self.sup.instructions().instructions()[*i].text,
+            Goal::Meaning { meaning, text: None } => self.sup.instructions().text_of(*meaning),
             Goal::Fixed { text, .. } => text,
+        }
+    }
+
+    /// The instruction (index into the set) the current goal is read as:
+    /// its held text under [`Paraphrase::PerGoal`], a fixed goal's text when
+    /// it is one of the set's; `None` under [`Paraphrase::PerStep`].
+    pub fn goal_instruction(&self) -> Option<usize> {
+        match &self.goal {
+            Goal::Meaning { text, .. } => *text,
+            Goal::Fixed { instruction, .. } => *instruction,
         }
     }
 
     /// The current goal's program.
     pub fn goal_program(&self) -> &Program {
         match &self.goal {
-            Goal::Meaning(m) => &self.sup.instructions().meanings()[*m].program,
+            Goal::Meaning { meaning, .. } => &self.sup.instructions().meanings()[*meaning].program,
             Goal::Fixed { program, .. } => program,
+        }
+    }
+
+    /// The program of the current goal's anchor (see the module docs).
+    fn goal_anchor(&self) -> Option<&Program> {
+        match &self.goal {
+            Goal::Meaning { meaning, .. } | Goal::Fixed { meaning: Some(meaning), .. } => {
+                self.anchors[*meaning].as_ref()
+            }
+            Goal::Fixed { anchor, .. } => anchor.as_ref(),
         }
     }
 
@@ -394,7 +513,12 @@ impl<B: Backend> LowLevelEnv<B> {
         self.reached = 0;
         self.draw_goal();
         self.observe();
-        let info = Info { goal: self.goal(), displacement: vec![0.0; self.world.scene().len()], ..Info::default() };
+        let info = Info {
+            goal: self.goal(),
+            text: self.goal_instruction(),
+            displacement: vec![0.0; self.world.scene().len()],
+            ..Info::default()
+        };
         (self.obs.clone(), info)
     }
 
@@ -411,7 +535,14 @@ impl<B: Backend> LowLevelEnv<B> {
         } else {
             from[self.rng.random_range(0..from.len())]
         };
-        self.goal = Goal::Meaning(m);
+        let text = match self.config.paraphrase {
+            Paraphrase::PerStep => None,
+            Paraphrase::PerGoal => {
+                let t = &self.texts[m];
+                Some(if t.len() > 1 { t[self.rng.random_range(0..t.len())] } else { t[0] })
+            }
+        };
+        self.goal = Goal::Meaning { meaning: m, text };
     }
 
     fn observe(&mut self) {
@@ -424,9 +555,11 @@ impl<B: Backend> LowLevelEnv<B> {
 
     /// Fixes the goal to `m` (a meaning index) until the next reset.
     pub fn set_goal(&mut self, m: usize) {
-        let program = self.sup.instructions().meanings()[m].program.clone();
-        let text = self.sup.instructions().text_of(m).to_string();
-        self.goal = Goal::Fixed { meaning: Some(m), program, text };
+        let set = self.sup.instructions();
+        let program = set.meanings()[m].program.clone();
+        let text = set.text_of(m).to_string();
+        let instruction = set.find(&text);
+        self.goal = Goal::Fixed { meaning: Some(m), program, text, instruction, anchor: None };
         self.steps_on_goal = 0;
     }
 
@@ -435,7 +568,8 @@ impl<B: Backend> LowLevelEnv<B> {
     /// that meaning is reported in [`Info::goal`].
     pub fn set_goal_text(&mut self, text: &str) -> Result<(), EnvError> {
         let set = self.sup.instructions();
-        let meaning = set.find(text).map(|i| set.instructions()[i].meaning);
+        let instruction = set.find(text);
+        let meaning = instruction.map(|i| set.instructions()[i].meaning);
         let program = match meaning {
             Some(m) => set.meanings()[m].program.clone(),
             None => lang::parse(text)?,
@@ -444,14 +578,15 @@ impl<B: Backend> LowLevelEnv<B> {
             return Err(EnvError::NotAStatement(text.to_string()));
         }
         let meaning = meaning.or_else(|| set.find_meaning(&program));
-        self.goal = Goal::Fixed { meaning, program, text: text.to_string() };
+        let anchor = crate::family::anchor_program(&program);
+        self.goal = Goal::Fixed { meaning, program, text: text.to_string(), instruction, anchor };
         self.steps_on_goal = 0;
         Ok(())
     }
 
     fn goal_holds(&self, truth: &MeaningSet) -> bool {
         match &self.goal {
-            Goal::Meaning(m) | Goal::Fixed { meaning: Some(m), .. } => truth.contains(*m),
+            Goal::Meaning { meaning: m, .. } | Goal::Fixed { meaning: Some(m), .. } => truth.contains(*m),
             Goal::Fixed { program, .. } => program.holds(&self.graph),
         }
     }
@@ -469,13 +604,26 @@ impl<B: Backend> LowLevelEnv<B> {
             return Err(EnvError::EpisodeOver(self.t));
         }
         let before = self.goal_holds(self.sup.truth());
+        let text = self.goal_instruction();
         let PushOutcome { displacement, push, object } = self.world.step(action)?;
-        self.graph = self.sup.graph(self.world.scene());
-        let achieved: Vec<usize> = self.sup.step(&self.graph).iter().collect();
+        let graph = self.sup.graph(self.world.scene());
+        let prev = std::mem::replace(&mut self.graph, graph);
+        // whether `anchor` (found on s_t) moved less than `max` in this step
+        let still = |anchor: Option<&Program>, max: f64| match anchor.map(|a| a.eval(&prev)) {
+            Some(Ok(crate::program::Value::Object(i))) => displacement.get(i).is_none_or(|&d| d < max),
+            _ => true,
+        };
+        let mut achieved: Vec<usize> = self.sup.step(&self.graph).iter().collect();
+        if self.config.anchor_achieved {
+            let max = self.config.anchor_achieved_max_move;
+            achieved.retain(|&m| still(self.anchors[m].as_ref(), max));
+        }
         let now = self.goal_holds(self.sup.truth());
+        let reached =
+            now && (!self.config.anchor_reward || still(self.goal_anchor(), self.config.anchor_reward_max_move));
         let mut reward = match self.config.reward {
-            RewardKind::Psi => now as u8 as f32,
-            RewardKind::Xor => (now && !before) as u8 as f32,
+            RewardKind::Psi => reached as u8 as f32,
+            RewardKind::Xor => (reached && !before) as u8 as f32,
         };
         let unary: Vec<usize> =
             (0..displacement.len()).filter(|&i| displacement[i] > self.config.movement_threshold).collect();
@@ -484,12 +632,14 @@ impl<B: Backend> LowLevelEnv<B> {
         }
         self.t += 1;
         self.steps_on_goal += 1;
-        if now {
+        if reached {
             self.reached += 1;
         }
         let info = Info {
             goal: self.goal(),
             goal_achieved: now,
+            goal_reached: reached,
+            text,
             achieved,
             unary,
             displacement,
@@ -498,7 +648,7 @@ impl<B: Backend> LowLevelEnv<B> {
             goals_reached: self.reached,
             t: self.t,
         };
-        if matches!(self.goal, Goal::Meaning(_)) && (now || self.steps_on_goal >= self.config.steps_per_goal) {
+        if matches!(self.goal, Goal::Meaning { .. }) && (reached || self.steps_on_goal >= self.config.steps_per_goal) {
             self.draw_goal();
         }
         self.observe();

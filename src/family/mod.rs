@@ -51,7 +51,7 @@ mod parse;
 mod split;
 
 pub use parse::FamilyError;
-pub use split::{Split, SplitKind};
+pub use split::{anchor_program, anchored_on, in_first_half, Split, SplitKind};
 
 use crate::lang::Lexicon;
 use crate::program::{Domain, Program};

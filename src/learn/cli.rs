@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 /// Arguments of `hal train low`.
 #[derive(Debug, Args)]
 pub struct TrainLowArgs {
-    /// configuration file (TOML; default: the built-in defaults = configs/low_state.toml)
+    /// configuration file (TOML; default: the built-in defaults = configs/low_state.toml;
+    /// configs/low_paper.toml: the paper's values; configs/long_language.toml: the tuned ones)
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// a named schedule applied over the configuration
@@ -152,6 +153,10 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
     }
 }
 
+/// What a run directory from before one text per goal and the anchor conditions is read with.
+const LEGACY_NOTE: &str = "its config.toml predates [env] paraphrase: read with the choices the run was made with \
+     (a paraphrase per step, no anchor conditions, systematic = systematic_any_form, clevr_standard's one_hop texts)";
+
 fn report(e: train::TrainError) -> miette::Report {
     miette::Report::new(e)
 }
@@ -177,13 +182,16 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
     // a run directory with a checkpoint is resumed with its frozen config
     let resume = args.out.as_ref().filter(|d| Trainer::<lenv::AnyEnv>::checkpoint_dir(d).is_some()).cloned();
     let cfg = if let Some(dir) = &resume {
-        let c = LowConfig::load(&dir.join("config.toml")).map_err(report)?;
+        let (c, legacy) = LowConfig::load_frozen(&dir.join("config.toml")).map_err(report)?;
         let c = LowConfig {
             schedule: train::Schedule { cycles: args.cycles.unwrap_or(c.schedule.cycles), ..c.schedule },
             ..c
         };
         writeln!(out, "resuming {} (its frozen config.toml; other flags are ignored)", dir.display())
             .into_diagnostic()?;
+        if legacy {
+            writeln!(out, "{LEGACY_NOTE}").into_diagnostic()?;
+        }
         c
     } else {
         let mut c = match &args.config {
@@ -231,7 +239,7 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
     }
     let setup = Setup::new(&cfg).map_err(report)?;
     let (pool, texts) = setup.part(Part::Train);
-    let env = lenv::make_env(&cfg, &setup.set, pool).map_err(report)?;
+    let env = lenv::make_env(&cfg, &setup, Part::Train).map_err(report)?;
     let features = env.features();
     let latents = if cfg.encoder == EncoderKind::Autoencoder && resume.is_none() {
         let t = std::time::Instant::now();
@@ -254,22 +262,33 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
         .and_then(|t| t.with_prioritized(&cfg.replay))
         .map_err(report)?;
     if cfg.schedule.eval_episodes > 0 {
-        trainer.eval_env = Some(lenv::make_env(&cfg, &setup.set, pool).map_err(report)?);
+        trainer.eval_env = Some(lenv::make_env(&cfg, &setup, Part::Train).map_err(report)?);
     }
     let metrics = dir.join("metrics.csv");
     if resume.is_some() {
         trainer.load_checkpoint(&dir).map_err(report)?;
         train::truncate_metrics(&metrics, trainer.state.next_cycle).map_err(report)?;
     }
+    let (test_pool, test_texts) = setup.part(Part::Test);
     writeln!(
         out,
-        "run {}: encoder {}, backend {:?}, split {:?} ({} training meanings, {} texts), HIR {}, {} actions, net {}",
+        "run {}: encoder {}, backend {:?}, split {:?} ({} training meanings, {} texts; {} test meanings, {} texts), \
+         paraphrase {:?}, anchor conditions {}, HIR {}, {} actions, net {}",
         dir.display(),
         cfg.encoder,
         cfg.backend,
         cfg.split,
         pool.len(),
         texts.iter().filter(|&&t| t).count(),
+        test_pool.len(),
+        test_texts.iter().filter(|&&t| t).count(),
+        cfg.env.paraphrase,
+        match (cfg.env.anchor_reward, cfg.env.anchor_achieved) {
+            (true, true) => "on",
+            (true, false) => "reward only",
+            (false, true) => "V_t only",
+            (false, false) => "off",
+        },
         if cfg.hir.enabled { "on" } else { "off" },
         trainer.env.num_actions(),
         lenv::describe_net(&cfg.net)
@@ -364,7 +383,10 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
     if !cfg_path.exists() {
         return Err(miette!("{} is not a run directory (no config.toml)", dir.display()));
     }
-    let mut cfg = LowConfig::load(&cfg_path).map_err(report)?;
+    let (mut cfg, legacy) = LowConfig::load_frozen(&cfg_path).map_err(report)?;
+    if legacy {
+        writeln!(out, "{LEGACY_NOTE}").into_diagnostic()?;
+    }
     if let Some(b) = args.backend {
         cfg.backend = b;
     }
@@ -374,7 +396,7 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
     tch::set_num_threads(cfg.threads);
     let setup = Setup::new(&cfg).map_err(report)?;
     let (pool, texts) = setup.part(args.split);
-    let mut env = lenv::make_env(&cfg, &setup.set, pool).map_err(report)?;
+    let mut env = lenv::make_env(&cfg, &setup, args.split).map_err(report)?;
     let mut agent = lenv::make_agent(&cfg, &setup, env.features(), None).map_err(report)?;
     let ck =
         Trainer::<lenv::AnyEnv>::checkpoint_dir(dir).ok_or_else(|| miette!("{} holds no checkpoint", dir.display()))?;
@@ -387,8 +409,8 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
             let mut log = crate::viz::RerunLogger::save(path).map_err(miette::Report::new)?;
             log.send_rollout_blueprint().map_err(miette::Report::new)?;
             let g = match &mut env {
-                lenv::AnyEnv::Kinematic(e) => evaluate_recorded(&mut e.env, &agent, &args, &mut log)?,
-                lenv::AnyEnv::Rapier(e) => evaluate_recorded(&mut e.env, &agent, &args, &mut log)?,
+                lenv::AnyEnv::Kinematic(e) => evaluate_recorded(&mut e.env, &setup, &agent, &args, &mut log)?,
+                lenv::AnyEnv::Rapier(e) => evaluate_recorded(&mut e.env, &setup, &agent, &args, &mut log)?,
             };
             writeln!(out, "recorded {} episodes to {}", args.episodes, path.display()).into_diagnostic()?;
             g
@@ -417,6 +439,7 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
 #[cfg(feature = "rerun")]
 fn evaluate_recorded<B: hal_physics::Backend>(
     env: &mut crate::env::LowLevelEnv<B>,
+    setup: &Setup,
     agent: &super::ddqn::Agent,
     args: &EvalLowArgs,
     log: &mut dyn crate::viz::Logger,
@@ -428,7 +451,11 @@ fn evaluate_recorded<B: hal_physics::Backend>(
         env,
         |env, _| {
             let goal = env.goal().unwrap_or(0) as u32;
-            Some(agent.act_with(&env.observation().state, &[goal], n, args.epsilon, &mut rng)[0])
+            let state = &env.observation().state;
+            Some(match env.goal_instruction() {
+                Some(i) => agent.act_texts(state, &[goal], &[setup.flat_of[i] as u32], n, args.epsilon, &mut rng)[0],
+                None => agent.act_with(state, &[goal], n, args.epsilon, &mut rng)[0],
+            })
         },
         args.episodes as u64,
         args.seed,

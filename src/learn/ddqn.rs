@@ -2,9 +2,12 @@
 //! 𝒜_l (Section 4.3, Appendix F "Training the low-level policy").
 //!
 //! - Target: y = r + γ·(1 − terminated)·Q_target(s′, argmax_a Q_online(s′, a)),
-//!   clipped to [−1/(1−γ), 1/(1−γ)] as the reference code does (with γ = 0.9:
-//!   [−10, 10]). Truncated transitions are bootstrapped like any other
-//!   (docs/design.md §5.7); only `terminated` stops the bootstrap.
+//!   then clamped to [`DqnConfig::clip`]: [`DqnConfig::target_min`] and
+//!   [`DqnConfig::target_max`] when set, else −1/(1−γ) and 1/(1−γ) (with
+//!   γ = 0.9: [−10, 10]). The clamp applies to the whole target, reward
+//!   included, with or without bootstrap. Truncated transitions are
+//!   bootstrapped like any other (docs/design.md §5.7); only `terminated`
+//!   stops the bootstrap.
 //! - Loss: Huber (δ = 1) between Q_online(s, a) and y; Adam.
 //! - Target network: a Polyak average target ← τ·target + (1 − τ)·online with
 //!   τ = 0.95, applied once at the beginning of every cycle.
@@ -48,7 +51,7 @@ pub struct DqnConfig {
     pub eps_min: f64,
     /// Lower clip of the target; `None`: −1/(1−γ). Q units.
     pub target_min: Option<f64>,
-    /// Upper clip of the target; `None`: 1/(1−γ) (= 10 at γ 0.9, the reference's bound). Q units.
+    /// Upper clip of the target; `None`: 1/(1−γ) (= 10 at γ 0.9). Q units.
     pub target_max: Option<f64>,
     /// Clip the global gradient norm to this (0: off). Gradient units.
     pub grad_clip_norm: f64,
@@ -237,13 +240,25 @@ impl Agent {
         &self.cfg
     }
 
-    /// Greedy actions for `states` (`[B, width]` flat) under `goals`.
+    /// Greedy actions for `states` (`[B, width]` flat) under `goals`, a
+    /// paraphrase of each drawn from `rng`.
     pub fn greedy(&self, states: &[f32], goals: &[u32], rng: &mut ChaCha8Rng) -> Vec<usize> {
-        let b = goals.len() as i64;
+        let g = self.online.encoder.prepare(goals, rng);
+        self.greedy_prepared(states, &g)
+    }
+
+    /// Greedy actions for `states` under `goals` read through the given
+    /// texts ([`super::encoder::InstructionEncoder::prepare_texts`]).
+    pub fn greedy_texts(&self, states: &[f32], goals: &[u32], texts: &[u32]) -> Vec<usize> {
+        let g = self.online.encoder.prepare_texts(goals, texts);
+        self.greedy_prepared(states, &g)
+    }
+
+    fn greedy_prepared(&self, states: &[f32], goals: &Prepared) -> Vec<usize> {
+        let b = goals.0.size()[0];
         tch::no_grad(|| {
             let s = Tensor::from_slice(states).view([b, -1]);
-            let g = self.online.encoder.prepare(goals, rng);
-            let q = self.online.forward(&s, &g, false);
+            let q = self.online.forward(&s, goals, false);
             Vec::<i64>::try_from(q.argmax(1, false)).expect("int64 argmax").into_iter().map(|a| a as usize).collect()
         })
     }
@@ -262,9 +277,41 @@ impl Agent {
         epsilon: f64,
         rng: &mut ChaCha8Rng,
     ) -> Vec<usize> {
+        self.act_inner(states, goals, None, num_actions, epsilon, rng)
+    }
+
+    /// ε-greedy actions with a given ε, the greedy ones reading each goal
+    /// through the given text (the text an environment holds for its goal).
+    pub fn act_texts(
+        &self,
+        states: &[f32],
+        goals: &[u32],
+        texts: &[u32],
+        num_actions: usize,
+        epsilon: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<usize> {
+        self.act_inner(states, goals, Some(texts), num_actions, epsilon, rng)
+    }
+
+    fn act_inner(
+        &self,
+        states: &[f32],
+        goals: &[u32],
+        texts: Option<&[u32]>,
+        num_actions: usize,
+        epsilon: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<usize> {
         let explore: Vec<bool> = goals.iter().map(|_| rng.random::<f64>() < epsilon).collect();
-        let mut out: Vec<usize> =
-            if explore.iter().all(|&e| e) { vec![0; goals.len()] } else { self.greedy(states, goals, rng) };
+        let mut out: Vec<usize> = if explore.iter().all(|&e| e) {
+            vec![0; goals.len()]
+        } else {
+            match texts {
+                None => self.greedy(states, goals, rng),
+                Some(t) => self.greedy_texts(states, goals, t),
+            }
+        };
         for (a, &e) in out.iter_mut().zip(&explore) {
             if e {
                 *a = rng.random_range(0..num_actions);

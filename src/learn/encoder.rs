@@ -10,7 +10,11 @@
 //!
 //! - [`GruEncoder`] (*language*): word embedding → GRU; the last hidden state at
 //!   each text's length. A meaning with several texts (paraphrases) is
-//!   encoded from one drawn uniformly each time.
+//!   encoded from one drawn uniformly each time ([`InstructionEncoder::prepare`]),
+//!   or from a given one ([`InstructionEncoder::prepare_texts`]: the text an
+//!   environment holds for its goal). Optional dropout on the word
+//!   embeddings and on the GRU's output, active only in training mode
+//!   (the reference's encoder: embedding 8, dropout 0.5, GRU 32, dropout 0.5).
 //! - [`OneHotEncoder`]: N bins per goal (Appendix G.1: 1, 4, 10, 20); every
 //!   encoding drops the goal uniformly into one of its bins; the one-hot
 //!   vector goes through a 2-layer MLP of 64 units (the first layer is an
@@ -156,8 +160,19 @@ pub trait InstructionEncoder: std::fmt::Debug + Send {
     fn dim(&self) -> i64;
     /// Parameter-free inputs for `goals`, drawing paraphrases / bins from `rng`.
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared;
-    /// The embeddings of prepared inputs (`train` switches dropout on).
+    /// Parameter-free inputs for `goals` read through the given texts (one
+    /// index per goal, in [`GoalTexts::flat`] order, a text of that goal):
+    /// the text held for a goal's life. An encoder that reads no text
+    /// (one-hot) puts text `t` of goal `g` into bin `t mod bins` of `g`, so a
+    /// held text holds its bin too.
+    fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared;
+    /// The embeddings of prepared inputs: `train` switches dropout on, and
+    /// `false` (acting, evaluation, the target network) makes the encoding a
+    /// function of its input; encoders without dropout ignore it.
     fn forward(&self, input: &Prepared, train: bool) -> Tensor;
+    /// Whether [`Self::forward`] in training mode draws random numbers
+    /// (dropout, from libtorch's generator).
+    fn stochastic(&self) -> bool;
     /// Number of distinct prepared ids (texts, or one-hot rows): a prepared
     /// input is a vector of ids in `0..rows()`, and `forward` of it equals
     /// the rows of `forward` over all ids (the target network caches that).
@@ -283,6 +298,20 @@ impl TokenTable {
         }
     }
 
+    /// The given text of each goal, checked (in debug builds) to be one of its texts.
+    pub fn held(&self, goals: &[u32], texts: &[u32]) -> Vec<i64> {
+        assert_eq!(goals.len(), texts.len(), "one text per goal");
+        goals
+            .iter()
+            .zip(texts)
+            .map(|(&g, &t)| {
+                let (f, c) = (self.first[g as usize], self.count[g as usize]);
+                debug_assert!((f..f + c).contains(&(t as usize)), "text {t} is not one of goal {g}'s");
+                t as i64
+            })
+            .collect()
+    }
+
     /// A text index for each goal: a paraphrase drawn uniformly.
     pub fn draw(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Vec<i64> {
         goals
@@ -306,6 +335,8 @@ pub struct GruEncoder {
     embed: nn::Embedding,
     gru: nn::GRU,
     hidden: i64,
+    word_dropout: f64,
+    gru_dropout: f64,
 }
 
 impl GruEncoder {
@@ -315,11 +346,28 @@ impl GruEncoder {
         let embed = nn::embedding(p / "embed", table.vocab, embed, Default::default());
         let gru =
             nn::gru(p / "gru", embed.ws.size()[1], hidden, nn::RNNConfig { batch_first: true, ..Default::default() });
-        GruEncoder { table, embed, gru, hidden }
+        GruEncoder { table, embed, gru, hidden, word_dropout: 0.0, gru_dropout: 0.0 }
+    }
+
+    /// With dropout of probability `word` on the word embeddings and `gru`
+    /// on the GRU's output (training mode only).
+    pub fn with_dropout(self, word: f64, gru: f64) -> GruEncoder {
+        GruEncoder { word_dropout: word, gru_dropout: gru, ..self }
+    }
+}
+
+fn dropout(x: Tensor, p: f64, train: bool) -> Tensor {
+    if p > 0.0 && train {
+        x.dropout(p, true)
+    } else {
+        x
     }
 }
 
 impl InstructionEncoder for GruEncoder {
+    fn stochastic(&self) -> bool {
+        self.word_dropout > 0.0 || self.gru_dropout > 0.0
+    }
     fn rows(&self) -> i64 {
         self.table.lengths.len() as i64
     }
@@ -329,20 +377,24 @@ impl InstructionEncoder for GruEncoder {
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
         Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
     }
+    fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared {
+        Prepared(Tensor::from_slice(&self.table.held(goals, texts)))
+    }
     fn restrict_texts(&mut self, allowed: &[bool]) {
         self.table.restrict(allowed);
     }
-    fn forward(&self, input: &Prepared, _train: bool) -> Tensor {
+    fn forward(&self, input: &Prepared, train: bool) -> Tensor {
         let idx = &input.0;
         let tokens = self.table.tokens.index_select(0, idx);
         let lengths = Tensor::from_slice(&self.table.lengths).index_select(0, idx);
         // Run only as far as the longest text of the batch.
         let max = lengths.max().int64_value(&[]);
         let tokens = tokens.narrow(1, 0, max);
-        let (out, _) = self.gru.seq(&self.embed.forward(&tokens));
+        let words = dropout(self.embed.forward(&tokens), self.word_dropout, train);
+        let (out, _) = self.gru.seq(&words);
         // output at position length-1 of each row: [B, 1, H] → [B, H]
         let at = (lengths - 1).view([-1, 1, 1]).expand([-1, 1, self.hidden], false);
-        out.gather(1, &at, false).squeeze_dim(1)
+        dropout(out.gather(1, &at, false).squeeze_dim(1), self.gru_dropout, train)
     }
 }
 
@@ -369,6 +421,9 @@ impl OneHotEncoder {
 }
 
 impl InstructionEncoder for OneHotEncoder {
+    fn stochastic(&self) -> bool {
+        false
+    }
     fn rows(&self) -> i64 {
         self.embed.ws.size()[0]
     }
@@ -380,6 +435,12 @@ impl InstructionEncoder for OneHotEncoder {
             .iter()
             .map(|&g| (g as usize * self.bins + if self.bins > 1 { rng.random_range(0..self.bins) } else { 0 }) as i64)
             .collect();
+        Prepared(Tensor::from_slice(&rows))
+    }
+    fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared {
+        assert_eq!(goals.len(), texts.len(), "one text per goal");
+        let rows: Vec<i64> =
+            goals.iter().zip(texts).map(|(&g, &t)| (g as usize * self.bins + t as usize % self.bins) as i64).collect();
         Prepared(Tensor::from_slice(&rows))
     }
     fn restrict_texts(&mut self, _allowed: &[bool]) {
@@ -421,6 +482,9 @@ impl BowEncoder {
 }
 
 impl InstructionEncoder for BowEncoder {
+    fn stochastic(&self) -> bool {
+        false
+    }
     fn rows(&self) -> i64 {
         self.table.lengths.len() as i64
     }
@@ -429,6 +493,9 @@ impl InstructionEncoder for BowEncoder {
     }
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
         Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
+    }
+    fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared {
+        Prepared(Tensor::from_slice(&self.table.held(goals, texts)))
     }
     fn restrict_texts(&mut self, allowed: &[bool]) {
         self.table.restrict(allowed);
@@ -459,6 +526,9 @@ impl LatentEncoder {
 }
 
 impl InstructionEncoder for LatentEncoder {
+    fn stochastic(&self) -> bool {
+        false
+    }
     fn rows(&self) -> i64 {
         self.table.lengths.len() as i64
     }
@@ -467,6 +537,9 @@ impl InstructionEncoder for LatentEncoder {
     }
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
         Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
+    }
+    fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared {
+        Prepared(Tensor::from_slice(&self.table.held(goals, texts)))
     }
     fn restrict_texts(&mut self, allowed: &[bool]) {
         self.table.restrict(allowed);
@@ -535,6 +608,36 @@ mod tests {
         enc.restrict_texts(&[false, false, true, false]);
         let idx: Vec<i64> = Vec::try_from(enc.prepare(&[1, 1, 1, 0, 2], &mut rng).0).unwrap();
         assert_eq!(idx, vec![2, 2, 2, 0, 3]);
+    }
+
+    #[test]
+    fn gru_dropout_is_on_in_training_and_off_in_evaluation() {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(DEVICE);
+        let enc = GruEncoder::new(&vs.root(), &goals(), 8, 32).with_dropout(0.5, 0.5);
+        let input = Prepared(Tensor::from_slice(&[0i64, 1, 2, 3]));
+        let diff = |a: &Tensor, b: &Tensor| (a - b).abs().max().double_value(&[]);
+        let (t1, t2) = (enc.forward(&input, true), enc.forward(&input, true));
+        assert!(diff(&t1, &t2) > 1e-3, "two training passes drew the same dropout masks");
+        let (e1, e2) = (enc.forward(&input, false), enc.forward(&input, false));
+        assert_eq!(diff(&e1, &e2), 0.0, "evaluation passes must be identical");
+        // without dropout, training and evaluation agree
+        let plain = GruEncoder::new(&(vs.root() / "plain"), &goals(), 8, 32);
+        assert_eq!(diff(&plain.forward(&input, true), &plain.forward(&input, false)), 0.0);
+        // in training, dropout 0.5 on the output zeroes some units
+        let some_zero = Vec::<f32>::try_from(t1.flatten(0, -1)).unwrap().iter().filter(|&&x| x == 0.0).count();
+        assert!(some_zero > 0);
+    }
+
+    #[test]
+    fn held_texts_are_read_as_given() {
+        let vs = nn::VarStore::new(DEVICE);
+        let enc = GruEncoder::new(&vs.root(), &goals(), 8, 16);
+        let idx: Vec<i64> = Vec::try_from(enc.prepare_texts(&[1, 1, 0, 2], &[2, 1, 0, 3]).0).unwrap();
+        assert_eq!(idx, vec![2, 1, 0, 3]);
+        let one = OneHotEncoder::new(&(vs.root() / "one"), 3, 4, 8).unwrap();
+        let rows: Vec<i64> = Vec::try_from(one.prepare_texts(&[2, 2, 0], &[5, 6, 0]).0).unwrap();
+        assert_eq!(rows, vec![8 + 1, 8 + 2, 0]);
     }
 
     #[test]

@@ -3,18 +3,29 @@
 //! everything `hal train low` and `hal eval low` share (paper §5.1).
 //!
 //! - Goals are meaning ids of the instruction set; an encoder reads the
-//!   texts of a meaning ([`GoalTexts::of_set`]), drawing one paraphrase per
-//!   use.
+//!   texts of a meaning ([`GoalTexts::of_set`]). While acting, the policy
+//!   reads the text the environment holds for the goal (`[env] paraphrase =
+//!   "per_goal"`, the default; [`GoalEnv::goal_text`]) or draws a paraphrase
+//!   at every action (`"per_step"`). The replay buffer stores meanings, and
+//!   HIR relabels with meanings: an update draws one of the meaning's texts
+//!   for every tuple.
 //! - Splits (Table 1) are splits of the instruction *texts*
 //!   ([`crate::family::Split`]). Training draws goals among the meanings that
 //!   have a training text, and the encoders only ever read training texts;
 //!   relabeling is restricted to the same meanings, so no test instruction
 //!   enters the buffer through V_t. Evaluation on `test` draws goals among the
 //!   meanings with a test text and reads only test texts. Under the
-//!   systematic split (held-out word `red` in the first half) the two meaning
-//!   sets are disjoint; under the standard split (70/30 of the texts) a
-//!   meaning may be reached through either kind of text (paraphrase
-//!   generalisation).
+//!   systematic splits the two meaning sets are disjoint: `systematic` holds
+//!   out the meanings anchored on the held-out word (64 training and 16 test
+//!   meanings of clevr_standard), `systematic_any_form` every meaning with a
+//!   text that has the word in its first half (48 and 32). Under the
+//!   standard split (70/30 of the texts) a meaning may be reached through
+//!   either kind of text (paraphrase generalisation).
+//! - A run directory's `config.toml` is frozen: [`LowConfig::load_frozen`]
+//!   reads one written before `[env] paraphrase` existed with the choices
+//!   that run was made with (a paraphrase per step, no anchor conditions, the
+//!   `systematic_any_form` split for `systematic`, and clevr_standard's
+//!   `one_hop` texts only), so older runs resume and evaluate as they were.
 //! - Unary relabeling needs goals that name objects; the instruction set of
 //!   the state setting has none, so `hir.unary = true` is refused here.
 
@@ -68,14 +79,19 @@ impl BackendKind {
 
 /// Which instruction split.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum SplitChoice {
     /// train and evaluate on every instruction
     None,
     /// random 70/30 split of the texts
     Standard,
-    /// the held-out word in the first half goes to test
+    /// the meanings anchored on the held-out word go to test (the paper's split over the
+    /// reference's texts: 64/16 meanings of clevr_standard)
     Systematic,
+    /// every meaning with a text that has the held-out word in its first half goes to test
+    /// (48/32 meanings of clevr_standard; the systematic split before the anchor-role one)
+    #[value(name = "systematic_any_form")]
+    SystematicAnyForm,
 }
 
 /// Which part of a split to evaluate on.
@@ -103,14 +119,18 @@ pub struct LowConfig {
     pub setting: Setting,
     /// Instruction family of the goals (shipped name or path).
     pub family: String,
-    /// Instruction split: `none`, `standard` or `systematic`.
+    /// Templates of the family whose texts are used (empty: all). `["one_hop"]` keeps
+    /// clevr_standard's 57,600 texts from before the reference's own wording was added.
+    pub templates: Vec<String>,
+    /// Instruction split: `none`, `standard`, `systematic` or `systematic_any_form`.
     pub split: SplitChoice,
     /// Seed of the standard split's shuffle.
     pub split_seed: u64,
     /// Instruction encoder: `language`, `onehot:N`, `bow` or `autoencoder`.
     pub encoder: EncoderKind,
-    /// Texts kept per meaning, the first in enumeration order (0: all; clevr_standard has 720 per
-    /// meaning; the auto-encoder needs a small set, 8 per meaning ≈ the reference's 640 texts). Texts.
+    /// Texts kept per meaning, the first in enumeration order (0: all; clevr_standard has 352 to
+    /// 1,408 per meaning; the auto-encoder needs a small set, 8 per meaning ≈ the reference's 640
+    /// texts). Texts.
     pub texts_per_meaning: usize,
     /// libtorch intra-op threads (1 is fastest on a shared 2-core machine). Threads.
     pub threads: i32,
@@ -138,6 +158,7 @@ impl Default for LowConfig {
             backend: BackendKind::Kinematic,
             setting: Setting::Standard,
             family: "clevr_standard".into(),
+            templates: Vec::new(),
             split: SplitChoice::None,
             split_seed: 0,
             encoder: EncoderKind::Language,
@@ -175,6 +196,36 @@ impl LowConfig {
     /// Parses TOML text.
     pub fn parse(text: &str) -> Result<LowConfig, String> {
         toml::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// Reads a run directory's frozen `config.toml`. One written before
+    /// `[env] paraphrase` existed (every frozen config since has it) is read
+    /// with the choices its run was made with, where the defaults changed
+    /// since: a paraphrase per step, no anchor conditions, `split =
+    /// "systematic"` as `systematic_any_form`, and for clevr_standard only
+    /// its `one_hop` texts. Returns the config and whether that happened.
+    pub fn load_frozen(path: &std::path::Path) -> Result<(LowConfig, bool), TrainError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|error| TrainError::Io { path: path.display().to_string(), error })?;
+        LowConfig::parse_frozen(&text).map_err(|e| TrainError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// [`Self::load_frozen`] of TOML text.
+    pub fn parse_frozen(text: &str) -> Result<(LowConfig, bool), String> {
+        let mut c = LowConfig::parse(text)?;
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
+        let has_paraphrase = table.get("env").and_then(|e| e.get("paraphrase")).is_some();
+        if has_paraphrase {
+            return Ok((c, false));
+        }
+        c.env = c.env.without_reference_conditions();
+        if c.split == SplitChoice::Systematic {
+            c.split = SplitChoice::SystematicAnyForm;
+        }
+        if table.get("templates").is_none() && c.family == "clevr_standard" {
+            c.templates = vec!["one_hop".into()];
+        }
+        Ok((c, true))
     }
 
     /// The TOML text (for the frozen copy in a run directory).
@@ -225,6 +276,22 @@ impl LowConfig {
         if self.split != SplitChoice::None && self.env.goal_pool.is_some() {
             return Err(c("env.goal_pool is set by `split`; remove one of them".into()));
         }
+        if self.env.text_pool.is_some() {
+            return Err(c("env.text_pool is set by `split`; remove it".into()));
+        }
+        for (name, v) in [
+            ("anchor_reward_max_move", self.env.anchor_reward_max_move),
+            ("anchor_achieved_max_move", self.env.anchor_achieved_max_move),
+        ] {
+            if v.is_nan() || v <= 0.0 {
+                return Err(c(format!("env.{name} = {v} must be positive")));
+            }
+        }
+        for (name, v) in [("word_dropout", self.net.word_dropout), ("gru_dropout", self.net.gru_dropout)] {
+            if !(0.0..1.0).contains(&v) {
+                return Err(c(format!("net.{name} = {v} must be in [0, 1)")));
+            }
+        }
         if self.encoder == EncoderKind::Autoencoder && self.texts_per_meaning == 0 {
             return Err(c(
                 "encoder = autoencoder needs texts_per_meaning (e.g. 8): it must reconstruct every text exactly".into(),
@@ -261,12 +328,47 @@ pub struct Setup {
     pub train_texts: Vec<bool>,
     /// per text: a test text
     pub test_texts: Vec<bool>,
+    /// per instruction of `set`, its index in [`GoalTexts::flat`] order
+    pub flat_of: Vec<usize>,
+}
+
+/// The index of every instruction of `set` in [`GoalTexts::flat`] order
+/// (texts grouped by meaning, in instruction order).
+pub fn flat_text_indices(set: &InstructionSet) -> Vec<usize> {
+    let mut count = vec![0usize; set.meanings().len()];
+    set.instructions().iter().for_each(|i| count[i.meaning] += 1);
+    let mut next: Vec<usize> = count
+        .iter()
+        .scan(0, |acc, &c| {
+            let first = *acc;
+            *acc += c;
+            Some(first)
+        })
+        .collect();
+    set.instructions()
+        .iter()
+        .map(|i| {
+            next[i.meaning] += 1;
+            next[i.meaning] - 1
+        })
+        .collect()
 }
 
 impl Setup {
     /// Resolves the family and the split of `cfg`.
     pub fn new(cfg: &LowConfig) -> Result<Setup, TrainError> {
-        let fam = Family::resolve(&cfg.family).map_err(|e| TrainError::Config(format!("family: {e}")))?;
+        let mut fam = Family::resolve(&cfg.family).map_err(|e| TrainError::Config(format!("family: {e}")))?;
+        if !cfg.templates.is_empty() {
+            if let Some(t) = cfg.templates.iter().find(|t| !fam.templates.iter().any(|x| &x.name == *t)) {
+                let names: Vec<&str> = fam.templates.iter().map(|x| x.name.as_str()).collect();
+                return Err(TrainError::Config(format!(
+                    "templates: family {} has no template `{t}` (it has {})",
+                    cfg.family,
+                    names.join(", ")
+                )));
+            }
+            fam.templates.retain(|x| cfg.templates.contains(&x.name));
+        }
         let full = fam.instructions().map_err(|e| TrainError::Config(format!("family {}: {e}", cfg.family)))?;
         let set = if cfg.texts_per_meaning == 0 {
             full
@@ -282,25 +384,18 @@ impl Setup {
             set
         };
         let goals = GoalTexts::of_set(&set).map_err(|e| TrainError::Config(e.to_string()))?;
-        // flat text index of every instruction (texts grouped by meaning, in order)
-        let mut next: Vec<usize> = goals.flat().1;
-        let flat_of: Vec<usize> = set
-            .instructions()
-            .iter()
-            .map(|i| {
-                next[i.meaning] += 1;
-                next[i.meaning] - 1
-            })
-            .collect();
+        let flat_of = flat_text_indices(&set);
         let n = set.len();
-        let (train, test): (Vec<usize>, Vec<usize>) = match cfg.split {
-            SplitChoice::None => ((0..n).collect(), (0..n).collect()),
-            SplitChoice::Standard => {
-                let s = Split::new(&set, SplitKind::Standard, cfg.split_seed, &fam.heldout);
-                (s.train, s.test)
-            }
-            SplitChoice::Systematic => {
-                let s = Split::new(&set, SplitKind::Systematic, cfg.split_seed, &fam.heldout);
+        let kind = match cfg.split {
+            SplitChoice::None => None,
+            SplitChoice::Standard => Some(SplitKind::Standard),
+            SplitChoice::Systematic => Some(SplitKind::Systematic),
+            SplitChoice::SystematicAnyForm => Some(SplitKind::SystematicAnyForm),
+        };
+        let (train, test): (Vec<usize>, Vec<usize>) = match kind {
+            None => ((0..n).collect(), (0..n).collect()),
+            Some(k) => {
+                let s = Split::of_family(&fam, &set, k, cfg.split_seed);
                 (s.train, s.test)
             }
         };
@@ -315,7 +410,7 @@ impl Setup {
         };
         let mut train_meanings = meanings(&train, &mut train_texts);
         let test_meanings = meanings(&test, &mut test_texts);
-        if cfg.split == SplitChoice::Systematic {
+        if cfg.split == SplitChoice::SystematicAnyForm {
             // zero-shot: no meaning with a held-out text is trained, through any of its texts
             train_meanings.retain(|m| test_meanings.binary_search(m).is_err());
             let first = goals.flat().1;
@@ -333,7 +428,7 @@ impl Setup {
                 test_meanings.len()
             )));
         }
-        Ok(Setup { set, goals, train_meanings, test_meanings, train_texts, test_texts })
+        Ok(Setup { set, goals, train_meanings, test_meanings, train_texts, test_texts, flat_of })
     }
 
     /// Meanings and text mask of a part.
@@ -343,6 +438,12 @@ impl Setup {
             Part::Test => (&self.test_meanings, &self.test_texts),
         }
     }
+
+    /// The instructions (indices into `set`) of a part's texts.
+    pub fn part_instructions(&self, p: Part) -> Vec<usize> {
+        let mask = self.part(p).1;
+        (0..self.set.len()).filter(|&i| mask[self.flat_of[i]]).collect()
+    }
 }
 
 /// The low-level environment with its goals restricted to a pool.
@@ -350,6 +451,8 @@ pub struct LowGoalEnv<B: Backend> {
     /// the environment
     pub env: LowLevelEnv<B>,
     learnable: Vec<bool>,
+    /// per instruction, its index in [`GoalTexts::flat`] order (what encoders read)
+    flat_of: Vec<usize>,
 }
 
 impl<B: Backend> LowGoalEnv<B> {
@@ -358,7 +461,8 @@ impl<B: Backend> LowGoalEnv<B> {
         let n = env.supervisor().instructions().meanings().len();
         let mut learnable = vec![false; n];
         pool.iter().for_each(|&m| learnable[m] = true);
-        LowGoalEnv { env, learnable }
+        let flat_of = flat_text_indices(env.supervisor().instructions());
+        LowGoalEnv { env, learnable, flat_of }
     }
 }
 
@@ -374,6 +478,9 @@ impl<B: Backend> GoalEnv for LowGoalEnv<B> {
     }
     fn goal(&self) -> u32 {
         self.env.goal().unwrap_or(0) as u32
+    }
+    fn goal_text(&self) -> Option<u32> {
+        self.env.goal_instruction().map(|i| self.flat_of[i] as u32)
     }
     fn step(&mut self, action: usize) -> Result<EnvStep, String> {
         let s = self.env.step(action).map_err(|e| e.to_string())?;
@@ -419,6 +526,9 @@ impl GoalEnv for AnyEnv {
     fn goal(&self) -> u32 {
         both!(self, e => e.goal())
     }
+    fn goal_text(&self) -> Option<u32> {
+        both!(self, e => e.goal_text())
+    }
     fn step(&mut self, action: usize) -> Result<EnvStep, String> {
         both!(self, e => e.step(action))
     }
@@ -431,11 +541,18 @@ impl AnyEnv {
     }
 }
 
-/// The environment of `cfg` with goals drawn from `pool`.
-pub fn make_env(cfg: &LowConfig, set: &InstructionSet, pool: &[usize]) -> Result<AnyEnv, TrainError> {
+/// The environment of `cfg` on a part of its split: goals drawn among the
+/// part's meanings, their texts among the part's texts, V_t restricted to
+/// the part's meanings.
+pub fn make_env(cfg: &LowConfig, setup: &Setup, part: Part) -> Result<AnyEnv, TrainError> {
+    let (set, pool) = (&setup.set, setup.part(part).0);
     let wc = WorldConfig { setting: cfg.setting, ..WorldConfig::default() };
     let sup = || Supervisor::new(set.clone(), Default::default());
-    let ec = LowLevelConfig { goal_pool: Some(pool.to_vec()), ..cfg.env.clone() };
+    let ec = LowLevelConfig {
+        goal_pool: Some(pool.to_vec()),
+        text_pool: Some(setup.part_instructions(part)),
+        ..cfg.env.clone()
+    };
     let werr = |e: crate::world::WorldError| TrainError::Config(format!("world: {e}"));
     Ok(match cfg.backend.kinematic_config() {
         Some(k) => {
@@ -489,18 +606,22 @@ pub fn restrict(agent: &mut Agent, setup: &Setup, part: Part) {
 
 /// The network widths in use (for reports).
 pub fn describe_net(n: &NetConfig) -> String {
-    format!("pair {:?}, head {:?}, gru {}, word {}, mlp {}", n.pair, n.head, n.gru_hidden, n.word_embed, n.mlp_hidden)
+    let dropout = if n.word_dropout > 0.0 || n.gru_dropout > 0.0 {
+        format!(" (dropout {} / {})", n.word_dropout, n.gru_dropout)
+    } else {
+        String::new()
+    };
+    format!(
+        "pair {:?}, head {:?}, gru {}, word {}{dropout}, mlp {}",
+        n.pair, n.head, n.gru_hidden, n.word_embed, n.mlp_hidden
+    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// as `crate::family`'s (private) split rule: `red` among the first half of the words
-    fn in_first_half(text: &str, word: &str) -> bool {
-        let w: Vec<&str> = text.split(|c: char| !c.is_alphanumeric()).filter(|w| !w.is_empty()).collect();
-        w[..w.len() / 2].iter().any(|x| x.eq_ignore_ascii_case(word))
-    }
+    use crate::family::in_first_half;
 
     #[test]
     fn config_round_trips_and_rejects_unknown_keys() {
@@ -544,11 +665,40 @@ mod tests {
         assert!(n >= 4, "{n} configs");
         let decay = LowConfig::load(&dir.join("long_language_decay.toml")).unwrap();
         assert_eq!((decay.dqn.lr_at(299), decay.dqn.lr_at(300)), (1e-3, 2e-4));
+        // the configs of the figures in docs/results keep the environment and texts they were made with
+        for f in ["long_language", "long_language_640", "long_language_decay", "long_language_wide", "low_state_medium"]
+        {
+            let c = LowConfig::load(&dir.join(format!("{f}.toml"))).unwrap();
+            assert_eq!(c.env, LowLevelConfig::default().without_reference_conditions(), "{f}");
+            assert_eq!(c.templates, vec!["one_hop".to_string()], "{f}");
+        }
     }
 
     #[test]
-    fn systematic_split_keeps_red_anchors_out_of_training() {
-        let cfg = LowConfig { split: SplitChoice::Systematic, ..LowConfig::default() };
+    fn the_paper_config_has_the_papers_values() {
+        let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs"));
+        let p = LowConfig::load(&dir.join("low_paper.toml")).unwrap();
+        p.validate().unwrap();
+        let s = &p.schedule;
+        assert_eq!((s.episodes_per_cycle, s.updates_per_episode, s.warmup_cycles), (50, 100, 10));
+        assert_eq!(s.buffer_capacity, 2_000_000);
+        assert_eq!((p.dqn.lr, p.dqn.polyak, p.dqn.eps_decay, p.dqn.eps_min), (1e-4, 0.95, 0.993, 0.1));
+        assert_eq!((p.dqn.gamma, p.dqn.batch_size, p.hir.future_k), (0.9, 128, 4));
+        assert!(!p.hir.success_terminal && p.hir.enabled && p.dqn.lr_schedule.is_empty());
+        assert_eq!(p.net, NetConfig::reference().with_reference_gru());
+        assert_eq!(p.env, LowLevelConfig::default());
+        assert_eq!((p.split, p.templates.len(), p.texts_per_meaning), (SplitChoice::None, 0, 0));
+        // the reference GRU on the tuned schedule
+        let g = LowConfig::load(&dir.join("low_reference_gru.toml")).unwrap();
+        let tuned = LowConfig::load(&dir.join("long_language.toml")).unwrap();
+        assert_eq!(g.net, NetConfig::default().with_reference_gru());
+        assert_eq!((&g.schedule, &g.dqn, &g.hir), (&tuned.schedule, &tuned.dqn, &tuned.hir));
+        assert_eq!(g.env, LowLevelConfig::default());
+    }
+
+    #[test]
+    fn systematic_any_form_split_keeps_every_red_first_half_meaning_out_of_training() {
+        let cfg = LowConfig { split: SplitChoice::SystematicAnyForm, ..LowConfig::default() };
         let s = Setup::new(&cfg).unwrap();
         assert!(s.train_meanings.iter().all(|m| !s.test_meanings.contains(m)));
         assert_eq!((s.train_meanings.len(), s.test_meanings.len()), (48, 32));
@@ -562,8 +712,10 @@ mod tests {
                 assert!(!in_first_half(t, "red"));
             }
         }
-        // relabeling is restricted to training meanings
-        let env = make_env(&cfg, &s.set, &s.train_meanings).unwrap();
+        // "red" is never read in training
+        assert!(texts.iter().enumerate().all(|(i, t)| !s.train_texts[i] || !t.to_lowercase().contains("red")));
+        // relabeling is restricted to training meanings, goals' texts to training texts
+        let env = make_env(&cfg, &s, Part::Train).unwrap();
         let mut env = match env {
             AnyEnv::Kinematic(e) => e,
             AnyEnv::Rapier(_) => unreachable!(),
@@ -573,6 +725,157 @@ mod tests {
             let st = env.step(a % env.num_actions()).unwrap();
             assert!(st.achieved.iter().all(|m| s.train_meanings.contains(&(*m as usize))));
             assert!(s.train_meanings.contains(&(env.goal() as usize)));
+            assert!(s.train_texts[env.goal_text().unwrap() as usize]);
         }
+    }
+
+    #[test]
+    fn the_systematic_split_holds_out_the_16_meanings_anchored_on_red() {
+        let cfg = LowConfig { split: SplitChoice::Systematic, ..LowConfig::default() };
+        let s = Setup::new(&cfg).unwrap();
+        assert_eq!((s.train_meanings.len(), s.test_meanings.len()), (64, 16));
+        assert!(s.train_meanings.iter().all(|m| !s.test_meanings.contains(m)));
+        let red = crate::scene::AttrValue::Color(crate::scene::Color::Red);
+        for m in 0..s.set.meanings().len() {
+            let anchored = crate::family::anchored_on(&s.set.meanings()[m].program, red);
+            assert_eq!(s.test_meanings.contains(&m), anchored, "{}", s.set.text_of(m));
+        }
+        let (texts, first) = s.goals.flat();
+        let mut red_as_target = 0;
+        for (i, t) in texts.iter().enumerate() {
+            let m = first.partition_point(|&f| f <= i) - 1;
+            if s.train_texts[i] {
+                assert!(!in_first_half(t, "red") && !s.test_meanings.contains(&m), "{t}");
+                red_as_target += t.contains(" red ") as usize;
+            }
+            if s.test_texts[i] {
+                assert!(in_first_half(t, "red") && s.test_meanings.contains(&m), "{t}");
+            }
+        }
+        // red is still read in training, as C2: "… are there any red balls …"
+        assert!(red_as_target > 0);
+        let i = s.set.find("There is a blue ball; are there any red balls left of it?").unwrap();
+        assert!(s.train_texts[s.flat_of[i]]);
+        // evaluation on the test part reads only test texts of the 16 meanings
+        let env = make_env(&cfg, &s, Part::Test).unwrap();
+        let mut env = match env {
+            AnyEnv::Kinematic(e) => e,
+            AnyEnv::Rapier(_) => unreachable!(),
+        };
+        for seed in 0..5 {
+            env.reset(seed);
+            for a in 0..20 {
+                assert!(s.test_meanings.contains(&(env.goal() as usize)));
+                assert!(s.test_texts[env.goal_text().unwrap() as usize]);
+                env.step(a).unwrap();
+            }
+        }
+    }
+
+    /// An encoder that records the ids it encodes.
+    #[derive(Debug)]
+    struct Spy {
+        inner: crate::learn::encoder::GruEncoder,
+        seen: std::sync::Arc<std::sync::Mutex<Vec<i64>>>,
+    }
+
+    impl crate::learn::encoder::InstructionEncoder for Spy {
+        fn dim(&self) -> i64 {
+            self.inner.dim()
+        }
+        fn prepare(&self, goals: &[u32], rng: &mut rand_chacha::ChaCha8Rng) -> crate::learn::encoder::Prepared {
+            self.inner.prepare(goals, rng)
+        }
+        fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> crate::learn::encoder::Prepared {
+            self.inner.prepare_texts(goals, texts)
+        }
+        fn forward(&self, input: &crate::learn::encoder::Prepared, train: bool) -> tch::Tensor {
+            self.seen.lock().unwrap().extend(Vec::<i64>::try_from(&input.0).unwrap());
+            self.inner.forward(input, train)
+        }
+        fn stochastic(&self) -> bool {
+            false
+        }
+        fn rows(&self) -> i64 {
+            self.inner.rows()
+        }
+        fn restrict_texts(&mut self, allowed: &[bool]) {
+            self.inner.restrict_texts(allowed)
+        }
+    }
+
+    /// The texts the policy read at each step of one greedy episode, and the
+    /// texts the environment held for the goal at each step.
+    fn texts_read(paraphrase: crate::env::Paraphrase) -> (Vec<i64>, Vec<Option<u32>>, Vec<u32>) {
+        use rand::SeedableRng;
+        let cfg = LowConfig {
+            env: LowLevelConfig { paraphrase, ..LowLevelConfig::default() },
+            split: SplitChoice::Standard,
+            ..LowConfig::default()
+        };
+        let s = Setup::new(&cfg).unwrap();
+        let mut env = make_env(&cfg, &s, Part::Train).unwrap();
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let built = std::cell::Cell::new(0);
+        let net = NetConfig { pair: vec![16], head: vec![16], ..NetConfig::default() };
+        let mut agent = crate::learn::ddqn::Agent::new(cfg.dqn.clone(), |p| {
+            let inner = crate::learn::encoder::GruEncoder::new(&(p / "enc"), &s.goals, 8, 8);
+            // the online network (built first) records; the target's encoder gets a list of its own
+            let log = if built.replace(built.get() + 1) == 0 { seen.clone() } else { Default::default() };
+            crate::learn::qnet::QNet::new(&(p / "q"), env.features(), &net, Box::new(Spy { inner, seen: log }))
+        })
+        .unwrap();
+        agent.restrict_texts(s.part(Part::Train).1);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let (steps, _) = super::super::train::collect_episode(&mut env, &agent, 0.0, 5, &mut rng).unwrap();
+        env.reset(5);
+        let mut held = Vec::new();
+        for st in &steps {
+            held.push(env.goal_text());
+            env.step(st.action as usize).unwrap();
+        }
+        let read = seen.lock().unwrap().clone();
+        assert!(read.iter().all(|&t| s.train_texts[t as usize]), "only training texts are read");
+        (read, held, steps.iter().map(|st| st.goal).collect())
+    }
+
+    #[test]
+    fn the_policy_reads_the_text_held_for_its_goal() {
+        let (read, held, goals) = texts_read(crate::env::Paraphrase::PerGoal);
+        assert_eq!(read.len(), 100, "one encoding per greedy action");
+        let held: Vec<i64> = held.iter().map(|t| t.expect("a held text") as i64).collect();
+        assert_eq!(read, held);
+        // one text for a goal's whole life
+        assert!(goals.windows(2).zip(held.windows(2)).any(|(g, t)| g[0] == g[1] && t[0] == t[1]));
+        // per_step: no text held, and the policy draws a paraphrase at every action
+        let (read, held, goals) = texts_read(crate::env::Paraphrase::PerStep);
+        assert!(held.iter().all(Option::is_none));
+        assert_eq!(read.len(), 100);
+        let changed = (1..100).filter(|&t| goals[t] == goals[t - 1] && read[t] != read[t - 1]).count();
+        assert!(changed > 10, "{changed} paraphrase changes within a goal");
+    }
+
+    #[test]
+    fn templates_keep_the_earlier_texts_and_frozen_configs_keep_their_choices() {
+        let all = Setup::new(&LowConfig::default()).unwrap();
+        assert_eq!(all.set.len(), 70_400);
+        let cfg = LowConfig { templates: vec!["one_hop".into()], ..LowConfig::default() };
+        let old = Setup::new(&cfg).unwrap();
+        assert_eq!((old.set.len(), old.set.meanings().len()), (57_600, 80));
+        // the same texts in the same order as the family gave before one_hop_reference
+        assert!(old.set.instructions().iter().zip(all.set.instructions()).all(|(a, b)| a == b));
+        let bad = LowConfig { templates: vec!["two_hop".into()], ..LowConfig::default() };
+        assert!(Setup::new(&bad).unwrap_err().to_string().contains("no template `two_hop`"));
+        // a frozen config from before `[env] paraphrase`: the choices its run was made with
+        let old_text = "family = \"clevr_standard\"\nsplit = \"systematic\"\n[env]\nmax_steps = 100\n";
+        let (c, legacy) = LowConfig::parse_frozen(old_text).unwrap();
+        assert!(legacy);
+        assert_eq!(c.env, LowLevelConfig::default().without_reference_conditions());
+        assert_eq!((c.split, c.templates.clone()), (SplitChoice::SystematicAnyForm, vec!["one_hop".to_string()]));
+        // one written now is read as written
+        let now = LowConfig { split: SplitChoice::Systematic, ..LowConfig::default() };
+        assert_eq!(LowConfig::parse_frozen(&now.to_toml()).unwrap(), (now, false));
+        // as plain configs, files without the new keys take the new defaults
+        assert_eq!(LowConfig::parse(old_text).unwrap().env.paraphrase, crate::env::Paraphrase::PerGoal);
     }
 }

@@ -66,7 +66,9 @@ pub fn build_qnet(
 ) -> QNet {
     let e = p / "encoder";
     let enc: Box<dyn InstructionEncoder> = match kind {
-        EncoderKind::Language => Box::new(GruEncoder::new(&e, goals, net.word_embed, net.gru_hidden)),
+        EncoderKind::Language => Box::new(
+            GruEncoder::new(&e, goals, net.word_embed, net.gru_hidden).with_dropout(net.word_dropout, net.gru_dropout),
+        ),
         EncoderKind::OneHot { bins } => {
             Box::new(OneHotEncoder::new(&e, goals.len(), bins, net.mlp_hidden).expect("bins checked by the caller"))
         }

@@ -11,8 +11,10 @@
 //!
 //! The network is defined for any k: the same weights serve every number of
 //! objects. Widths are configuration ([`NetConfig`]); the reference used
-//! 512-256-64 pair layers and 512-512 heads. Our defaults (64-64 and 64-64)
-//! are what makes CPU training feasible; `hal bench-learn` measures both.
+//! 512-256-64 pair layers and 512-512 heads, and a GRU encoder of 32 units
+//! over 8-wide word embeddings with dropout 0.5 on both. Our defaults (64-64
+//! and 64-64, GRU 64 over 32-wide embeddings, no dropout) are what makes CPU
+//! training feasible; `hal train bench` measures both widths.
 
 use super::encoder::{InstructionEncoder, Prepared};
 use serde::{Deserialize, Serialize};
@@ -33,11 +35,23 @@ pub struct NetConfig {
     pub gru_hidden: i64,
     /// Hidden units per layer of the one-hot and bag-of-words MLPs (paper: 64). Units.
     pub mlp_hidden: i64,
+    /// Dropout on the GRU encoder's word embeddings, in training only (reference: 0.5). Probability.
+    pub word_dropout: f64,
+    /// Dropout on the GRU encoder's output, in training only (reference: 0.5). Probability.
+    pub gru_dropout: f64,
 }
 
 impl Default for NetConfig {
     fn default() -> NetConfig {
-        NetConfig { pair: vec![64, 64], head: vec![64, 64], word_embed: 32, gru_hidden: 64, mlp_hidden: 64 }
+        NetConfig {
+            pair: vec![64, 64],
+            head: vec![64, 64],
+            word_embed: 32,
+            gru_hidden: 64,
+            mlp_hidden: 64,
+            word_dropout: 0.0,
+            gru_dropout: 0.0,
+        }
     }
 }
 
@@ -45,6 +59,12 @@ impl NetConfig {
     /// The reference widths (paper code): pair 512-256-64, head 512-512.
     pub fn reference() -> NetConfig {
         NetConfig { pair: vec![512, 256, 64], head: vec![512, 512], ..NetConfig::default() }
+    }
+
+    /// The reference's GRU encoder: word embeddings of 8 with dropout 0.5, a
+    /// GRU of 32 units with dropout 0.5 on its output (other widths as `self`).
+    pub fn with_reference_gru(self) -> NetConfig {
+        NetConfig { word_embed: 8, word_dropout: 0.5, gru_hidden: 32, gru_dropout: 0.5, ..self }
     }
 }
 

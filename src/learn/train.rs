@@ -45,6 +45,11 @@ pub trait GoalEnv {
     fn reset(&mut self, seed: u64) -> Vec<f32>;
     /// The goal the agent follows now.
     fn goal(&self) -> u32;
+    /// The text held for the current goal (an index in
+    /// [`super::encoder::GoalTexts::flat`] order, a text of the goal), which
+    /// the agent reads while acting; `None`: no text is held, and the agent
+    /// draws a paraphrase at every action.
+    fn goal_text(&self) -> Option<u32>;
     /// Takes an action.
     fn step(&mut self, action: usize) -> Result<EnvStep, String>;
 }
@@ -245,7 +250,10 @@ pub fn collect_episode<E: GoalEnv>(
     let n = env.num_actions();
     loop {
         let goal = env.goal();
-        let a = agent.act_with(&state, &[goal], n, epsilon, rng)[0];
+        let a = match env.goal_text() {
+            Some(text) => agent.act_texts(&state, &[goal], &[text], n, epsilon, rng)[0],
+            None => agent.act_with(&state, &[goal], n, epsilon, rng)[0],
+        };
         let s = env.step(a).map_err(TrainError::Env)?;
         let done = s.terminated || s.truncated;
         let reached = s.goals_reached;
@@ -408,6 +416,11 @@ impl<E: GoalEnv> Trainer<E> {
         }
         let lr = self.agent.config().lr_at(c);
         self.agent.set_lr(lr);
+        if self.agent.online.encoder.stochastic() {
+            // libtorch's generator draws the dropout masks: seeded per cycle,
+            // so that a resumed run continues bit for bit with dropout too
+            tch::manual_seed((self.seed ^ (c as u64).wrapping_mul(0x2545_F491_4F6C_DD1D)) as i64);
+        }
         let epsilon = if warm { 1.0 } else { self.agent.epsilon };
         let mut rng = cycle_rng(self.seed, 1, c as u64);
         let gamma = self.agent.config().gamma as f32;
@@ -675,6 +688,9 @@ pub(crate) mod toy {
         }
         fn goal(&self) -> u32 {
             self.goal
+        }
+        fn goal_text(&self) -> Option<u32> {
+            None
         }
         fn step(&mut self, action: usize) -> Result<EnvStep, String> {
             if action >= 16 {
