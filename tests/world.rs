@@ -414,3 +414,26 @@ fn a_goal_keeps_one_text_for_its_whole_life() {
         assert_eq!(env.step(rng.random_range(0..40)).unwrap().info.text, None);
     }
 }
+
+#[test]
+fn restore_puts_a_body_pressed_into_the_table_back_at_rest() {
+    let mut w = World::new(kinematic(), WorldConfig::default()).unwrap();
+    let mut p = w.positions();
+    let rest = p[1].z;
+    p[1].z -= 0.0014; // as rapier leaves a ball squeezed between others
+    w.restore(&p).unwrap();
+    assert_eq!(w.positions()[1].z, rest);
+    assert_eq!((w.positions()[1].x, w.positions()[1].y), (p[1].x, p[1].y));
+    assert!(w.restore(&p[..4]).is_err(), "a wrong count is still refused");
+    // two balls 6.5 mm into each other (as a rapier push left them) are moved apart until they touch
+    let scene = hal::scene::Scene::from_json(ANCHOR_SCENE).unwrap();
+    w.set_scene(&scene).unwrap();
+    let mut p = w.positions();
+    p[3] = nalgebra::Point3::new(p[0].x + 0.2535, p[0].y, p[3].z); // purple just east of red
+    w.restore(&p).unwrap();
+    let q = w.positions();
+    let d = (q[3] - q[0]).norm();
+    assert!((0.26..0.2601).contains(&d), "{d}");
+    assert!(((q[0].x + q[3].x) / 2.0 - (p[0].x + p[3].x) / 2.0).abs() < 1e-9, "each moved by half the overlap");
+    assert_eq!(&q[1..3], &p[1..3], "the others stay");
+}

@@ -409,9 +409,33 @@ impl<B: Backend> World<B> {
         self.backend.positions().to_vec()
     }
 
-    /// Teleports the objects back to `positions`, at rest.
+    /// Teleports the objects back to `positions`, at rest. A rapier push can
+    /// leave a body pressed a millimetre into the table or a few into its
+    /// neighbour, which the backends refuse as a position: each body is put
+    /// at its shape's resting height, and two bodies that overlap are moved
+    /// apart along their line of centres, each by half the overlap, until
+    /// they touch.
     pub fn restore(&mut self, positions: &[Point3<f64>]) -> Result<(), WorldError> {
-        self.backend.set_positions(positions)?;
+        let mut rest: Vec<Point3<f64>> = if positions.len() == self.bodies.len() {
+            positions.iter().zip(&self.bodies).map(|(p, b)| Point3::new(p.x, p.y, b.shape.resting_height())).collect()
+        } else {
+            positions.to_vec() // the backend names the wrong count
+        };
+        let mut tries = 0;
+        loop {
+            match self.backend.set_positions(&rest) {
+                Err(PhysicsError::Overlap { a, b, distance, min_distance }) if tries < 64 => {
+                    let (pa, pb) = (rest[a], rest[b]);
+                    let (dx, dy) = (pb.x - pa.x, pb.y - pa.y);
+                    let (ux, uy) = if distance > 1e-12 { (dx / distance, dy / distance) } else { (1.0, 0.0) };
+                    let half = 0.5 * (min_distance - distance) + 1e-6;
+                    rest[a] = Point3::new(pa.x - ux * half, pa.y - uy * half, pa.z);
+                    rest[b] = Point3::new(pb.x + ux * half, pb.y + uy * half, pb.z);
+                    tries += 1;
+                }
+                other => break other?,
+            }
+        }
         self.sync();
         Ok(())
     }
