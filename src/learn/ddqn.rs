@@ -209,7 +209,7 @@ impl Agent {
 
     /// Recomputes the cached target goal embeddings (after the target
     /// changed); encoders with more than [`TARGET_CACHE_ROWS`] ids (e.g. all
-    /// 57,600 paraphrases) are run per batch instead.
+    /// 70,400 paraphrases of clevr_standard) are run per batch instead.
     fn refresh_target_table(&mut self) {
         let rows = self.target.encoder.rows();
         self.target_table = if rows <= TARGET_CACHE_ROWS {
