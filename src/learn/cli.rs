@@ -153,7 +153,8 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
     }
 }
 
-/// What a run directory from before one text per goal and the anchor conditions is read with.
+/// What a run directory from before one text per goal and the anchor conditions is read with
+/// (on stderr: the figures on stdout keep their form for scripts).
 const LEGACY_NOTE: &str = "its config.toml predates [env] paraphrase: read with the choices the run was made with \
      (a paraphrase per step, no anchor conditions, systematic = systematic_any_form, clevr_standard's one_hop texts)";
 
@@ -190,7 +191,7 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
         writeln!(out, "resuming {} (its frozen config.toml; other flags are ignored)", dir.display())
             .into_diagnostic()?;
         if legacy {
-            writeln!(out, "{LEGACY_NOTE}").into_diagnostic()?;
+            eprintln!("{LEGACY_NOTE}");
         }
         c
     } else {
@@ -385,7 +386,7 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
     }
     let (mut cfg, legacy) = LowConfig::load_frozen(&cfg_path).map_err(report)?;
     if legacy {
-        writeln!(out, "{LEGACY_NOTE}").into_diagnostic()?;
+        eprintln!("{LEGACY_NOTE}");
     }
     if let Some(b) = args.backend {
         cfg.backend = b;
