@@ -56,7 +56,7 @@ mod split;
 
 pub use assume::{Assumption, AssumptionError};
 pub use parse::FamilyError;
-pub use split::{Split, SplitKind};
+pub use split::{anchor_program, anchored_on, in_first_half, Split, SplitKind};
 
 use crate::lang::Lexicon;
 use crate::program::{Domain, Program};
