@@ -83,8 +83,11 @@ fn describe_refuses_a_metal_sphere_under_a_rubber_family() {
     assert_eq!(out, "true\tIs there a rubber ball?\n");
     // the default family (clevr_standard) assumes rubber too, from its own file
     let err = refused(&hal(d.path(), &["describe", "--scene", "metal.json", "--all-forms"]));
-    assert!(says(&err, "object 1 (large blue metal sphere) is metal, but grammar/families/clevr_standard.family:9:20 assumes material rubber of every object"), "{err}");
-    assert!(err.contains("╭─[grammar/families/clevr_standard.family:9:20]"), "{err}");
+    let text = include_str!("../grammar/families/clevr_standard.family");
+    let line = 1 + text.lines().position(|l| l.starts_with("assume ")).unwrap();
+    let at = format!("grammar/families/clevr_standard.family:{line}:20");
+    assert!(says(&err, &format!("object 1 (large blue metal sphere) is metal, but {at} assumes material rubber of every object")), "{err}");
+    assert!(err.contains(&format!("╭─[{at}]")), "{err}");
 }
 
 #[test]

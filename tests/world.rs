@@ -330,7 +330,9 @@ fn reset_to_refuses_a_scene_that_breaks_what_the_family_assumes() {
     metal.objects[2].material = hal::scene::Material::Metal;
     match env.reset_to(&metal, 4) {
         Err(hal::env::EnvError::Assumption(e)) => {
-            assert_eq!((e.object, e.file.as_str(), e.line), (2, "grammar/families/clevr_standard.family", 9))
+            let text = include_str!("../grammar/families/clevr_standard.family");
+            let line = 1 + text.lines().position(|l| l.starts_with("assume ")).unwrap();
+            assert_eq!((e.object, e.file.as_str(), e.line), (2, "grammar/families/clevr_standard.family", line))
         }
         other => panic!("a metal sphere under clevr_standard: {:?}", other.map(|_| ())),
     }

@@ -249,13 +249,15 @@ mod tests {
         let f = Family::parse("rubber.family", RUBBER).unwrap();
         let s = scene(&[("red", "small", "rubber"), ("blue", "large", "rubber"), ("green", "small", "metal")]);
         let e = f.check_scene(&s).unwrap_err();
+        let std_text = include_str!("../../grammar/families/clevr_standard.family");
+        let line = 1 + std_text.lines().position(|l| l.starts_with("assume ")).expect("clevr_standard assumes");
         let found: Vec<(usize, AttrValue, &str, usize)> =
             e.problems().map(|p| (p.object, p.found, p.file.as_str(), p.line)).collect();
         assert_eq!(
             found,
             [
-                (0, AttrValue::Size(Size::Small), "grammar/families/clevr_standard.family", 9),
-                (2, AttrValue::Size(Size::Small), "grammar/families/clevr_standard.family", 9),
+                (0, AttrValue::Size(Size::Small), "grammar/families/clevr_standard.family", line),
+                (2, AttrValue::Size(Size::Small), "grammar/families/clevr_standard.family", line),
                 (2, AttrValue::Material(Material::Metal), "rubber.family", 3),
             ]
         );
