@@ -165,7 +165,7 @@ pub fn language(seconds: f64) -> Report {
         target: "≤ 20 µs",
         reference: "—",
     });
-    // Parsing (issue 2): a fixed sample of the shipped families' surface forms.
+    // Parsing: a fixed sample of the shipped families' surface forms.
     let texts: Vec<&str> = sset
         .instructions()
         .iter()
@@ -182,7 +182,7 @@ pub fn language(seconds: f64) -> Report {
         target: "≥ 200,000 / s",
         reference: "—",
     });
-    // Parse + answer (issue 5): CLEVR questions of every kind on CLEVR-like scenes.
+    // Parse + answer: CLEVR questions of every kind on CLEVR-like scenes.
     // The questions are fixed and the scenes random, so about a third of the
     // (question, scene) pairs have an answer (211 of 576 in one sample of 16 scenes); the
     // rest stop at a `unique` that matches no or several objects — questions

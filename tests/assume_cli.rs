@@ -86,7 +86,13 @@ fn describe_refuses_a_metal_sphere_under_a_rubber_family() {
     let text = include_str!("../grammar/families/clevr_standard.family");
     let line = 1 + text.lines().position(|l| l.starts_with("assume ")).unwrap();
     let at = format!("grammar/families/clevr_standard.family:{line}:20");
-    assert!(says(&err, &format!("object 1 (large blue metal sphere) is metal, but {at} assumes material rubber of every object")), "{err}");
+    assert!(
+        says(
+            &err,
+            &format!("object 1 (large blue metal sphere) is metal, but {at} assumes material rubber of every object")
+        ),
+        "{err}"
+    );
     assert!(err.contains(&format!("╭─[{at}]")), "{err}");
 }
 

@@ -1,6 +1,6 @@
 //! Throughput of the learner: double-DQN updates per second at a batch size,
-//! for given network widths (issue 4: "report optimisation steps per second
-//! at batch 128 … and record the trade-off"). Printed by `hal train bench`.
+//! for given network widths (the optimisation steps per second
+//! at batch 128 and their trade-off against width). Printed by `hal train bench`.
 //!
 //! The measurement uses random states of the standard setting's shape
 //! (5 objects × 13 numbers), random actions/rewards and the goals of the

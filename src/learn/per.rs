@@ -3,7 +3,7 @@
 //! [`ReplayBuffer`].
 //!
 //! The paper trains both levels from uniformly sampled minibatches (Appendix
-//! B); this is the option the issue asks for, for the high level and for
+//! B); this is an option beside it, for the diverse high-level tasks (App. C) and for
 //! experiments (`[replay] prioritized = true`). It is kept beside the buffer
 //! rather than inside it, so the uniform buffer stays as small and simple as
 //! it is, and its file format unchanged:
