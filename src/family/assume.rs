@@ -18,7 +18,9 @@
 //!   {"color":"red","shape":"sphere","size":"large","material":"metal","position":[0,0,0.13]}]}"#).unwrap();
 //! let e = f.check_scene(&metal).unwrap_err();
 //! assert_eq!(e.object, 0);
-//! assert_eq!((e.line, e.column), (9, 20)); // `material rubber` in clevr_standard.family
+//! // `material rubber` in clevr_standard.family
+//! assert_eq!(e.file, "grammar/families/clevr_standard.family");
+//! assert_eq!(e.column, 20);
 //! assert!(e.to_string().starts_with("object 0 (large red metal sphere) is metal"));
 //! ```
 
