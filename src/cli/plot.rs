@@ -154,7 +154,8 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
     }
     let mut series = Vec::new();
     // --mean: (label, curves) in the order the labels first appear
-    let mut groups: Vec<(String, Vec<Vec<(f64, f64)>>)> = Vec::new();
+    type Curve = Vec<(f64, f64)>;
+    let mut groups: Vec<(String, Vec<Curve>)> = Vec::new();
     for (i, run) in args.runs.iter().enumerate() {
         let path = metrics_path(run);
         let mut pts = if args.metric == Metric::Goals {
