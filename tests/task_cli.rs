@@ -223,7 +223,9 @@ fn the_diverse_tasks_train_over_a_diverse_low_level() {
     let out = stdout(&hal(&args));
     assert!(out.contains("task color_ordering") && out.contains("240 actions"), "{out}");
     // a task of the other setting is refused, naming both
-    let mut args = vec!["train", "flat", "--setting", "diverse", "--task", "object_sorting", "--out", "unused"];
+    let refused = d.join("refused");
+    let r = refused.to_str().unwrap();
+    let mut args = vec!["train", "flat", "--setting", "diverse", "--task", "object_sorting", "--out", r];
     args.extend(quick);
     let o = hal(&args);
     let err = String::from_utf8_lossy(&o.stderr);
@@ -234,11 +236,11 @@ fn the_diverse_tasks_train_over_a_diverse_low_level() {
     let mut args = vec!["train", "low", "--cycles", "1", "--out", std_low.to_str().unwrap()];
     args.extend(quick);
     stdout(&hal(&args));
-    let mut args =
-        vec!["train", "high", "--task", "shape_ordering", "--low", std_low.to_str().unwrap(), "--out", "unused"];
+    let mut args = vec!["train", "high", "--task", "shape_ordering", "--low", std_low.to_str().unwrap(), "--out", r];
     args.extend(quick);
     let o = hal(&args);
     assert!(String::from_utf8_lossy(&o.stderr).contains("standard setting"), "{o:?}");
+    assert!(!refused.exists(), "a refused run leaves no run directory");
     std::fs::remove_dir_all(&d).unwrap();
 }
 

@@ -166,6 +166,9 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
         Some(d) => d.clone(),
         None => PathBuf::from("runs").join(format!("{}__{}__{}", cfg.name, cfg.seed, super::cli::timestamp())),
     };
+    // the environment and learner first: a bad task, low level or setting
+    // leaves no run directory behind
+    let mut trainer = make_trainer(&cfg).map_err(report)?;
     std::fs::create_dir_all(&dir).into_diagnostic().map_err(|e| e.wrap_err(format!("creating {}", dir.display())))?;
     if resume.is_none() {
         let p = dir.join("config.toml");
@@ -173,7 +176,6 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
             .into_diagnostic()
             .map_err(|e| e.wrap_err(format!("writing {}", p.display())))?;
     }
-    let mut trainer = make_trainer(&cfg).map_err(report)?;
     if cfg.schedule.eval_every > 0 && cfg.schedule.eval_episodes > 0 {
         trainer.eval_env = Some(make_task_env(&cfg).map_err(report)?);
     }
