@@ -204,6 +204,7 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+#[cfg(feature = "learn")]
 #[test]
 fn the_diverse_tasks_train_over_a_diverse_low_level() {
     let d = tmp("diverse");
