@@ -305,6 +305,9 @@ mod rerun_recording {
             s.lines().find(|l| l.starts_with("goals per episode")).unwrap().split(" (").next().unwrap().to_string()
         };
         assert_eq!(figure(&plain), figure(&recorded), "{plain}\n{recorded}");
+        assert!(plain.contains("a goal renewed when reached or after 10 steps"), "{plain}");
+        let success_only = hal(&[&eval[..], &[run.to_str().unwrap(), "--steps-per-goal", "0"]].concat(), &[]);
+        assert!(success_only.contains("a goal renewed only when reached"), "{success_only}");
         assert!(recorded.contains("recorded 2 episodes to"), "{recorded}");
         let rec = read_rrd(&rrd);
         for entity in ["world/objects/spheres", "instruction", "reward"] {

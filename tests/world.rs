@@ -140,6 +140,31 @@ fn goals_are_unsatisfied_when_drawn_and_change_after_ten_steps() {
     }
 }
 
+/// The other protocol of Table 1: with no step limit a goal is renewed only when it is reached.
+#[test]
+fn without_a_step_limit_a_goal_is_kept_until_reached() {
+    let config = LowLevelConfig { steps_per_goal: u32::MAX, ..LowLevelConfig::default() };
+    let mut env = env_on(kinematic(), Setting::Standard, config);
+    let mut kept_past_ten = false;
+    for seed in 0..10 {
+        env.reset(seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut on_goal = 0;
+        for _ in 0..100 {
+            let g = env.goal();
+            let s = env.step(rng.random_range(0..40)).unwrap();
+            on_goal += 1;
+            if s.info.goal_reached {
+                on_goal = 0;
+            } else {
+                assert_eq!(env.goal(), g, "an unreached goal is kept");
+                kept_past_ten |= on_goal > 10;
+            }
+        }
+    }
+    assert!(kept_past_ten, "random pushes leave some goal unreached for more than 10 steps");
+}
+
 #[test]
 fn info_carries_the_achieved_set_and_moved_objects() {
     // V_t without the anchor condition: every statement that turned true

@@ -68,6 +68,10 @@ pub struct EvalLowArgs {
     /// physics backend (default: the run's)
     #[arg(long, value_enum)]
     pub backend: Option<BackendKind>,
+    /// steps on one goal before another is drawn (default: the run's, 10); 0: a goal is
+    /// renewed only when it is reached (the two protocols of Table 1)
+    #[arg(long, value_name = "STEPS")]
+    pub steps_per_goal: Option<u32>,
     /// also record the evaluation episodes to this rerun file (.rrd); the
     /// figures are the same as without it
     #[cfg(feature = "rerun")]
@@ -394,6 +398,9 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
     if !(0.0..=1.0).contains(&args.epsilon) {
         return Err(miette!("--epsilon {} must be in [0, 1]", args.epsilon));
     }
+    if let Some(n) = args.steps_per_goal {
+        cfg.env.steps_per_goal = if n == 0 { u32::MAX } else { n };
+    }
     tch::set_num_threads(cfg.threads);
     let setup = Setup::new(&cfg).map_err(report)?;
     let (pool, texts) = setup.part(args.split);
@@ -423,12 +430,16 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
     let (m, s) = mean_std(&g);
     writeln!(
         out,
-        "goals per episode: {m:.2} ± {s:.2} over {} episodes ({:?} instructions: {} meanings; ε = {}; backend {:?}; {:.1} s)",
+        "goals per episode: {m:.2} ± {s:.2} over {} episodes ({:?} instructions: {} meanings; ε = {}; backend {:?}; {}; {:.1} s)",
         args.episodes,
         args.split,
         pool.len(),
         args.epsilon,
         cfg.backend,
+        match cfg.env.steps_per_goal {
+            n if n >= cfg.env.max_steps => "a goal renewed only when reached".to_string(),
+            n => format!("a goal renewed when reached or after {n} steps"),
+        },
         t.elapsed().as_secs_f64()
     )
     .into_diagnostic()

@@ -694,6 +694,11 @@ mod tests {
         assert_eq!(g.net, NetConfig::default().with_reference_gru());
         assert_eq!((&g.schedule, &g.dqn, &g.hir), (&tuned.schedule, &tuned.dqn, &tuned.hir));
         assert_eq!(g.env, LowLevelConfig::default());
+        // Table 1's config: the tuned schedule and network, the paper's environment, the reference's wording
+        let t = LowConfig::load(&dir.join("low_protocol.toml")).unwrap();
+        assert_eq!((&t.schedule, &t.dqn, &t.hir, &t.net), (&tuned.schedule, &tuned.dqn, &tuned.hir, &tuned.net));
+        assert_eq!(t.env, LowLevelConfig::default());
+        assert_eq!(t.templates, vec!["one_hop_reference".to_string()]);
     }
 
     #[test]
