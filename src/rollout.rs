@@ -301,7 +301,7 @@ fn push_view(p: &hal_physics::Push, object: Option<usize>, sizes: &ShapeSizes) -
 }
 
 /// Runs and records one episode of the high-level environment: for every
-/// high-level step the instruction `choose(state)` picks, the T′ low-level
+/// high-level step the instruction `choose(state, mask)` picks, the T′ low-level
 /// steps under it (scene, push, the instruction as the low level's goal,
 /// V_t), and the constraints after it. High-level steps are numbered from
 /// `high_step0` on the `high_step` timeline; low-level steps from
@@ -311,7 +311,7 @@ pub fn record_high_episode<B: Backend, P: crate::env::high::LowPolicy<B>>(
     episode: u64,
     seed: u64,
     high_step0: u64,
-    mut choose: impl FnMut(&[f32]) -> usize,
+    mut choose: impl FnMut(&[f32], Option<&[bool]>) -> usize,
     log: &mut dyn crate::viz::TaskLogger,
 ) -> Result<TaskEpisode, TaskRolloutError> {
     use crate::env::high::TaskEnv;
@@ -322,7 +322,7 @@ pub fn record_high_episode<B: Backend, P: crate::env::high::LowPolicy<B>>(
     let mut state = env.reset(seed)?;
     let mut out = TaskEpisode { success: false, ret: 0.0, steps: 0, low_steps: 0 };
     loop {
-        let a = choose(&state);
+        let a = choose(&state, env.action_mask());
         let text = env.instruction_text(a).to_string();
         let t = env.t();
         log.begin_task_step(high_step0 + u64::from(t), t, &text)?;
@@ -361,7 +361,7 @@ pub fn record_flat_episode<B: Backend>(
     episode: u64,
     seed: u64,
     high_step0: u64,
-    mut choose: impl FnMut(&[f32]) -> usize,
+    mut choose: impl FnMut(&[f32], Option<&[bool]>) -> usize,
     log: &mut dyn crate::viz::TaskLogger,
 ) -> Result<TaskEpisode, TaskRolloutError> {
     use crate::env::high::TaskEnv;
@@ -371,7 +371,7 @@ pub fn record_flat_episode<B: Backend>(
     let mut state = env.reset(seed)?;
     let mut out = TaskEpisode { success: false, ret: 0.0, steps: 0, low_steps: 0 };
     loop {
-        let a = choose(&state);
+        let a = choose(&state, env.action_mask());
         let t = env.t();
         let d = hal_physics::Direction::ALL[a % 8];
         let text = format!("push object {} {d:?}", a / 8);

@@ -204,6 +204,37 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// The low level shipped in `models/` loads without its replay buffer, still
+/// follows instructions, and a high level trained over it with the
+/// open-instruction mask keeps the masks in its checkpoint and resumes.
+#[cfg(feature = "learn")]
+#[test]
+fn the_shipped_low_level_serves_a_masked_high_level() {
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/low-protocol-rapier-s1");
+    let e = stdout(&hal(&["eval", "low", "--checkpoint", model, "--episodes", "5", "--backend", "kinematic"]));
+    let goals: f64 = e
+        .rsplit("goals per episode: ")
+        .next()
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("{e}"));
+    assert!(goals > 10.0, "the shipped low level reaches {goals} goals per episode: {e}");
+    let d = tmp("masked");
+    let h = d.join("high");
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/high_standard_open.toml");
+    let args = ["train", "high", "--config", cfg, "--task", "object_sorting", "--low", model, "--backend", "kinematic"];
+    let mut first = args.to_vec();
+    first.extend(["--steps", "2500", "--out", h.to_str().unwrap(), "--quiet"]);
+    let out = stdout(&hal(&first));
+    assert!(out.contains("final: success"), "{out}");
+    assert!(h.join("checkpoint/masks.bin").exists(), "the next-state masks are checkpointed");
+    let out = stdout(&hal(&["train", "high", "--out", h.to_str().unwrap(), "--steps", "3000", "--quiet"]));
+    assert!(out.starts_with("resuming"), "{out}");
+    let r = stdout(&hal(&["eval", "high", "--checkpoint", h.to_str().unwrap(), "--episodes", "2", "--random"]));
+    assert!(r.contains("uniform random actions"), "{r}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 #[cfg(feature = "learn")]
 #[test]
 fn the_diverse_tasks_train_over_a_diverse_low_level() {

@@ -16,6 +16,19 @@
 //! otherwise), end `terminated` on success when the task says so, and
 //! `truncated` at the step limit (100 high-level steps).
 //!
+//! **Open instructions** ([`InstructionMask::Open`], off by default: the
+//! paper's I is fixed). With it, the high level may pick, at each step, only
+//! the instructions of I that Ω(s) applies to (their objects are in the
+//! scene) and that do not hold in s: [`TaskEnv::action_mask`]. Why: those are
+//! the only goals the low level was trained on (its environment draws a goal
+//! among the applicable statements that are false), so a held or
+//! inapplicable instruction asks it for something it never learned, and in
+//! practice does nothing. Two failures of the fixed I come from them: a
+//! greedy high level whose Q-values are nearly flat repeats one instruction
+//! that already holds for the rest of the episode, and in the diverse
+//! setting two thirds of the 240 instructions name objects that are absent.
+//! When no instruction is open, every instruction of I is offered.
+//!
 //! The high level sees the low level only through [`LowPolicy`]: act on the
 //! low-level environment's observation and goal. The learned policy of
 //! `hal train low` implements it in `learn`; [`OraclePolicy`] (the scripted
@@ -133,6 +146,21 @@ pub trait TaskEnv {
     fn task(&self) -> &Task;
     /// The scene now.
     fn scene(&self) -> &Scene;
+    /// Which actions may be taken now (`None`: all of them). A mask always
+    /// allows at least one action. (No default: an environment that wraps
+    /// another must pass its mask on.)
+    fn action_mask(&self) -> Option<&[bool]>;
+}
+
+/// Which instructions of I the high level may pick at a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InstructionMask {
+    /// every instruction of I, always (the paper's fixed set)
+    #[default]
+    All,
+    /// the instructions that Ω(s) applies to and that do not hold in s (module docs)
+    Open,
 }
 
 /// Parameters of the high-level environment (defaults: the paper's App. C–D).
@@ -145,11 +173,13 @@ pub struct HighLevelConfig {
     pub steps_per_instruction: u32,
     /// end an instruction's T′ steps as soon as it holds (paper: no)
     pub stop_early: bool,
+    /// which instructions may be picked: "all" (paper) or "open" (module docs)
+    pub mask: InstructionMask,
 }
 
 impl Default for HighLevelConfig {
     fn default() -> Self {
-        HighLevelConfig { max_steps: 100, steps_per_instruction: 5, stop_early: false }
+        HighLevelConfig { max_steps: 100, steps_per_instruction: 5, stop_early: false, mask: InstructionMask::All }
     }
 }
 
@@ -199,6 +229,11 @@ pub struct HighLevelEnv<B: Backend, P: LowPolicy<B>> {
     t: u32,
     draws: u32,
     done: bool,
+    /// per action: Ω(s) applies to its instruction (fixed within an episode:
+    /// it reads only the objects' attributes)
+    applies: Vec<bool>,
+    /// per action: open now (with [`InstructionMask::Open`])
+    open: Vec<bool>,
 }
 
 impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
@@ -239,7 +274,43 @@ impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
         // goals are set by the high level; the low level never draws its own
         let lc = LowLevelConfig { max_steps: steps, steps_per_goal: u32::MAX, ..LowLevelConfig::default() };
         let low = LowLevelEnv::new(world, Supervisor::new(set, RelationRule::default()), lc);
-        Ok(HighLevelEnv { low, policy, task, instructions, config, t: 0, draws: 0, done: true })
+        let n = instructions.len();
+        Ok(HighLevelEnv {
+            low,
+            policy,
+            task,
+            instructions,
+            config,
+            t: 0,
+            draws: 0,
+            done: true,
+            applies: vec![true; n],
+            open: vec![true; n],
+        })
+    }
+
+    /// Recomputes the open instructions of the current state (after a
+    /// reset, `reset_applies` first recomputes which ones Ω(s) applies to).
+    fn refresh_open(&mut self, reset_applies: bool) {
+        if self.config.mask == InstructionMask::All {
+            return;
+        }
+        if reset_applies {
+            let mut applicable = vec![false; self.low.supervisor().instructions().meanings().len()];
+            for &m in self.low.applicable_goals() {
+                applicable[m] = true;
+            }
+            for (a, &m) in self.applies.iter_mut().zip(&self.instructions) {
+                *a = applicable[m];
+            }
+        }
+        let truth = self.low.supervisor().truth();
+        for ((o, &a), &m) in self.open.iter_mut().zip(&self.applies).zip(&self.instructions) {
+            *o = a && !truth.contains(m);
+        }
+        if !self.open.contains(&true) {
+            self.open.fill(true);
+        }
     }
 
     /// The low-level environment (its world, supervisor and observation).
@@ -312,6 +383,7 @@ impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
         let terminated = success && self.task.end_on_success;
         let truncated = !terminated && self.t >= self.config.max_steps;
         self.done = terminated || truncated;
+        self.refresh_open(false);
         Ok(TaskStep {
             state: self.low.observation().state.clone(),
             reward: self.task.reward(&check),
@@ -341,6 +413,7 @@ impl<B: Backend, P: LowPolicy<B>> TaskEnv for HighLevelEnv<B, P> {
         })?;
         self.t = 0;
         self.done = false;
+        self.refresh_open(true);
         Ok(self.low.observation().state.clone())
     }
     fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
@@ -351,6 +424,9 @@ impl<B: Backend, P: LowPolicy<B>> TaskEnv for HighLevelEnv<B, P> {
     }
     fn scene(&self) -> &Scene {
         self.low.world().scene()
+    }
+    fn action_mask(&self) -> Option<&[bool]> {
+        (self.config.mask == InstructionMask::Open).then_some(&self.open[..])
     }
 }
 
@@ -449,6 +525,9 @@ impl<B: Backend> TaskEnv for FlatEnv<B> {
     }
     fn scene(&self) -> &Scene {
         self.world.scene()
+    }
+    fn action_mask(&self) -> Option<&[bool]> {
+        None
     }
 }
 

@@ -418,7 +418,7 @@ pub struct TaskRollout {
 /// Runs and records task episodes (`hal rollout --task … --policy high|flat|random`) into `log`.
 pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: &mut impl Write) -> Result<()> {
     use super::high::AnyTaskEnv;
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     let (mut cfg, dir) = match &r.checkpoint {
         Some(p) => {
             let (cfg, dir) = load_run(p)?;
@@ -455,7 +455,13 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
     let n = trainer.env.num_actions();
     let learner = &trainer.learner;
     let random = r.random;
-    let mut choose = |s: &[f32]| if random { rng.random_range(0..n) } else { learner.greedy(s) };
+    let mut choose = |s: &[f32], mask: Option<&[bool]>| {
+        if random {
+            super::offpolicy::random_action(n, mask, &mut rng)
+        } else {
+            learner.greedy(s, mask)
+        }
+    };
     let mut results = Vec::new();
     let mut high_step = 0u64;
     for e in 0..r.episodes {

@@ -296,6 +296,9 @@ impl TaskEnv for AnyTaskEnv {
     fn scene(&self) -> &Scene {
         each!(self, e => e.scene())
     }
+    fn action_mask(&self) -> Option<&[bool]> {
+        each!(self, e => e.action_mask())
+    }
 }
 
 impl AnyTaskEnv {
@@ -440,7 +443,7 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
             truncated: vec![0.0; n],
         };
         Ok(measure(seconds, |_| {
-            learner.update(&batch, None);
+            learner.update(&batch, None, None);
         }))
     };
     let high_update = updating(vec![128, 128], 80)?;
@@ -500,5 +503,20 @@ mod tests {
         );
         assert_eq!((p.dqn.eps_start, p.dqn.eps_end, p.dqn.eps_fraction), (1.0, 0.05, 0.15));
         assert_eq!((p.high.steps_per_instruction, p.high.max_steps), (5, 100));
+        // the paper's I is fixed; the open-instruction configs differ from their bases only there
+        use crate::env::high::InstructionMask;
+        assert_eq!(p.high.mask, InstructionMask::All);
+        for (open, base) in [("high_standard_open", "high_standard_lr1e-4"), ("high_diverse_open", "high_diverse")] {
+            let o = TaskRunConfig::load(&dir.join(format!("{open}.toml"))).unwrap();
+            let b = TaskRunConfig::load(&dir.join(format!("{base}.toml"))).unwrap();
+            assert_eq!((o.high.mask, b.high.mask), (InstructionMask::Open, InstructionMask::All), "{open}");
+            let o = TaskRunConfig {
+                name: b.name.clone(),
+                high: b.high,
+                schedule: TaskSchedule { total_steps: b.schedule.total_steps, ..o.schedule.clone() },
+                ..o
+            };
+            assert_eq!(o, b, "{open} is {base} with the mask");
+        }
     }
 }

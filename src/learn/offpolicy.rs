@@ -25,6 +25,12 @@
 //! steps, as the paper's App. C does. They share the replay buffer, the
 //! double-DQN target, Adam and the checkpoint layout.
 //!
+//! - **Action masks**: where the environment offers only some actions
+//!   ([`TaskEnv::action_mask`], the high level's open instructions), ε-greedy
+//!   picks among them, and the double-DQN target's argmax at s′ ranges over
+//!   the actions s′ offered: each transition keeps its next state's mask, as
+//!   bits, beside the replay buffer (and in the checkpoint).
+//!
 //! Every episode draws its random numbers from its own ChaCha8 stream (seed,
 //! episode), checkpoints are taken at episode boundaries and hold Adam's
 //! moments, so a resumed run continues bit for bit.
@@ -303,22 +309,37 @@ impl<Q: QFunction> DqnLearner<Q> {
         tch::no_grad(|| self.online.forward(&Tensor::from_slice(states).view([batch as i64, -1])))
     }
 
-    /// The greedy action of one state.
-    pub fn greedy(&self, state: &[f32]) -> usize {
-        self.q_values(state, 1).argmax(1, false).int64_value(&[0]) as usize
-    }
-
-    /// ε-greedy action of one state among `n` actions.
-    pub fn act(&self, state: &[f32], n: usize, epsilon: f64, rng: &mut ChaCha8Rng) -> usize {
-        if rng.random::<f64>() < epsilon {
-            rng.random_range(0..n)
-        } else {
-            self.greedy(state)
+    /// The greedy action of one state, among the actions `mask` allows (all
+    /// without one; the first of equal Q-values).
+    pub fn greedy(&self, state: &[f32], mask: Option<&[bool]>) -> usize {
+        let q = self.q_values(state, 1);
+        match mask {
+            None => q.argmax(1, false).int64_value(&[0]) as usize,
+            Some(m) => {
+                let q = Vec::<f32>::try_from(q.view([-1])).expect("f32 Q-values");
+                masked_argmax(&q, m)
+            }
         }
     }
 
-    /// One gradient step; with importance `weights`, returns every tuple's |TD error| too.
-    pub fn update(&mut self, b: &Batch, weights: Option<&[f32]>) -> (TaskUpdate, Vec<f32>) {
+    /// ε-greedy action of one state among `n` actions (those `mask` allows).
+    pub fn act(&self, state: &[f32], n: usize, mask: Option<&[bool]>, epsilon: f64, rng: &mut ChaCha8Rng) -> usize {
+        if rng.random::<f64>() < epsilon {
+            random_action(n, mask, rng)
+        } else {
+            self.greedy(state, mask)
+        }
+    }
+
+    /// One gradient step; with importance `weights`, returns every tuple's |TD
+    /// error| too. `next_masks` (`[B × A]`, row-major) restricts the target's
+    /// argmax at each next state to the actions it offered.
+    pub fn update(
+        &mut self,
+        b: &Batch,
+        weights: Option<&[f32]>,
+        next_masks: Option<&[bool]>,
+    ) -> (TaskUpdate, Vec<f32>) {
         let n = b.len() as i64;
         let s = Tensor::from_slice(&b.states).view([n, -1]);
         let s2 = Tensor::from_slice(&b.next_states).view([n, -1]);
@@ -326,7 +347,11 @@ impl<Q: QFunction> DqnLearner<Q> {
         let r = Tensor::from_slice(&b.rewards);
         let done = Tensor::from_slice(&b.terminated);
         let y = tch::no_grad(|| {
-            let on = self.online.forward(&s2);
+            let mut on = self.online.forward(&s2);
+            if let Some(m) = next_masks {
+                let allowed = Tensor::from_slice(m).view([n, -1]);
+                on = on.masked_fill(&allowed.logical_not(), f64::NEG_INFINITY);
+            }
             let tg = self.target.forward(&s2);
             double_dqn_target(&r, &done, &on, &tg, self.cfg.gamma, self.clip)
         });
@@ -392,6 +417,106 @@ impl<Q: QFunction> DqnLearner<Q> {
     }
 }
 
+/// The first action of highest `q` among those `mask` allows (the first
+/// action when it allows none).
+pub fn masked_argmax(q: &[f32], mask: &[bool]) -> usize {
+    let mut best: Option<usize> = None;
+    for (i, (&v, &ok)) in q.iter().zip(mask).enumerate() {
+        if ok && best.is_none_or(|b| v > q[b]) {
+            best = Some(i);
+        }
+    }
+    best.unwrap_or(0)
+}
+
+/// A uniformly random action among `n` (among those `mask` allows; all of
+/// them when it allows none). Without a mask it draws as `random_range(0..n)`.
+pub fn random_action(n: usize, mask: Option<&[bool]>, rng: &mut ChaCha8Rng) -> usize {
+    match mask {
+        Some(m) if m.contains(&true) => {
+            let k = rng.random_range(0..m.iter().filter(|&&b| b).count());
+            m.iter().enumerate().filter(|(_, &b)| b).nth(k).map(|(i, _)| i).expect("k < allowed")
+        }
+        _ => rng.random_range(0..n),
+    }
+}
+
+/// The next-state action masks of the replay buffer's transitions, as bits,
+/// by ring slot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MaskRing {
+    actions: usize,
+    words: usize,
+    bits: Vec<u64>,
+}
+
+impl MaskRing {
+    const MAGIC: &'static [u8; 8] = b"HALMASK1";
+
+    /// Room for `capacity` masks of `actions` actions.
+    pub fn new(capacity: usize, actions: usize) -> MaskRing {
+        let words = actions.div_ceil(64).max(1);
+        MaskRing { actions, words, bits: vec![0; capacity * words] }
+    }
+
+    /// Stores `mask` at `slot`.
+    pub fn set(&mut self, slot: usize, mask: &[bool]) {
+        let row = &mut self.bits[slot * self.words..(slot + 1) * self.words];
+        row.fill(0);
+        for (i, _) in mask.iter().enumerate().filter(|(_, &b)| b) {
+            row[i / 64] |= 1 << (i % 64);
+        }
+    }
+
+    /// The masks of `slots`, one row of `actions` after another.
+    pub fn gather(&self, slots: &[usize]) -> Vec<bool> {
+        let mut out = Vec::with_capacity(slots.len() * self.actions);
+        for &j in slots {
+            let row = &self.bits[j * self.words..(j + 1) * self.words];
+            out.extend((0..self.actions).map(|i| row[i / 64] >> (i % 64) & 1 == 1));
+        }
+        out
+    }
+
+    /// Writes the ring to `path`.
+    pub fn save(&self, path: &Path) -> Result<(), TrainError> {
+        let mut bytes = Vec::with_capacity(24 + self.bits.len() * 8);
+        bytes.extend_from_slice(Self::MAGIC);
+        bytes.extend_from_slice(&(self.actions as u64).to_le_bytes());
+        bytes.extend_from_slice(&((self.bits.len() / self.words) as u64).to_le_bytes());
+        for w in &self.bits {
+            bytes.extend_from_slice(&w.to_le_bytes());
+        }
+        std::fs::write(path, bytes).map_err(|error| TrainError::Io { path: path.display().to_string(), error })
+    }
+
+    /// Reads what [`Self::save`] wrote; the ring must be of `capacity` masks of `actions` actions.
+    pub fn load(path: &Path, capacity: usize, actions: usize) -> Result<MaskRing, TrainError> {
+        let bad = |reason: String| TrainError::Checkpoint { path: path.display().to_string(), reason };
+        let bytes = std::fs::read(path).map_err(|e| {
+            bad(format!("cannot read the action masks ({e}); a run trained without `high.mask = \"open\"` has none"))
+        })?;
+        let word = |k: usize| u64::from_le_bytes(bytes[8 + 8 * k..16 + 8 * k].try_into().expect("8 bytes"));
+        if bytes.len() < 24 || &bytes[..8] != Self::MAGIC {
+            return Err(bad("not an action-mask file".into()));
+        }
+        let (a, c) = (word(0) as usize, word(1) as usize);
+        if a != actions || c != capacity {
+            return Err(bad(format!(
+                "masks of {a} actions for {c} transitions; the run has {actions} actions and room for {capacity}"
+            )));
+        }
+        let mut ring = MaskRing::new(capacity, actions);
+        if bytes.len() != 24 + ring.bits.len() * 8 {
+            return Err(bad(format!("{} bytes, expected {}", bytes.len(), 24 + ring.bits.len() * 8)));
+        }
+        for (k, w) in ring.bits.iter_mut().enumerate() {
+            *w = word(2 + k);
+        }
+        Ok(ring)
+    }
+}
+
 /// How one episode went.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeResult {
@@ -429,17 +554,17 @@ impl Default for EpisodeResult {
     }
 }
 
-/// Runs one episode, choosing actions with `choose(state, rng)`.
+/// Runs one episode, choosing actions with `choose(state, mask, rng)`.
 pub fn run_episode<E: TaskEnv>(
     env: &mut E,
     seed: u64,
     rng: &mut ChaCha8Rng,
-    mut choose: impl FnMut(&[f32], &mut ChaCha8Rng) -> usize,
+    mut choose: impl FnMut(&[f32], Option<&[bool]>, &mut ChaCha8Rng) -> usize,
 ) -> Result<EpisodeResult, TrainError> {
     let mut state = env.reset(seed).map_err(|e| TrainError::Env(e.to_string()))?;
     let mut r = EpisodeResult::new();
     loop {
-        let a = choose(&state, rng);
+        let a = choose(&state, env.action_mask(), rng);
         let s = env.step(a).map_err(|e| TrainError::Env(e.to_string()))?;
         r.add(&s);
         if s.terminated || s.truncated {
@@ -460,16 +585,19 @@ pub fn evaluate<E: TaskEnv, Q: QFunction>(
     let n = env.num_actions();
     let mut rng = cycle_rng(seed, 3, 0);
     (0..episodes)
-        .map(|i| run_episode(env, seed.wrapping_add(i), &mut rng, |s, rng| learner.act(s, n, epsilon, rng)))
+        .map(|i| run_episode(env, seed.wrapping_add(i), &mut rng, |s, m, rng| learner.act(s, n, m, epsilon, rng)))
         .collect()
 }
 
 /// Uniformly random actions: the random baseline (random instructions for
-/// the high level, random pushes for flat).
+/// the high level, random pushes for flat; among the open instructions when
+/// the environment masks them).
 pub fn evaluate_random<E: TaskEnv>(env: &mut E, episodes: u64, seed: u64) -> Result<Vec<EpisodeResult>, TrainError> {
     let n = env.num_actions();
     let mut rng = cycle_rng(seed, 3, 0);
-    (0..episodes).map(|i| run_episode(env, seed.wrapping_add(i), &mut rng, |_, rng| rng.random_range(0..n))).collect()
+    (0..episodes)
+        .map(|i| run_episode(env, seed.wrapping_add(i), &mut rng, |_, m, rng| random_action(n, m, rng)))
+        .collect()
 }
 
 /// Success rate and mean return of some episodes.
@@ -570,6 +698,8 @@ pub struct TaskTrainer<E: TaskEnv, Q: QFunction> {
     pub buffer: ReplayBuffer,
     /// prioritized replay, if on
     pub priorities: Option<(PerConfig, Priorities)>,
+    /// the next-state action masks, when the environment masks actions
+    pub masks: Option<MaskRing>,
     /// the schedule
     pub schedule: TaskSchedule,
     /// the run's seed
@@ -594,8 +724,9 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         let buffer = ReplayBuffer::new(schedule.buffer_capacity, env.state_width())?;
         let priorities =
             replay.prioritized.then(|| (replay.clone(), Priorities::new(schedule.buffer_capacity, replay)));
+        let masks = env.action_mask().map(|_| MaskRing::new(schedule.buffer_capacity, env.num_actions()));
         let state = TaskRunState { episodes: 0, steps: 0, low_steps: 0, updates: 0, rows: 0, wall_s: 0.0 };
-        Ok(TaskTrainer { env, learner, buffer, priorities, schedule, seed, state, eval_env: None })
+        Ok(TaskTrainer { env, learner, buffer, priorities, masks, schedule, seed, state, eval_env: None })
     }
 
     /// Whether the step budget is spent.
@@ -623,7 +754,7 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             let mut r = EpisodeResult::new();
             loop {
                 let eps = self.learner.config().epsilon(self.state.steps, total);
-                let a = self.learner.act(&state, n, eps, &mut rng);
+                let a = self.learner.act(&state, n, self.env.action_mask(), eps, &mut rng);
                 let s = self.env.step(a).map_err(|e| TrainError::Env(e.to_string()))?;
                 self.store(&state, a, &s)?;
                 r.add(&s);
@@ -692,22 +823,29 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         if let Some((_, pr)) = &mut self.priorities {
             pr.on_push(&self.buffer.last_slots(1));
         }
+        if let (Some(ring), Some(mask)) = (&mut self.masks, self.env.action_mask()) {
+            ring.set(self.buffer.last_slots(1)[0], mask);
+        }
         Ok(())
     }
 
     /// One double-DQN update on a minibatch (uniform, or by priority).
     fn train_step(&mut self, rng: &mut ChaCha8Rng) -> Result<TaskUpdate, TrainError> {
         let batch = self.learner.config().batch_size;
+        let masks = |ring: &Option<MaskRing>, slots: &[usize]| ring.as_ref().map(|r| r.gather(slots));
         Ok(match &mut self.priorities {
             None => {
-                let b = self.buffer.sample(batch, rng)?;
-                self.learner.update(&b, None).0
+                // as ReplayBuffer::sample draws them
+                let n = self.buffer.len();
+                let slots: Vec<usize> = (0..batch).map(|_| rng.random_range(0..n)).collect();
+                let b = self.buffer.gather(&slots);
+                self.learner.update(&b, None, masks(&self.masks, &slots).as_deref()).0
             }
             Some((cfg, pr)) => {
                 let progress = self.state.steps as f64 / self.schedule.total_steps.max(1) as f64;
                 let (slots, w) = pr.sample(&self.buffer, batch, cfg.beta(progress), rng)?;
                 let b = self.buffer.gather(&slots);
-                let (u, td) = self.learner.update(&b, Some(&w));
+                let (u, td) = self.learner.update(&b, Some(&w), masks(&self.masks, &slots).as_deref());
                 pr.update(&slots, &td);
                 u
             }
@@ -722,6 +860,9 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             self.buffer.save(&new.join("replay.bin"))?;
             if let Some((_, pr)) = &self.priorities {
                 pr.save(&new.join("priorities.bin"))?;
+            }
+            if let Some(ring) = &self.masks {
+                ring.save(&new.join("masks.bin"))?;
             }
             let sp = new.join("state.json");
             std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
@@ -760,6 +901,9 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         }
         if let Some((_, pr)) = &mut self.priorities {
             *pr = Priorities::load(&ck.join("priorities.bin"))?;
+        }
+        if let Some(ring) = &mut self.masks {
+            *ring = MaskRing::load(&ck.join("masks.bin"), self.schedule.buffer_capacity, self.env.num_actions())?;
         }
         self.buffer = buffer;
         self.state = state;

@@ -162,6 +162,64 @@ fn naming_the_open_constraints_beats_random_instructions() {
     assert!(scripted >= 2 && scripted > random, "named: {scripted} of 8, random: {random} of 8");
 }
 
+/// With `mask = "open"` the high level is offered exactly the instructions
+/// Ω(s) applies to that do not hold now; without it, none is masked.
+#[test]
+fn open_instructions_are_the_applicable_ones_that_do_not_hold() {
+    let open = HighLevelConfig { mask: InstructionMask::Open, ..HighLevelConfig::default() };
+    let mut env = high("object_sorting", RandomPolicy(ChaCha8Rng::seed_from_u64(2)), open);
+    let mut all = high("object_sorting", RandomPolicy(ChaCha8Rng::seed_from_u64(2)), HighLevelConfig::default());
+    let expected = |env: &HighLevelEnv<KinematicBackend, RandomPolicy>| -> Vec<bool> {
+        let set = env.low().supervisor().instructions();
+        let g = env.low().graph();
+        env.instructions()
+            .iter()
+            .map(|&m| set.meanings()[m].applies_in(g) && !set.meanings()[m].program.holds(g))
+            .collect()
+    };
+    env.reset(4).unwrap();
+    all.reset(4).unwrap();
+    assert_eq!(all.action_mask(), None);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..12 {
+        let mask = env.action_mask().unwrap().to_vec();
+        assert_eq!(mask, expected(&env));
+        let (held, open) = (mask.iter().filter(|&&b| !b).count(), mask.iter().filter(|&&b| b).count());
+        assert!(held > 0 && open > 0, "some of the 80 hold and some do not ({held} held)");
+        let a = rng.random_range(0..env.num_actions());
+        let s = env.step(a).unwrap();
+        if s.instruction_holds == Some(true) {
+            assert!(!env.action_mask().unwrap()[a], "an instruction that now holds is no longer offered");
+        }
+        if s.terminated || s.truncated {
+            break;
+        }
+    }
+}
+
+/// In the diverse setting a scene holds 5 of the 15 (colour, shape) kinds:
+/// the instructions that name an absent object are never offered.
+#[test]
+fn open_instructions_leave_out_absent_objects() {
+    let set = Family::shipped("clevr_diverse_colors").unwrap().instructions().unwrap();
+    let task = Task::shipped("color_ordering").unwrap().clone();
+    let open = HighLevelConfig { mask: InstructionMask::Open, ..HighLevelConfig::default() };
+    let mut env = HighLevelEnv::new(kinematic(), set, task, RandomPolicy(ChaCha8Rng::seed_from_u64(1)), open).unwrap();
+    for seed in 0..5 {
+        env.reset(seed).unwrap();
+        let g = env.low().graph();
+        let meanings = env.low().supervisor().instructions().meanings();
+        let mask = env.action_mask().unwrap();
+        let absent = env.instructions().iter().filter(|&&m| !meanings[m].applies_in(g)).count();
+        assert!(absent > env.num_actions() / 2, "{absent} of {} name absent objects", env.num_actions());
+        for (a, &m) in env.instructions().iter().enumerate() {
+            if !meanings[m].applies_in(g) {
+                assert!(!mask[a], "instruction {a} names an absent object");
+            }
+        }
+    }
+}
+
 #[test]
 fn the_flat_env_takes_one_push_per_step() {
     let task = Task::shipped("object_ordering").unwrap().clone();

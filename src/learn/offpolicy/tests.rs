@@ -1,8 +1,9 @@
 use super::*;
-use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, OraclePolicy};
+use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, OraclePolicy};
 use crate::family::Family;
 use crate::task::Task;
 use hal_kinematic::{KinematicBackend, KinematicConfig};
+use rand::SeedableRng;
 
 fn kinematic() -> KinematicBackend {
     KinematicBackend::new(KinematicConfig::default())
@@ -14,7 +15,8 @@ fn one_instruction_env() -> HighLevelEnv<KinematicBackend, OraclePolicy> {
     let task = Task::parse("blue_left.task", text).unwrap();
     let set = Family::shipped("clevr_standard").unwrap().instructions().unwrap();
     // T′ = 3 with early stopping keeps the scripted oracle's lookahead cheap
-    let cfg = HighLevelConfig { max_steps: 10, steps_per_instruction: 3, stop_early: true };
+    let cfg =
+        HighLevelConfig { max_steps: 10, steps_per_instruction: 3, stop_early: true, ..HighLevelConfig::default() };
     HighLevelEnv::new(kinematic(), set, task, OraclePolicy::default(), cfg).unwrap()
 }
 
@@ -115,5 +117,139 @@ fn a_resumed_task_run_continues_bit_for_bit() {
     assert!(ma.updates > 0);
     assert_eq!(ma.loss.to_bits(), mb.loss.to_bits(), "the same updates, bit for bit");
     assert_eq!(ma.ret.to_bits(), mb.ret.to_bits());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn masked_actions_are_never_chosen() {
+    let q = [3.0f32, 9.0, -1.0, 9.0, 5.0];
+    assert_eq!(masked_argmax(&q, &[true; 5]), 1, "the first of equal maxima");
+    assert_eq!(masked_argmax(&q, &[true, false, true, false, true]), 4);
+    assert_eq!(masked_argmax(&q, &[false; 5]), 0);
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mask = [false, true, false, false, true];
+    let mut seen = [0; 5];
+    for _ in 0..400 {
+        seen[random_action(5, Some(&mask), &mut rng)] += 1;
+    }
+    assert_eq!((seen[0], seen[2], seen[3]), (0, 0, 0));
+    assert!(seen[1] > 150 && seen[4] > 150, "{seen:?}");
+    // without a mask (or with one that allows nothing) it draws as random_range(0..n)
+    let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(5), ChaCha8Rng::seed_from_u64(5));
+    for _ in 0..20 {
+        assert_eq!(random_action(7, None, &mut a), b.random_range(0..7));
+        assert_eq!(random_action(7, Some(&[false; 7]), &mut a), b.random_range(0..7));
+    }
+    // the learner's greedy and ε-greedy choices keep to the mask
+    let env = one_instruction_env();
+    let l = learner(&env, 3);
+    let s = vec![0.1f32; env.state_width()];
+    let free = l.greedy(&s, None);
+    let mut m = vec![true; env.num_actions()];
+    m[free] = false;
+    let masked = l.greedy(&s, Some(&m));
+    assert_ne!(masked, free);
+    for eps in [0.0, 0.5, 1.0] {
+        for _ in 0..50 {
+            assert!(m[l.act(&s, m.len(), Some(&m), eps, &mut rng)]);
+        }
+    }
+}
+
+/// The double-DQN target's argmax at s′ ranges over the actions s′ offered.
+#[test]
+fn the_target_argmax_keeps_to_the_next_states_mask() {
+    let env = one_instruction_env();
+    let (w, n) = (env.state_width(), env.num_actions());
+    let b = super::super::replay::Batch {
+        states: vec![0.2; w],
+        next_states: vec![0.3; w],
+        actions: vec![0],
+        goals: vec![0],
+        rewards: vec![-10.0],
+        terminated: vec![0.0],
+        truncated: vec![0.0],
+    };
+    // the target that each mask implies, from the same networks
+    let target = |mask: Option<&[bool]>| {
+        let mut l = learner(&env, 6);
+        let q_next = l.q_values(&b.next_states, 1);
+        let on = Vec::<f32>::try_from(q_next.view([-1])).unwrap();
+        let tg = Vec::<f32>::try_from(
+            tch::no_grad(|| l.target.forward(&Tensor::from_slice(&b.next_states).view([1, -1]))).view([-1]),
+        )
+        .unwrap();
+        let a = mask.map_or_else(|| masked_argmax(&on, &vec![true; n]), |m| masked_argmax(&on, m));
+        let q0 = Vec::<f32>::try_from(l.q_values(&b.states, 1).view([-1])).unwrap()[0];
+        let (u, _) = l.update(&b, None, mask);
+        // one tuple: the loss is the Huber of (q0 − y); recover |q0 − y| (beyond δ = 1: loss + 0.5)
+        let expected_y = (-10.0 + 0.9 * tg[a]).clamp(-100.0, 0.0);
+        let d = (f64::from(q0) - f64::from(expected_y)).abs();
+        let huber = if d <= 1.0 { 0.5 * d * d } else { d - 0.5 };
+        (a, huber, u.loss)
+    };
+    let (free, h, loss) = target(None);
+    assert!((h - loss).abs() < 1e-4, "{h} {loss}");
+    let mut m = vec![true; n];
+    m[free] = false;
+    let (masked, h, loss) = target(Some(&m));
+    assert_ne!(masked, free);
+    assert!((h - loss).abs() < 1e-4, "the masked target: {h} {loss}");
+}
+
+/// A stateless low level (a resumed run restarts a policy's own random
+/// numbers, so the bit-for-bit check needs one without): the push a goal's
+/// index names.
+struct PushByGoal;
+
+impl crate::env::high::LowPolicy<KinematicBackend> for PushByGoal {
+    fn act(&mut self, env: &mut crate::env::LowLevelEnv<KinematicBackend>) -> Result<usize, crate::env::EnvError> {
+        Ok(env.goal().unwrap_or(0) * 7 % env.num_actions())
+    }
+    fn name(&self) -> String {
+        "push by goal".into()
+    }
+}
+
+/// A run over the open instructions keeps its masks in the checkpoint and
+/// resumes bit for bit; a checkpoint without them is refused by name.
+#[test]
+fn a_resumed_masked_run_continues_bit_for_bit() {
+    let dir = std::env::temp_dir().join(format!("hal-task-mask-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let make = |mask: InstructionMask| {
+        let task = Task::shipped("object_sorting").unwrap().clone();
+        let set = Family::shipped("clevr_standard").unwrap().instructions().unwrap();
+        let cfg = HighLevelConfig { max_steps: 8, steps_per_instruction: 2, mask, ..HighLevelConfig::default() };
+        let env = HighLevelEnv::new(kinematic(), set, task, PushByGoal, cfg).unwrap();
+        let l = learner(&env, 8);
+        TaskTrainer::new(env, l, TaskSchedule { learning_starts: 2, ..schedule(100_000) }, &PerConfig::default(), 8)
+            .unwrap()
+    };
+    let mut a = make(InstructionMask::Open);
+    assert!(a.masks.is_some());
+    for _ in 0..3 {
+        a.run_row(|_| {}).unwrap();
+    }
+    a.save_checkpoint(&dir).unwrap();
+    assert!(dir.join("checkpoint/masks.bin").exists());
+    let saved = a.masks.clone();
+    let ma = a.run_row(|_| {}).unwrap();
+    let mut b = make(InstructionMask::Open);
+    b.load_checkpoint(&dir).unwrap();
+    assert_eq!(b.masks, saved, "the masks as they were saved");
+    let mb = b.run_row(|_| {}).unwrap();
+    assert!(ma.updates > 0);
+    assert_eq!(ma.loss.to_bits(), mb.loss.to_bits(), "the same updates, bit for bit");
+    assert_eq!(ma.ret.to_bits(), mb.ret.to_bits());
+    // an unmasked run's checkpoint has no masks for a masked run to resume from
+    let mut c = make(InstructionMask::All);
+    c.run_row(|_| {}).unwrap();
+    let plain = dir.join("plain");
+    std::fs::create_dir_all(&plain).unwrap();
+    c.save_checkpoint(&plain).unwrap();
+    let e = make(InstructionMask::Open).load_checkpoint(&plain).unwrap_err().to_string();
+    assert!(e.contains("masks.bin") || e.contains("action masks"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
