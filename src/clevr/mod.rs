@@ -1,5 +1,5 @@
 //! CLEVR v1.0 scenes and questions, generated as CLEVR's own tools do, to test
-//! the language against the whole CLEVR question language (`tests/clevr_generated.rs`).
+//! the language against the whole CLEVR question language (`tests/integration/clevr_generated.rs`).
 //!
 //! The paper grounds statements by "a functional program that is executed on
 //! s_t similar to CLEVR" (§4.1) and, for the experiments, uses "a smaller subset

@@ -1,5 +1,5 @@
 //! A scripted oracle for relation goals: the proof that every sampled
-//! instruction is achievable (`tests/world.rs`: `oracle_achieves_sampled_goals_on_rapier`), and the `--policy oracle` of
+//! instruction is achievable (`tests/integration/world.rs`: `oracle_achieves_sampled_goals_on_rapier`), and the `--policy oracle` of
 //! `hal rollout`.
 //!
 //! It understands the one-hop statements of the CLEVR-Robot families and

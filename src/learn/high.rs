@@ -23,7 +23,7 @@ use super::env::{self as lenv, BackendKind, LowConfig, Setup};
 use super::offpolicy::{DqnLearner, Mlp, TaskDqnConfig, TaskSchedule, TaskTrainer};
 use super::per::PerConfig;
 use super::train::{TrainError, Trainer};
-use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, LowPolicy, TaskEnv, TaskStep};
+use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, TaskEnv, TaskStep};
 use crate::env::{EnvError, LowLevelEnv};
 use crate::scene::Scene;
 use crate::task::Task;
@@ -380,9 +380,10 @@ pub fn run_dir(p: &Path) -> PathBuf {
 
 /// `hal bench --suite high`: a HAL step (T′ = 5 greedy passes of the
 /// low level's attention network and 5 pushes, then the task's check) and
-/// a flat step (a push and the check), on both backends, with an untrained
-/// low level of the default widths (training does not change the cost) and
-/// random actions; and one double-DQN update of each learner (HAL's 128-128
+/// a flat step (a push and the check), on both backends, and a HAL step with
+/// the open-instruction mask on kinematic; with an untrained low level of the
+/// default widths (training does not change the cost) and random actions
+/// (among the open ones under the mask); and one double-DQN update of each learner (HAL's 128-128
 /// MLP over 80 instructions, the flat agent's 512-512 over 40 pushes) on a
 /// fixed batch of 256.
 pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
@@ -395,7 +396,8 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
         let mut episode = 0;
         env.reset(0).expect("the task resets");
         measure(seconds, |_| {
-            let done = env.step(rng.random_range(0..n)).map_or(true, |s| s.terminated || s.truncated);
+            let a = super::offpolicy::random_action(n, env.action_mask(), &mut rng);
+            let done = env.step(a).map_or(true, |s| s.terminated || s.truncated);
             if done {
                 episode += 1;
                 env.reset(episode).expect("the task resets");
@@ -421,6 +423,8 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
     let mut hk = HighLevelEnv::new(kin(), set(), task.clone(), low()?, HighLevelConfig::default()).map_err(err)?;
     let mut hr = HighLevelEnv::new(RapierBackend::default(), set(), task.clone(), low()?, HighLevelConfig::default())
         .map_err(err)?;
+    let open = HighLevelConfig { mask: InstructionMask::Open, ..HighLevelConfig::default() };
+    let mut hko = HighLevelEnv::new(kin(), set(), task.clone(), low()?, open).map_err(err)?;
     let mut fk = FlatEnv::new(kin(), task.clone(), 500).map_err(err)?;
     let mut fr = FlatEnv::new(RapierBackend::default(), task, 500).map_err(err)?;
     let fig = |name, timing, target| Figure { name, timing, reference: "—", target };
@@ -452,6 +456,11 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
         figures: vec![
             fig("HAL step, kinematic (5 low-level passes + 5 pushes)", stepping(&mut hk, seconds), "—"),
             fig("HAL step, rapier (5 low-level passes + 5 pushes)", stepping(&mut hr, seconds), "—"),
+            fig(
+                "HAL step, kinematic, open instructions (the above + Ψ of I for the mask)",
+                stepping(&mut hko, seconds),
+                "—",
+            ),
             fig("flat step, kinematic (1 push + the task's check)", stepping(&mut fk, seconds), "—"),
             fig("flat step, rapier (1 push + the task's check)", stepping(&mut fr, seconds), "—"),
             fig("high-level DQN update (batch 256, MLP 128-128, 80 actions)", high_update, "—"),
@@ -504,7 +513,6 @@ mod tests {
         assert_eq!((p.dqn.eps_start, p.dqn.eps_end, p.dqn.eps_fraction), (1.0, 0.05, 0.15));
         assert_eq!((p.high.steps_per_instruction, p.high.max_steps), (5, 100));
         // the paper's I is fixed; the open-instruction configs differ from their bases only there
-        use crate::env::high::InstructionMask;
         assert_eq!(p.high.mask, InstructionMask::All);
         for (open, base) in [("high_standard_open", "high_standard_lr1e-4"), ("high_diverse_open", "high_diverse")] {
             let o = TaskRunConfig::load(&dir.join(format!("{open}.toml"))).unwrap();

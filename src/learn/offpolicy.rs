@@ -820,11 +820,12 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         self.state.low_steps += s.low_steps as u64;
         let label = Label { goal: 0, reward: s.reward, terminated: s.terminated };
         self.buffer.push_step(state, a as u32, &s.state, s.truncated, &[label])?;
+        let slot = self.buffer.last_slots(1);
         if let Some((_, pr)) = &mut self.priorities {
-            pr.on_push(&self.buffer.last_slots(1));
+            pr.on_push(&slot);
         }
         if let (Some(ring), Some(mask)) = (&mut self.masks, self.env.action_mask()) {
-            ring.set(self.buffer.last_slots(1)[0], mask);
+            ring.set(slot[0], mask);
         }
         Ok(())
     }

@@ -48,7 +48,7 @@
 //!
 //! Rendered at 300 × 300 with the five sphere positions fitted to that
 //! picture, the result differs from `clevr_robot_view_300.png` by 0.9 levels
-//! of 255 per channel on average (`tests/render.rs` checks < 2).
+//! of 255 per channel on average (`tests/integration/render.rs` checks < 2).
 //!
 //! # How it is fast
 //!
