@@ -694,6 +694,16 @@ mod tests {
         assert_eq!(g.net, NetConfig::default().with_reference_gru());
         assert_eq!((&g.schedule, &g.dqn, &g.hir), (&tuned.schedule, &tuned.dqn, &tuned.hir));
         assert_eq!(g.env, LowLevelConfig::default());
+        // the diverse low level: as its figures were made, and the same under the paper's protocol for 150 cycles
+        let d = LowConfig::load(&dir.join("low_diverse.toml")).unwrap();
+        assert_eq!(d.env, LowLevelConfig::default().without_reference_conditions());
+        let dp = LowConfig::load(&dir.join("low_diverse_protocol.toml")).unwrap();
+        assert_eq!((&dp.env, dp.schedule.cycles), (&LowLevelConfig::default(), 150));
+        assert_eq!(
+            (&dp.dqn, &dp.hir, &dp.net, &dp.family, &dp.setting),
+            (&d.dqn, &d.hir, &d.net, &d.family, &d.setting)
+        );
+        assert_eq!(Schedule { cycles: d.schedule.cycles, ..dp.schedule.clone() }, d.schedule);
         // Table 1's config: the tuned schedule and network, the paper's environment, the reference's wording
         let t = LowConfig::load(&dir.join("low_protocol.toml")).unwrap();
         assert_eq!((&t.schedule, &t.dqn, &t.hir, &t.net), (&tuned.schedule, &tuned.dqn, &tuned.hir, &tuned.net));
