@@ -383,9 +383,9 @@ pub fn run_dir(p: &Path) -> PathBuf {
 /// a flat step (a push and the check), on both backends, and a HAL step with
 /// the open-instruction mask on kinematic; with an untrained low level of the
 /// default widths (training does not change the cost) and random actions
-/// (among the open ones under the mask); and one double-DQN update of each learner (HAL's 128-128
-/// MLP over 80 instructions, the flat agent's 512-512 over 40 pushes) on a
-/// fixed batch of 256.
+/// (among the open ones under the mask); and one double-DQN update of each
+/// learner (HAL's 128-128 MLP over 80 instructions, the flat agent's 512-512
+/// over 40 pushes) on a fixed batch of 256.
 pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
     use crate::bench::{measure, Figure, Report};
     // one libtorch thread, as every training run uses by default
