@@ -3,8 +3,9 @@
     python examples/python/bench.py            # the README's speed table (about a minute)
     python examples/python/bench.py --scale 0.1  # a quick look
 
-For each configuration it times the same environment three ways, with uniformly
-random actions drawn beforehand and a reset after every 100-step episode:
+For each configuration it times the same environment three ways, in interleaved
+rounds (the median is printed), with uniformly random actions drawn beforehand
+and a reset after every 100-step episode:
 
 - ``gym.make``: through Gymnasium's wrappers (what ``gym.make`` returns);
 - ``env``: the environment class itself (``env.unwrapped``);
@@ -46,32 +47,40 @@ def time_env(step, reset, actions):
     return time.perf_counter() - w, time.thread_time() - c
 
 
-def single(backend: str, obs: str, steps: int):
+def single(backend: str, obs: str, steps: int, rounds: int):
+    """Median (wall, CPU) seconds per step of the three ways, measured in
+    interleaved rounds, so that a change in the machine's load hits all three."""
     env = gym.make("hal/LowLevel-v0", backend=backend, obs=obs)
-    actions = [int(a) for a in np.random.default_rng(0).integers(0, 40, size=steps)]
-    made = time_env(env.step, lambda s: env.reset(seed=s), actions)
     raw = env.unwrapped
-    itself = time_env(raw.step, lambda s: raw.reset(seed=s), actions)
-    c = time.thread_time()
-    rust_wall = _hal.bench_rust_low(backend, "standard", obs == "image", steps, 0)
-    rust = (rust_wall, time.thread_time() - c)
-    return made, itself, rust
+    per = max(100, steps // rounds)
+    actions = [int(a) for a in np.random.default_rng(0).integers(0, 40, size=per)]
+    made, itself, rust = [], [], []
+    for _ in range(rounds):
+        made.append(time_env(env.step, lambda s: env.reset(seed=s), actions))
+        itself.append(time_env(raw.step, lambda s: raw.reset(seed=s), actions))
+        rust.append(_hal.bench_rust_low(backend, "standard", obs == "image", per, 0))
+    med = lambda xs: tuple(float(np.median([x[i] for x in xs])) / per for i in (0, 1))  # noqa: E731
+    return med(made), med(itself), med(rust)
 
 
-def vector(n: int, steps: int, copy: bool, threads):
+def vector(n: int, steps: int, copy: bool, threads, rounds: int):
+    """Median wall seconds per vector step from Python and in Rust (interleaved rounds)."""
     venv = LowLevelVectorEnv(n, backend="kinematic", copy=copy, num_threads=threads)
-    actions = np.random.default_rng(0).integers(0, 40, size=(steps, n))
-    venv.reset(seed=0)
-    w = time.perf_counter()
-    for a in actions:
-        venv.step(a)
-    py = time.perf_counter() - w
-    rust = venv.bench_rust(steps, 0)
-    return py, rust, venv.num_threads
+    per = max(50, steps // rounds)
+    actions = np.random.default_rng(0).integers(0, 40, size=(per, n))
+    py, rust = [], []
+    for _ in range(rounds):
+        venv.reset(seed=0)
+        w = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        py.append((time.perf_counter() - w) / per)
+        rust.append(venv.bench_rust(per, 0) / per)
+    return float(np.median(py)), float(np.median(rust)), venv.num_threads
 
 
-def rate(steps, seconds):
-    return f"{steps / seconds:,.0f}"
+def rate(seconds_per_step):
+    return f"{1 / seconds_per_step:,.0f}"
 
 
 def main():
@@ -79,6 +88,7 @@ def main():
     p.add_argument("--scale", type=float, default=1.0, help="multiply every step count (default 1)")
     p.add_argument("--copies", type=int, default=16, help="copies of the vector env (16)")
     p.add_argument("--threads", type=int, default=None, help="threads of the vector env (default: one per core)")
+    p.add_argument("--rounds", type=int, default=7, help="interleaved rounds per figure; the median is printed (7)")
     args = p.parse_args()
     s = args.scale
 
@@ -93,23 +103,18 @@ def main():
         ("rapier", "state", 6_000),
         ("rapier", "image", 4_000),
     ]:
-        n = max(200, int(steps * s))
-        made, itself, rust = single(backend, obs, n)
-        cols = []
-        for wall, cpu in (made, itself, rust):
-            cols.append(f"{rate(n, wall)} (CPU {rate(n, cpu)})")
+        made, itself, rust = single(backend, obs, max(200, int(steps * s)), args.rounds)
+        cols = [f"{rate(wall)} (CPU {rate(cpu)})" for wall, cpu in (made, itself, rust)]
         print(f"| single, {backend}, {obs} | {cols[0]} | {cols[1]} | {cols[2]} | "
-              f"{made[0] / rust[0]:.2f} (CPU {made[1] / max(rust[1], 1e-9):.2f}) |")
+              f"{made[0] / rust[0]:.2f} (CPU {made[1] / rust[1]:.2f}) |", flush=True)
     n = args.copies
-    vsteps = max(100, int(20_000 * s))
     for copy in (True, False):
-        py, rust, threads = vector(n, vsteps, copy, args.threads)
-        total = n * vsteps
+        py, rust, threads = vector(n, max(100, int(20_000 * s)), copy, args.threads, args.rounds)
         print(f"| vector, {n} copies, kinematic, state, {threads} threads{'' if copy else ', copy=False'} | "
-              f"{rate(total, py)} | — | {rate(total, rust)} | {py / rust:.2f} |")
+              f"{rate(py / n)} | — | {rate(rust / n)} | {py / rust:.2f} |", flush=True)
     print()
-    print("steps/s are environment steps (a vector step of n copies counts n); wall-clock, "
-          "with the measuring thread's CPU time in brackets.")
+    print(f"steps/s are environment steps (a vector step of n copies counts n), the median of {args.rounds} "
+          "interleaved rounds; wall-clock, with the measuring thread's CPU time in brackets.")
 
 
 if __name__ == "__main__":

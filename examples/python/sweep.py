@@ -138,7 +138,8 @@ def main():
         df = r.metrics_dataframe
         keep = [c for c in df.columns if not c.startswith(("config/", "time_", "timestamp", "date", "hostname",
                                                             "node_ip", "pid", "training_iteration", "trial_id",
-                                                            "done", "checkpoint_dir_name", "returncode"))]
+                                                            "done", "checkpoint_dir_name", "returncode",
+                                                            "iterations_since_restore"))]
         for row in df[keep].to_dict("records"):
             table.append({"backend": r.config["backend"], "encoder": r.config["encoder"], "seed": r.config["seed"], **row})
     out = pathlib.Path(args.out)

@@ -105,7 +105,7 @@ class LowLevelVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.copy = copy
         self.render_mode = None
-        self._np_random_seeded = np.random.default_rng()
+        self._seeds = np.random.default_rng()
 
     @property
     def num_threads(self) -> int:
@@ -123,7 +123,7 @@ class LowLevelVectorEnv(VectorEnv):
             raise EnvError(f"unknown reset option(s) {sorted(options)} (the vector env takes none)")
         n = self.num_envs
         if seed is None:
-            seeds = [int(s) for s in self._np_random_seeded.integers(0, 2**63 - 1, size=n)]
+            seeds = [int(s) for s in self._seeds.integers(0, 2**63 - 1, size=n)]
         elif isinstance(seed, (list, tuple)):
             if len(seed) != n:
                 raise EnvError(f"expected {n} seeds (one per copy), got {len(seed)}")
@@ -131,7 +131,7 @@ class LowLevelVectorEnv(VectorEnv):
         else:
             s = operator.index(seed)
             seeds = [s + i for i in range(n)]
-            self._np_random_seeded = np.random.default_rng(s)
+            self._seeds = np.random.default_rng(s)
         obs, info = self._core.reset(seeds)
         return self._out(obs), self._out(info)
 

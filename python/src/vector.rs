@@ -405,10 +405,17 @@ impl VecCore {
     }
 }
 
+/// CPU time of this thread so far, in seconds (Linux: `/proc/thread-self/schedstat`,
+/// as `hal bench` reads it).
+fn thread_cpu() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(s.split_whitespace().next()?.parse::<u64>().ok()? as f64 * 1e-9)
+}
+
 /// Times `steps` steps of one Rust low-level environment built exactly as
 /// `hal.envs.LowLevelEnv` builds its own, with uniformly random actions and a
 /// reset (seed + episode) after every episode: the Rust side of the
-/// benchmark. Returns seconds.
+/// benchmark. Returns (wall-clock seconds, the thread's CPU seconds or NaN).
 #[pyfunction]
 #[pyo3(signature = (backend, setting, image, steps, seed = 0))]
 pub fn bench_rust_low(
@@ -418,7 +425,7 @@ pub fn bench_rust_low(
     image: bool,
     steps: usize,
     seed: u64,
-) -> PyResult<f64> {
+) -> PyResult<(f64, f64)> {
     let mut spec = LowSpec::new(backend, setting, None, None, None, "objects", None)?;
     if image {
         spec.config.image = Some(ImageConfig::default());
@@ -429,6 +436,7 @@ pub fn bench_rust_low(
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut episode = 0;
         env.reset(seed);
+        let cpu = thread_cpu();
         let start = std::time::Instant::now();
         for _ in 0..steps {
             let s = env.step(rng.random_range(0..na)).map_err(|e| e.to_string())?;
@@ -437,7 +445,12 @@ pub fn bench_rust_low(
                 env.reset(seed + episode);
             }
         }
-        Ok::<f64, String>(start.elapsed().as_secs_f64())
+        let wall = start.elapsed().as_secs_f64();
+        let cpu = match (cpu, thread_cpu()) {
+            (Some(a), Some(b)) => b - a,
+            _ => f64::NAN,
+        };
+        Ok::<(f64, f64), String>((wall, cpu))
     })
     .map_err(|e| errors::plain(Kind::Env, e))
 }
