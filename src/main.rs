@@ -64,6 +64,9 @@ enum Command {
         #[command(subcommand)]
         command: hal::learn::cli::EvalCommand,
     },
+    /// Decode sentences with a trained sentence generator (feature `learn`).
+    #[cfg(feature = "learn")]
+    Generate(hal::learn::generator::GenerateArgs),
     /// Parse an instruction: print its program, or a located diagnostic.
     Parse {
         /// the instruction
@@ -436,6 +439,8 @@ fn main() -> Result<()> {
         Command::Train { command } => hal::learn::cli::train(command, &mut out)?,
         #[cfg(feature = "learn")]
         Command::Eval { command } => hal::learn::cli::eval(command, &mut out)?,
+        #[cfg(feature = "learn")]
+        Command::Generate(args) => hal::learn::generator::generate_cli(&args, &mut out)?,
     }
     out.flush().into_diagnostic()
 }

@@ -51,6 +51,13 @@ impl Adam {
         Adam { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, step: 0, slots }
     }
 
+    /// The same with other β₁, β₂ (GANs train with β₁ = 0.5).
+    pub fn with_betas(mut self, beta1: f64, beta2: f64) -> Adam {
+        self.beta1 = beta1;
+        self.beta2 = beta2;
+        self
+    }
+
     /// Sets the learning rate of the following steps.
     pub fn set_lr(&mut self, lr: f64) {
         self.lr = lr;

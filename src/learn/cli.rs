@@ -100,6 +100,8 @@ pub enum TrainCommand {
     High(super::cli_task::TrainTaskArgs),
     /// Train the flat baseline: a double DQN on the pushes themselves.
     Flat(super::cli_task::TrainTaskArgs),
+    /// Train the sentence generator (InfoGAN + vector quantisation, paper App. A) on a family's texts.
+    Generator(super::generator::TrainGeneratorArgs),
     /// Measure double-DQN updates per second for the default and the reference widths.
     Bench {
         /// minibatch size
@@ -126,6 +128,7 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
         TrainCommand::Low(args) => train_low(&args, out),
         TrainCommand::High(args) => super::cli_task::train_task(super::high::AgentKind::High, &args, out),
         TrainCommand::Flat(args) => super::cli_task::train_task(super::high::AgentKind::Flat, &args, out),
+        TrainCommand::Generator(args) => super::generator::train_cli(&args, out),
         TrainCommand::Bench { batch, updates, rounds, threads, encoder } => {
             if threads > 0 {
                 tch::set_num_threads(threads);

@@ -39,6 +39,7 @@ pub mod cli_task;
 pub mod ddqn;
 pub mod encoder;
 pub mod env;
+pub mod generator;
 pub mod high;
 pub mod hir;
 pub mod offpolicy;
