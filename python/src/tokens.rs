@@ -1,8 +1,8 @@
 //! Instruction sets with their token vocabulary, shared by the environments.
 //!
 //! An environment observes its goal as text and as token ids. The tokenizer
-//! and the vocabulary are the learning code's (`hal::learn::encoder`, which
-//! needs libtorch and so is not linked here; the rule is repeated below):
+//! is the core's (`hal::lang::words`, the one the learning code's encoders
+//! use) and the vocabulary is built the way `hal::learn::encoder` builds it:
 //! lower-case, split on white space, `;` `,` `?` `.` `!` are tokens of their
 //! own; the vocabulary is every token of every text of the instruction set,
 //! sorted, with ids from 1; 0 is padding. A policy trained in Rust on the
@@ -38,27 +38,8 @@ pub struct Lang {
     pub families: Vec<String>,
 }
 
-/// Splits an instruction into tokens (see the module docs).
-pub fn tokenize(text: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    for word in text.split_whitespace() {
-        let mut cur = String::new();
-        for c in word.chars() {
-            if matches!(c, ';' | ',' | '?' | '.' | '!') {
-                if !cur.is_empty() {
-                    out.push(std::mem::take(&mut cur));
-                }
-                out.push(c.to_string());
-            } else {
-                cur.extend(c.to_lowercase());
-            }
-        }
-        if !cur.is_empty() {
-            out.push(cur);
-        }
-    }
-    out
-}
+/// The encoders' tokenizer, from the core.
+pub use hal::lang::words::tokenize;
 
 impl Lang {
     fn new(set: InstructionSet, families: Vec<String>) -> PyResult<Lang> {

@@ -46,6 +46,7 @@ mod check;
 mod lexicon;
 mod render;
 pub mod token;
+pub mod words;
 
 pub use lexicon::{Lexicon, Sense};
 pub use render::{render, RenderError};

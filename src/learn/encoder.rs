@@ -64,27 +64,9 @@ pub enum EncoderError {
     Unknown(String),
 }
 
-/// Splits an instruction into tokens (see the module docs).
-pub fn tokenize(text: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    for word in text.split_whitespace() {
-        let mut cur = String::new();
-        for c in word.chars() {
-            if matches!(c, ';' | ',' | '?' | '.' | '!') {
-                if !cur.is_empty() {
-                    out.push(std::mem::take(&mut cur));
-                }
-                out.push(c.to_string());
-            } else {
-                cur.extend(c.to_lowercase());
-            }
-        }
-        if !cur.is_empty() {
-            out.push(cur);
-        }
-    }
-    out
-}
+/// The encoders' tokenizer (see the module docs); it lives in the core, so
+/// that code without libtorch (the Python package) splits texts the same way.
+pub use crate::lang::words::tokenize;
 
 impl GoalTexts {
     /// Goal `i` has the texts `texts[i]`.
