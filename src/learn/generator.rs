@@ -373,9 +373,9 @@ impl SnConv1d {
 
     /// `[B, cin, L]` → `[B, cout, L]`. Written as one matrix product over the
     /// window's shifted copies of the input, not libtorch's `conv1d`: at these
-    /// sizes (64 channels, 21 positions) oneDNN's convolution spends most of
-    /// its time setting itself up, and a step of the generator's training
-    /// calls 135 of them (measured with perf: 0.3 s of CPU a step).
+    /// sizes (64 channels, 21 positions) a step of the generator's training,
+    /// which calls about 135 of them, took 3.3× the wall-clock with oneDNN's
+    /// convolution on the loaded 2-core machine (docs/results/generator.md).
     pub fn forward(&self, x: &Tensor, update: bool) -> Tensor {
         let w = self.weight(update);
         let (cout, cin, k) = (w.size()[0], w.size()[1], w.size()[2]);
