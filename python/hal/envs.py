@@ -234,7 +234,38 @@ class LowLevelEnv(gym.Env):
         return self._core.applicable_goals()
 
 
-class HighLevelEnv(gym.Env):
+class _TaskEnv(gym.Env):
+    """What the high-level and the flat environments share: a core object
+    (``HighLevelCore`` or ``FlatCore``) that resets, steps, renders and holds
+    the scene and the task."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    _kind = "task"
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        if options:
+            raise EnvError(f"unknown reset option(s) {sorted(options)} (the {self._kind} env takes none)")
+        return self._core.reset(_seed_from(self, seed))
+
+    def step(self, action):
+        return self._core.step(operator.index(action))
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._core.render()
+        return None
+
+    def scene(self) -> "_hal.Scene":
+        return self._core.scene()
+
+    @property
+    def task(self) -> tuple:
+        """``(name, description, number of constraints)``."""
+        return self._core.task()
+
+
+class HighLevelEnv(_TaskEnv):
     """``hal/HighLevel-<task>-v0``: HAL's high level on a task (module docs).
 
     Args:
@@ -251,7 +282,7 @@ class HighLevelEnv(gym.Env):
         stop_early: end the T' pushes once the instruction holds.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    _kind = "high-level"
 
     def __init__(
         self,
@@ -275,34 +306,12 @@ class HighLevelEnv(gym.Env):
         self.observation_space = _state_space(self._core.num_objects)
         self.action_space = spaces.Discrete(self._core.num_actions)
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        super().reset(seed=seed)
-        if options:
-            raise EnvError(f"unknown reset option(s) {sorted(options)} (the high-level env takes none)")
-        return self._core.reset(_seed_from(self, seed))
-
-    def step(self, action):
-        return self._core.step(operator.index(action))
-
-    def render(self):
-        if self.render_mode == "rgb_array":
-            return self._core.render()
-        return None
-
     def instruction_text(self, i: int) -> str:
         """The sentence of action ``i``."""
         return self._core.instruction_text(i)
 
-    def scene(self) -> "_hal.Scene":
-        return self._core.scene()
 
-    @property
-    def task(self) -> tuple:
-        """``(name, description, number of constraints)``."""
-        return self._core.task()
-
-
-class FlatEnv(gym.Env):
+class FlatEnv(_TaskEnv):
     """``hal/Flat-<task>-v0``: the task over the 40 pushes (the flat baseline).
 
     Args:
@@ -311,7 +320,7 @@ class FlatEnv(gym.Env):
         max_steps: pushes per episode (500: the high level's 100 x T').
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    _kind = "flat"
 
     def __init__(self, task: str, backend: str = "rapier", max_steps: int = 500, render_mode: Optional[str] = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -321,26 +330,6 @@ class FlatEnv(gym.Env):
         self.observation_space = _state_space(self._core.num_objects)
         self.action_space = spaces.Discrete(self._core.num_actions)
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        super().reset(seed=seed)
-        if options:
-            raise EnvError(f"unknown reset option(s) {sorted(options)} (the flat env takes none)")
-        return self._core.reset(_seed_from(self, seed))
-
-    def step(self, action):
-        return self._core.step(operator.index(action))
-
-    def render(self):
-        if self.render_mode == "rgb_array":
-            return self._core.render()
-        return None
-
-    def scene(self) -> "_hal.Scene":
-        return self._core.scene()
-
-    @property
-    def task(self) -> tuple:
-        return self._core.task()
 
 
 def _register() -> list:
