@@ -315,6 +315,41 @@ pub fn record_high_episode<B: Backend, P: crate::env::high::LowPolicy<B>>(
     log: &mut dyn crate::viz::TaskLogger,
 ) -> Result<TaskEpisode, TaskRolloutError> {
     use crate::env::high::TaskEnv;
+    record_high_episode_with(
+        env,
+        episode,
+        seed,
+        high_step0,
+        |env, state| {
+            let a = choose(state, env.action_mask());
+            HighChoice { instruction: Some(a), label: env.instruction_text(a).to_string() }
+        },
+        log,
+    )
+}
+
+/// What a high level does at one step of a recorded episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HighChoice {
+    /// the high-level action (an index into I), or `None`: the low level
+    /// receives no instruction this step ([`crate::env::high::HighLevelEnv::pass`])
+    pub instruction: Option<usize>,
+    /// what the recording shows for the step (the instruction; a generated
+    /// sentence with its program and latent)
+    pub label: String,
+}
+
+/// [`record_high_episode`] for a high level that may name no instruction:
+/// `choose(env, state)` returns the step's action and its label.
+pub fn record_high_episode_with<B: Backend, P: crate::env::high::LowPolicy<B>>(
+    env: &mut crate::env::high::HighLevelEnv<B, P>,
+    episode: u64,
+    seed: u64,
+    high_step0: u64,
+    mut choose: impl FnMut(&crate::env::high::HighLevelEnv<B, P>, &[f32]) -> HighChoice,
+    log: &mut dyn crate::viz::TaskLogger,
+) -> Result<TaskEpisode, TaskRolloutError> {
+    use crate::env::high::TaskEnv;
     let c = env.low().world().config();
     let (table, sizes) = (TableView { x: (c.table.x_min, c.table.x_max), y: (c.table.y_min, c.table.y_max) }, c.sizes);
     let per_episode = u64::from(env.config().max_steps) * u64::from(env.config().steps_per_instruction);
@@ -322,32 +357,39 @@ pub fn record_high_episode<B: Backend, P: crate::env::high::LowPolicy<B>>(
     let mut state = env.reset(seed)?;
     let mut out = TaskEpisode { success: false, ret: 0.0, steps: 0, low_steps: 0 };
     loop {
-        let a = choose(&state, env.action_mask());
-        let text = env.instruction_text(a).to_string();
+        let choice = choose(env, &state);
         let t = env.t();
-        log.begin_task_step(high_step0 + u64::from(t), t, &text)?;
-        let mut logged: Result<(), VizError> = Ok(());
-        let step = env.step_with(a, |low, s| {
-            let achieved: Vec<&str> =
-                s.info.achieved.iter().map(|&m| low.supervisor().instructions().text_of(m)).collect();
-            let r = log.log_step(&StepRecord {
-                episode,
-                step: episode * per_episode + u64::from(s.info.t) - 1,
-                scene: low.world().scene(),
-                sizes,
-                push: s.info.push.as_ref().map(|p| push_view(p, s.info.object, &sizes)),
-                instruction: &text,
-                reward: f64::from(s.reward),
-                achieved: &achieved,
-                image: None,
-            });
-            if let Err(e) = r {
-                logged = Err(e);
+        log.begin_task_step(high_step0 + u64::from(t), t, &choice.label)?;
+        let step = match choice.instruction {
+            Some(a) => {
+                // the low level reads the instruction's text
+                let text = env.instruction_text(a).to_string();
+                let mut logged: Result<(), VizError> = Ok(());
+                let step = env.step_with(a, |low, s| {
+                    let achieved: Vec<&str> =
+                        s.info.achieved.iter().map(|&m| low.supervisor().instructions().text_of(m)).collect();
+                    let r = log.log_step(&StepRecord {
+                        episode,
+                        step: episode * per_episode + u64::from(s.info.t) - 1,
+                        scene: low.world().scene(),
+                        sizes,
+                        push: s.info.push.as_ref().map(|p| push_view(p, s.info.object, &sizes)),
+                        instruction: &text,
+                        reward: f64::from(s.reward),
+                        achieved: &achieved,
+                        image: None,
+                    });
+                    if let Err(e) = r {
+                        logged = Err(e);
+                    }
+                    Ok(())
+                })?;
+                logged?;
+                step
             }
-            Ok(())
-        })?;
-        logged?;
-        if end_task_step(env.task(), &step, high_step0 + u64::from(t), t, &text, log, &mut out)? {
+            None => env.pass()?,
+        };
+        if end_task_step(env.task(), &step, high_step0 + u64::from(t), t, &choice.label, log, &mut out)? {
             return Ok(out);
         }
         state = step.state;

@@ -377,6 +377,25 @@ impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
                 break;
             }
         }
+        let holds = self.low.goal_program().holds(self.low.graph());
+        Ok(self.end_step(pushes, Some(holds)))
+    }
+
+    /// A high-level step in which the low level receives no instruction: no
+    /// push, the world stays as it is, and the step counts towards the
+    /// episode's limit and earns the task's reward of the unchanged state.
+    /// What a high level whose action names no instruction of the low
+    /// level's set gets (a generated sentence the grammar rejects, or whose
+    /// program is not one of the set's meanings); `instruction_holds` is `None`.
+    pub fn pass(&mut self) -> Result<TaskStep, EnvError> {
+        if self.done {
+            return Err(EnvError::EpisodeOver(self.t));
+        }
+        Ok(self.end_step(Vec::new(), None))
+    }
+
+    /// Counts the step, checks the task and ends the episode on success or at the limit.
+    fn end_step(&mut self, pushes: Vec<Push>, instruction_holds: Option<bool>) -> TaskStep {
         self.t += 1;
         let check = self.check();
         let success = check.all();
@@ -384,7 +403,7 @@ impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
         let truncated = !terminated && self.t >= self.config.max_steps;
         self.done = terminated || truncated;
         self.refresh_open(false);
-        Ok(TaskStep {
+        TaskStep {
             state: self.low.observation().state.clone(),
             reward: self.task.reward(&check),
             terminated,
@@ -393,8 +412,8 @@ impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
             check,
             low_steps: pushes.len() as u32,
             pushes,
-            instruction_holds: Some(self.low.goal_program().holds(self.low.graph())),
-        })
+            instruction_holds,
+        }
     }
 }
 

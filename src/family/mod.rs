@@ -278,6 +278,17 @@ impl InstructionSet {
         self.by_program.get(p).copied()
     }
 
+    /// The meaning of a parsed sentence's program: as it is, or without the
+    /// filters the set's assumptions make redundant ("There is a large red
+    /// rubber cube …" in a world of large rubber objects is a meaning whose
+    /// program filters on colour and shape only).
+    pub fn meaning_of(&self, p: &Program) -> Option<usize> {
+        self.find_meaning(p).or_else(|| {
+            let domain = crate::program::Domain { fixed: self.assumptions.iter().map(|a| a.value).collect() };
+            self.find_meaning(&p.simplify(&domain))
+        })
+    }
+
     /// Add an instruction; returns its index (an existing text is not added twice).
     pub fn push(&mut self, text: String, meaning: Meaning) -> usize {
         if let Some(&i) = self.by_text.get(&text) {
@@ -609,5 +620,20 @@ mod tests {
         assert_eq!((e.line, e.column), (8, 11), "at u's text");
         assert!(e.message.starts_with("the text `Is there a ball?` has two meanings"), "{}", e.message);
         assert!(e.message.contains("from line 4 (template `t`)"), "{}", e.message);
+    }
+
+    #[test]
+    fn a_parsed_text_finds_its_meaning_modulo_the_assumptions() {
+        let set = Family::shipped("clevr_diverse_colors").unwrap().instructions().unwrap();
+        for i in set.instructions() {
+            let p = crate::lang::parse(&i.text).unwrap();
+            assert_eq!(set.meaning_of(&p), Some(i.meaning), "{}", i.text);
+        }
+        // the texts name size and material, the meanings do not filter on them
+        let p = crate::lang::parse(&set.instructions()[0].text).unwrap();
+        assert_eq!(set.find_meaning(&p), None);
+        // a program outside the set stays outside
+        let p = crate::lang::parse("Is there a large red rubber cube?").unwrap();
+        assert_eq!(set.meaning_of(&p), None);
     }
 }

@@ -3,9 +3,15 @@
 //! progress bar, as `hal train low` has them.
 
 use super::env::BackendKind;
-use super::high::{make_task_env, make_trainer, run_dir, AgentKind, TaskPreset, TaskRunConfig};
+use super::high::{
+    make_sac_trainer, make_sentence_env, make_task_env, make_trainer, run_dir, AgentKind, Algo, AnyTaskEnv, TaskPreset,
+    TaskRunConfig,
+};
 use super::offpolicy::{
-    append_task_metrics, evaluate, evaluate_random, summarize, truncate_task_metrics, EpisodeResult, TaskTrainer,
+    append_task_metrics, evaluate, evaluate_random, summarize, truncate_task_metrics, EpisodeResult, Mlp, TaskTrainer,
+};
+use super::sac::{
+    append_sac_metrics, evaluate_random_latents, evaluate_sac, AnySentenceEnv, LatentTaskEnv, SacTrainer,
 };
 use super::train::TrainError;
 use crate::env::high::TaskEnv;
@@ -50,6 +56,12 @@ pub struct TrainTaskArgs {
     /// no progress bar (one line per metrics row instead)
     #[arg(long)]
     pub quiet: bool,
+    /// HAL's learner: dqn (over the instructions of I) or sac (over the latents of --generator)
+    #[arg(long, value_enum)]
+    pub algo: Option<Algo>,
+    /// run directory of a trained sentence generator (`hal train generator`); with --algo sac
+    #[arg(long)]
+    pub generator: Option<PathBuf>,
 }
 
 /// Arguments of `hal eval high` and `hal eval flat`.
@@ -117,6 +129,17 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
             .into();
         }
     }
+    if let Some(a) = args.algo {
+        c.algo = a;
+    }
+    if let Some(g) = &args.generator {
+        c.generator = g.display().to_string();
+    }
+    if agent == AgentKind::Flat && (args.algo.is_some() || args.generator.is_some()) {
+        return Err(miette!(
+            "--algo and --generator are for `hal train high`; the flat agent is a double DQN on pushes"
+        ));
+    }
     if let Some(l) = &args.low {
         if agent == AgentKind::Flat {
             return Err(miette!("--low is for `hal train high`; the flat agent acts on pushes itself"));
@@ -144,13 +167,151 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
     Ok(c)
 }
 
+/// What the row loop of `hal train high|flat` needs of a trainer: the
+/// double DQN ([`TaskTrainer`]) and SAC over the generator ([`SacTrainer`]).
+trait RowRun {
+    /// the run's first line: what is trained on what
+    fn describe(&self, cfg: &TaskRunConfig) -> String;
+    fn finished(&self) -> bool;
+    fn steps(&self) -> u64;
+    fn rows(&self) -> u64;
+    /// one metrics row, appended to `metrics`; returns its progress line
+    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError>;
+    fn save(&self, dir: &Path) -> Result<(), TrainError>;
+    fn load(&mut self, dir: &Path) -> Result<(), TrainError>;
+    /// the closing line: the final policy against uniform random actions
+    fn summary(&mut self, cfg: &TaskRunConfig, dir: &Path) -> Result<String, TrainError>;
+}
+
+fn totals(s: &super::offpolicy::TaskRunState, dir: &Path) -> String {
+    format!(
+        "{} episodes, {} agent steps, {} low-level steps, {} updates, {:.0} s; run directory {}",
+        s.episodes,
+        s.steps,
+        s.low_steps,
+        s.updates,
+        s.wall_s,
+        dir.display()
+    )
+}
+
+impl RowRun for TaskTrainer<AnyTaskEnv, Mlp> {
+    fn describe(&self, cfg: &TaskRunConfig) -> String {
+        let task = self.env.task();
+        format!(
+            "agent {}, task {} ({} constraints, {} parts), backend {:?}, {} actions, state {} numbers, {}{}",
+            cfg.agent,
+            task.name,
+            task.constraints.len(),
+            task.parts(self.env.scene().len()),
+            cfg.backend,
+            self.env.num_actions(),
+            self.env.state_width(),
+            match cfg.agent {
+                AgentKind::High => format!("T′ = {}, low level {}", cfg.high.steps_per_instruction, cfg.low),
+                AgentKind::Flat =>
+                    format!("{} pushes per episode", cfg.high.max_steps * cfg.high.steps_per_instruction),
+            },
+            if cfg.replay.prioritized { ", prioritized replay" } else { "" }
+        )
+    }
+    fn finished(&self) -> bool {
+        TaskTrainer::finished(self)
+    }
+    fn steps(&self) -> u64 {
+        self.state.steps
+    }
+    fn rows(&self) -> u64 {
+        self.state.rows
+    }
+    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError> {
+        let m = self.run_row(on_episode)?;
+        append_task_metrics(metrics, &m)?;
+        Ok(format!(
+            "row {:>4}  episodes {:>6}  low steps {:>9}  success {:>5.1} %  return {:>7.1}  eval {:>5.1} %  ε {:.3}  loss {:.4}  Q {:.2}  {:.0} steps/s",
+            m.row, m.episodes, m.low_steps, 100.0 * m.success_rate, m.ret, 100.0 * m.eval_success_rate, m.epsilon, m.loss, m.q_mean, m.steps_per_s
+        ))
+    }
+    fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        self.save_checkpoint(dir)
+    }
+    fn load(&mut self, dir: &Path) -> Result<(), TrainError> {
+        self.load_checkpoint(dir)
+    }
+    fn summary(&mut self, cfg: &TaskRunConfig, dir: &Path) -> Result<String, TrainError> {
+        let (n, seed) = (20, 7_000_000 + cfg.seed);
+        let learned = evaluate(&mut self.env, &self.learner, n, cfg.schedule.eval_epsilon, seed)?;
+        let random = evaluate_random(&mut self.env, n, seed)?;
+        let ((ls, lr), (rs, rr)) = (summarize(&learned), summarize(&random));
+        Ok(format!(
+            "final: success {:.0} %, return {lr:.1} (greedy policy) vs success {:.0} %, return {rr:.1} (uniform random actions), {n} episodes; {}",
+            100.0 * ls,
+            100.0 * rs,
+            totals(&self.state, dir)
+        ))
+    }
+}
+
+impl RowRun for SacTrainer<AnySentenceEnv> {
+    fn describe(&self, cfg: &TaskRunConfig) -> String {
+        let task = self.env.task();
+        format!(
+            "agent high (SAC over the sentence generator {}), task {} ({} constraints, {} parts), backend {:?}, \
+             actions in [−1, 1]^{}, state {} numbers, T′ = {}, low level {}, uniform replay",
+            cfg.generator,
+            task.name,
+            task.constraints.len(),
+            task.parts(self.env.scene().len()),
+            cfg.backend,
+            self.env.action_dim(),
+            self.env.state_width(),
+            cfg.high.steps_per_instruction,
+            cfg.low
+        )
+    }
+    fn finished(&self) -> bool {
+        SacTrainer::finished(self)
+    }
+    fn steps(&self) -> u64 {
+        self.state.steps
+    }
+    fn rows(&self) -> u64 {
+        self.state.rows
+    }
+    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError> {
+        let m = self.run_row(on_episode)?;
+        append_sac_metrics(metrics, &m)?;
+        Ok(format!(
+            "row {:>4}  episodes {:>6}  low steps {:>9}  success {:>5.1} %  return {:>7.1}  eval {:>5.1} %  goals {:>5.1} % ({} kinds)  α {:.4}  H {:.2}  critic {:.4}  Q {:.2}  {:.0} steps/s",
+            m.row, m.episodes, m.low_steps, 100.0 * m.success_rate, m.ret, 100.0 * m.eval_success_rate, 100.0 * m.goal_rate, m.meanings, m.alpha, m.entropy, m.critic_loss, m.q_mean, m.steps_per_s
+        ))
+    }
+    fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        self.save_checkpoint(dir)
+    }
+    fn load(&mut self, dir: &Path) -> Result<(), TrainError> {
+        self.load_checkpoint(dir)
+    }
+    fn summary(&mut self, cfg: &TaskRunConfig, dir: &Path) -> Result<String, TrainError> {
+        let (n, seed) = (20, 7_000_000 + cfg.seed);
+        let (learned, lc) = evaluate_sac(&mut self.env, &self.agent, n, seed)?;
+        let (random, rc) = evaluate_random_latents(&mut self.env, n, seed)?;
+        let ((ls, lr), (rs, rr)) = (summarize(&learned), summarize(&random));
+        Ok(format!(
+            "final: success {:.0} %, return {lr:.1}, {:.0} % of steps name an instruction (deterministic policy) vs \
+             success {:.0} %, return {rr:.1}, {:.0} % (uniform random latents), {n} episodes; {}",
+            100.0 * ls,
+            100.0 * lc.goal_rate(),
+            100.0 * rs,
+            100.0 * rc.goal_rate(),
+            totals(&self.state, dir)
+        ))
+    }
+}
+
 /// Runs `hal train high` or `hal train flat`.
 pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) -> Result<()> {
-    let resume = args
-        .out
-        .as_ref()
-        .filter(|d| TaskTrainer::<super::high::AnyTaskEnv, super::offpolicy::Mlp>::checkpoint_dir(d).is_some())
-        .cloned();
+    let resume = args.out.as_ref().filter(|d| super::train::find_checkpoint(d).is_some()).cloned();
     let cfg = run_config(agent, args, resume.as_deref())?;
     if resume.is_some() {
         writeln!(
@@ -166,9 +327,25 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
         Some(d) => d.clone(),
         None => PathBuf::from("runs").join(format!("{}__{}__{}", cfg.name, cfg.seed, super::cli::timestamp())),
     };
-    // the environment and learner first: a bad task, low level or setting
-    // leaves no run directory behind
-    let mut trainer = make_trainer(&cfg).map_err(report)?;
+    // the environment and learner first: a bad task, low level, generator or
+    // setting leaves no run directory behind
+    let evaluating = cfg.schedule.eval_every > 0 && cfg.schedule.eval_episodes > 0;
+    let mut trainer: Box<dyn RowRun> = match cfg.algo {
+        Algo::Sac if agent == AgentKind::High => {
+            let mut t = make_sac_trainer(&cfg).map_err(report)?;
+            if evaluating {
+                t.eval_env = Some(make_sentence_env(&cfg).map_err(report)?);
+            }
+            Box::new(t)
+        }
+        _ => {
+            let mut t = make_trainer(&cfg).map_err(report)?;
+            if evaluating {
+                t.eval_env = Some(make_task_env(&cfg).map_err(report)?);
+            }
+            Box::new(t)
+        }
+    };
     std::fs::create_dir_all(&dir).into_diagnostic().map_err(|e| e.wrap_err(format!("creating {}", dir.display())))?;
     if resume.is_none() {
         let p = dir.join("config.toml");
@@ -176,32 +353,12 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
             .into_diagnostic()
             .map_err(|e| e.wrap_err(format!("writing {}", p.display())))?;
     }
-    if cfg.schedule.eval_every > 0 && cfg.schedule.eval_episodes > 0 {
-        trainer.eval_env = Some(make_task_env(&cfg).map_err(report)?);
-    }
     let metrics = dir.join("metrics.csv");
     if resume.is_some() {
-        trainer.load_checkpoint(&dir).map_err(report)?;
-        truncate_task_metrics(&metrics, trainer.state.rows).map_err(report)?;
+        trainer.load(&dir).map_err(report)?;
+        truncate_task_metrics(&metrics, trainer.rows()).map_err(report)?;
     }
-    let task = trainer.env.task().clone();
-    writeln!(
-        out,
-        "run {}: agent {agent}, task {} ({} constraints, {} parts), backend {:?}, {} actions, state {} numbers, {}{}",
-        dir.display(),
-        task.name,
-        task.constraints.len(),
-        task.parts(trainer.env.scene().len()),
-        cfg.backend,
-        trainer.env.num_actions(),
-        trainer.env.state_width(),
-        match agent {
-            AgentKind::High => format!("T′ = {}, low level {}", cfg.high.steps_per_instruction, cfg.low),
-            AgentKind::Flat => format!("{} pushes per episode", cfg.high.max_steps * cfg.high.steps_per_instruction),
-        },
-        if cfg.replay.prioritized { ", prioritized replay" } else { "" }
-    )
-    .into_diagnostic()?;
+    writeln!(out, "run {}: {}", dir.display(), trainer.describe(&cfg)).into_diagnostic()?;
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -211,63 +368,41 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps [{elapsed_precise}<{eta_precise}] {msg}")
             .expect("a valid template"),
     );
-    bar.set_position(trainer.state.steps);
+    bar.set_position(trainer.steps());
     let rows_per_ck = cfg.schedule.checkpoint_every.div_ceil(cfg.schedule.log_every).max(1);
-    let mut last = None;
+    let task_name = cfg.load_task().map_err(report)?.name;
+    let mut trained = false;
     while !trainer.finished() {
         let (mut succ, mut n) = (0u64, 0u64);
-        let m = trainer
-            .run_row(|r: &EpisodeResult| {
+        let line = trainer
+            .row(&metrics, &mut |r: &EpisodeResult| {
                 succ += r.success as u64;
                 n += 1;
                 bar.inc(r.steps);
                 bar.set_message(format!("success {:.0} %", 100.0 * succ as f64 / n as f64));
             })
             .map_err(report)?;
-        append_task_metrics(&metrics, &m).map_err(report)?;
-        let line = format!(
-            "row {:>4}  episodes {:>6}  low steps {:>9}  success {:>5.1} %  return {:>7.1}  eval {:>5.1} %  ε {:.3}  loss {:.4}  Q {:.2}  {:.0} steps/s",
-            m.row, m.episodes, m.low_steps, 100.0 * m.success_rate, m.ret, 100.0 * m.eval_success_rate, m.epsilon, m.loss, m.q_mean, m.steps_per_s
-        );
         if args.quiet {
             writeln!(out, "{line}").into_diagnostic()?;
             out.flush().into_diagnostic()?;
         } else {
             bar.println(line);
         }
-        if trainer.state.rows.is_multiple_of(rows_per_ck) || trainer.finished() {
-            trainer.save_checkpoint(&dir).map_err(report)?;
-            let title = format!("{}: {agent} on {}, seed {}", cfg.name, task.name, cfg.seed);
+        if trainer.rows().is_multiple_of(rows_per_ck) || trainer.finished() {
+            trainer.save(&dir).map_err(report)?;
+            let what = if cfg.algo == Algo::Sac { "high (SAC)".to_string() } else { agent.to_string() };
+            let title = format!("{}: {what} on {task_name}, seed {}", cfg.name, cfg.seed);
             write_task_curves(&metrics, &dir, &title).map_err(report)?;
         }
-        last = Some(m);
+        trained = true;
     }
     bar.finish_and_clear();
-    match last {
-        Some(m) => {
-            let n = 20;
-            let seed = 7_000_000 + cfg.seed;
-            let learned =
-                evaluate(&mut trainer.env, &trainer.learner, n, cfg.schedule.eval_epsilon, seed).map_err(report)?;
-            let random = evaluate_random(&mut trainer.env, n, seed).map_err(report)?;
-            let ((ls, lr), (rs, rr)) = (summarize(&learned), summarize(&random));
-            writeln!(
-                out,
-                "final: success {:.0} %, return {lr:.1} (greedy policy) vs success {:.0} %, return {rr:.1} (uniform random actions), {n} episodes; \
-                 {} episodes, {} agent steps, {} low-level steps, {} updates, {:.0} s; run directory {}",
-                100.0 * ls,
-                100.0 * rs,
-                m.episodes,
-                m.steps,
-                m.low_steps,
-                m.updates,
-                m.wall_s,
-                dir.display()
-            )
+    if trained {
+        let line = trainer.summary(&cfg, &dir).map_err(report)?;
+        writeln!(out, "{line}").into_diagnostic()?;
+    } else {
+        writeln!(out, "nothing to do: all {} steps are done in {}", cfg.schedule.total_steps, dir.display())
             .into_diagnostic()?;
-        }
-        None => writeln!(out, "nothing to do: all {} steps are done in {}", cfg.schedule.total_steps, dir.display())
-            .into_diagnostic()?,
     }
     Ok(())
 }
@@ -323,6 +458,9 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
         cfg.backend = b;
     }
     tch::set_num_threads(cfg.threads);
+    if cfg.algo == Algo::Sac && agent == AgentKind::High {
+        return eval_sac(&cfg, dir.as_deref(), args, out);
+    }
     let t = std::time::Instant::now();
     let mut trainer = make_trainer(&cfg).map_err(report)?;
     let (what, results) = if args.random {
@@ -357,6 +495,42 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
         results.iter().filter(|e| e.success).count(),
         results.len(),
         if args.random { 1.0 } else { args.epsilon },
+        trainer.env.task().name,
+        cfg.backend,
+        t.elapsed().as_secs_f64()
+    )
+    .into_diagnostic()
+}
+
+/// `hal eval high` of a SAC run: its deterministic policy (tanh μ; `--epsilon`
+/// does not apply), or uniform random latents with `--random`.
+fn eval_sac(cfg: &TaskRunConfig, dir: Option<&Path>, args: &EvalTaskArgs, out: &mut impl Write) -> Result<()> {
+    let t = std::time::Instant::now();
+    let mut trainer = make_sac_trainer(cfg).map_err(report)?;
+    let (what, (results, count)) = if args.random {
+        ("uniform random latents", evaluate_random_latents(&mut trainer.env, args.episodes, args.seed).map_err(report)?)
+    } else {
+        let dir = dir.ok_or_else(|| miette!("a SAC run needs --checkpoint"))?;
+        trainer.load_agent(dir).map_err(report)?;
+        (
+            "the trained policy (deterministic)",
+            evaluate_sac(&mut trainer.env, &trainer.agent, args.episodes, args.seed).map_err(report)?,
+        )
+    };
+    let (s, r) = summarize(&results);
+    let ret_sd = super::train::mean_std(&results.iter().map(|e| e.ret).collect::<Vec<_>>()).1;
+    let lows: f64 = results.iter().map(|e| e.low_steps as f64).sum::<f64>() / results.len().max(1) as f64;
+    writeln!(
+        out,
+        "success rate {:.1} % ({} of {} episodes), mean return {r:.1} ± {ret_sd:.1}, {lows:.0} low-level steps per episode; \
+         {:.1} % of the steps named an instruction ({} distinct; {:.1} % parsed); {what}, task {}, backend {:?}, \
+         agent high, algo sac ({:.1} s)",
+        100.0 * s,
+        results.iter().filter(|e| e.success).count(),
+        results.len(),
+        100.0 * count.goal_rate(),
+        count.meanings.len(),
+        100.0 * count.parsed as f64 / count.steps.max(1) as f64,
         trainer.env.task().name,
         cfg.backend,
         t.elapsed().as_secs_f64()
@@ -417,7 +591,6 @@ pub struct TaskRollout {
 
 /// Runs and records task episodes (`hal rollout --task … --policy high|flat|random`) into `log`.
 pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: &mut impl Write) -> Result<()> {
-    use super::high::AnyTaskEnv;
     use rand::SeedableRng;
     let (mut cfg, dir) = match &r.checkpoint {
         Some(p) => {
@@ -445,6 +618,9 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
         cfg.backend = b;
     }
     tch::set_num_threads(cfg.threads);
+    if cfg.algo == Algo::Sac && cfg.agent == AgentKind::High {
+        return rollout_sac(&cfg, dir.as_deref(), r, log, out);
+    }
     let mut trainer = make_trainer(&cfg).map_err(report)?;
     if let Some(d) = &dir {
         if !r.random {
@@ -499,6 +675,65 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
         out,
         "{} on {}: success in {s} of {} episodes, mean return {:.1}",
         if random { "random actions".to_string() } else { format!("the trained {} agent", cfg.agent) },
+        trainer.env.task().name,
+        results.len(),
+        results.iter().map(|e| e.ret).sum::<f64>() / results.len().max(1) as f64
+    )
+    .into_diagnostic()
+}
+
+/// `hal rollout --task … --policy high` of a SAC run: every high-level step
+/// shows the generated sentence, its program (or the grammar's error) and
+/// the latent; `--policy random` draws uniform latents.
+fn rollout_sac(
+    cfg: &TaskRunConfig,
+    dir: Option<&Path>,
+    r: &TaskRollout,
+    log: &mut dyn crate::viz::TaskLogger,
+    out: &mut impl Write,
+) -> Result<()> {
+    use rand::{Rng, SeedableRng};
+    let mut trainer = make_sac_trainer(cfg).map_err(report)?;
+    if !r.random {
+        trainer.load_agent(dir.ok_or_else(|| miette!("a SAC run needs --checkpoint"))?).map_err(report)?;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(r.seed);
+    let agent = &trainer.agent;
+    let dim = agent.dim();
+    let mut results = Vec::new();
+    let mut high_step = 0u64;
+    for e in 0..r.episodes {
+        let seed = r.seed.wrapping_add(e);
+        let mut act = |state: &[f32]| -> Vec<f32> {
+            if r.random {
+                (0..dim).map(|_| rng.random_range(-1.0f32..=1.0)).collect()
+            } else {
+                agent.act(state, true, &mut rng)
+            }
+        };
+        let ep = match &mut trainer.env {
+            AnySentenceEnv::Kinematic(env) => env.record_episode(e, seed, high_step, &mut act, log),
+            AnySentenceEnv::Rapier(env) => env.record_episode(e, seed, high_step, &mut act, log),
+        }
+        .map_err(miette::Report::new)?;
+        high_step += u64::from(ep.steps);
+        writeln!(
+            out,
+            "episode {e} (seed {seed}): {} after {} steps ({} low-level), return {:.0}",
+            if ep.success { "success" } else { "no success" },
+            ep.steps,
+            ep.low_steps,
+            ep.ret
+        )
+        .into_diagnostic()?;
+        results.push(ep);
+    }
+    log.flush().map_err(miette::Report::new)?;
+    let s = results.iter().filter(|e| e.success).count();
+    writeln!(
+        out,
+        "{} on {}: success in {s} of {} episodes, mean return {:.1}",
+        if r.random { "random latents" } else { "the trained SAC high level" },
         trainer.env.task().name,
         results.len(),
         results.iter().map(|e| e.ret).sum::<f64>() / results.len().max(1) as f64

@@ -652,11 +652,12 @@ mod tests {
         let mut n = 0;
         for e in std::fs::read_dir(dir).unwrap() {
             let p = e.unwrap().path();
-            let task_config = p.file_name().is_some_and(|n| {
+            // the high level, the flat baseline and the sentence generator have their own loaders and tests
+            let other_config = p.file_name().is_some_and(|n| {
                 let n = n.to_string_lossy();
-                n.starts_with("high_") || n.starts_with("flat_")
+                n.starts_with("high_") || n.starts_with("flat_") || n.starts_with("generator")
             });
-            if p.extension().is_some_and(|x| x == "toml") && !task_config {
+            if p.extension().is_some_and(|x| x == "toml") && !other_config {
                 let c = LowConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
                 c.validate().unwrap_or_else(|e| panic!("{}: {e}", p.display()));
                 n += 1;

@@ -565,7 +565,7 @@ impl Stats {
 }
 
 /// One generated sentence, read by the grammar and looked up in the family.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Sentence {
     /// the text
     pub text: String,
@@ -676,15 +676,7 @@ pub fn stats(sentences: &[Sentence], family_meanings: usize) -> Stats {
 /// `n` latents (z ~ N(0, I), c ~ U[−1, 1]) and their codes, from a generator seeded by `seed`.
 pub fn sample_latents(cfg: &GeneratorConfig, n: i64, seed: u64) -> (Tensor, Tensor) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut z = Vec::with_capacity((n * cfg.noise) as usize);
-    while (z.len() as i64) < n * cfg.noise {
-        // Box–Muller: two normals from two uniforms
-        let (u1, u2): (f64, f64) = (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
-        let r = (-2.0 * u1.ln()).sqrt();
-        z.push((r * (std::f64::consts::TAU * u2).cos()) as f32);
-        z.push((r * (std::f64::consts::TAU * u2).sin()) as f32);
-    }
-    z.truncate((n * cfg.noise) as usize);
+    let z = super::train::standard_normals(&mut rng, (n * cfg.noise) as usize);
     let c: Vec<f32> = (0..n * cfg.code).map(|_| rng.random_range(-1.0f32..=1.0)).collect();
     let z = Tensor::from_slice(&z).view([n, cfg.noise]);
     let c = Tensor::from_slice(&c).view([n, cfg.code]);
@@ -1179,6 +1171,13 @@ mod tests {
 
     fn t(v: &[f32], shape: &[i64]) -> Tensor {
         Tensor::from_slice(v).view(shape)
+    }
+
+    #[test]
+    fn the_shipped_config_spells_out_the_defaults() {
+        let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/generator.toml"));
+        let c = GeneratorConfig::load(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        assert_eq!(c, GeneratorConfig::default());
     }
 
     #[test]

@@ -22,6 +22,7 @@ use super::ddqn::Agent;
 use super::env::{self as lenv, BackendKind, LowConfig, Setup};
 use super::offpolicy::{DqnLearner, Mlp, TaskDqnConfig, TaskSchedule, TaskTrainer};
 use super::per::PerConfig;
+use super::sac::{AnySentenceEnv, SacConfig, SacTrainer, SentenceEnv};
 use super::train::{TrainError, Trainer};
 use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, TaskEnv, TaskStep};
 use crate::env::{EnvError, LowLevelEnv};
@@ -55,6 +56,26 @@ impl std::fmt::Display for AgentKind {
     }
 }
 
+/// How HAL's high level chooses its instruction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// a double DQN over the instructions of I (the paper's HAL)
+    #[default]
+    Dqn,
+    /// SAC over the sentence generator's latent space (`generator`; App. A, Fig. 7; [`super::sac`])
+    Sac,
+}
+
+impl std::fmt::Display for Algo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Algo::Dqn => "dqn",
+            Algo::Sac => "sac",
+        })
+    }
+}
+
 /// A task learner's configuration (`configs/high_paper.toml` has the paper's values).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -83,6 +104,12 @@ pub struct TaskRunConfig {
     pub dqn: TaskDqnConfig,
     /// Minibatch sampling: uniform (the standard tasks) or prioritized (the diverse ones).
     pub replay: PerConfig,
+    /// HAL's learner: `dqn` over I, or `sac` over the sentence generator's latents.
+    pub algo: Algo,
+    /// Run directory of the sentence generator (`hal train generator`; algo = sac only).
+    pub generator: String,
+    /// SAC's settings (algo = sac).
+    pub sac: SacConfig,
 }
 
 impl Default for TaskRunConfig {
@@ -100,6 +127,9 @@ impl Default for TaskRunConfig {
             schedule: TaskSchedule::default(),
             dqn: TaskDqnConfig::default(),
             replay: PerConfig::default(),
+            algo: Algo::Dqn,
+            generator: String::new(),
+            sac: SacConfig::default(),
         }
     }
 }
@@ -107,7 +137,8 @@ impl Default for TaskRunConfig {
 /// Named presets (`--preset`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum TaskPreset {
-    /// a few minutes on one core: 4,000 steps, learning after 10 episodes, lr 1e-3
+    /// a few minutes on one core: 4,000 steps, learning after 10 episodes,
+    /// the DQN's lr 1e-3, batches of 64 and MLPs of 128-128 (DQN and SAC)
     Quick,
 }
 
@@ -149,6 +180,8 @@ impl TaskRunConfig {
                 self.dqn.batch_size = 64;
                 self.dqn.hidden = vec![128, 128];
                 self.dqn.target_every = 100;
+                self.sac.batch_size = 64;
+                self.sac.hidden = vec![128, 128];
             }
         }
     }
@@ -162,6 +195,21 @@ impl TaskRunConfig {
         self.high.validate().map_err(c)?;
         if self.agent == AgentKind::High && self.low.is_empty() {
             return Err(c("agent = high needs `low`, the run directory of a trained low level (--low)".into()));
+        }
+        if self.algo == Algo::Sac {
+            if self.agent != AgentKind::High {
+                return Err(c("algo = sac is a high level over the generator: it needs agent = high".into()));
+            }
+            if self.generator.is_empty() {
+                return Err(c(
+                    "algo = sac needs `generator`, the run directory of a trained sentence generator (--generator)"
+                        .into(),
+                ));
+            }
+            if self.replay.prioritized {
+                return Err(c("algo = sac samples its replay uniformly (replay.prioritized = false)".into()));
+            }
+            self.sac.validate().map_err(c)?;
         }
         if !(0.0..=1.0).contains(&self.low_epsilon) {
             return Err(c(format!("low_epsilon = {} must be in [0, 1]", self.low_epsilon)));
@@ -315,20 +363,26 @@ impl AnyTaskEnv {
     }
 }
 
+/// The frozen low level of `cfg.low` and its instruction set; it must have
+/// been trained in the task's setting.
+fn load_low(cfg: &TaskRunConfig, task: &Task) -> Result<(LearnedLow, crate::family::InstructionSet), TrainError> {
+    let (low, low_cfg, setup) = LearnedLow::load(Path::new(&cfg.low), cfg.low_epsilon, cfg.seed)?;
+    if low_cfg.setting != task.setting {
+        return Err(TrainError::Config(format!(
+            "the task {} is set in the {} setting, the low level {} was trained in the {} setting",
+            task.name, task.setting, cfg.low, low_cfg.setting
+        )));
+    }
+    Ok((low, setup.set))
+}
+
 /// The environment of `cfg` (for HAL, with the frozen low level loaded from `cfg.low`).
 pub fn make_task_env(cfg: &TaskRunConfig) -> Result<AnyTaskEnv, TrainError> {
     let task = cfg.load_task()?;
     let env_err = |e: EnvError| TrainError::Config(e.to_string());
     Ok(match cfg.agent {
         AgentKind::High => {
-            let (low, low_cfg, setup) = LearnedLow::load(Path::new(&cfg.low), cfg.low_epsilon, cfg.seed)?;
-            if low_cfg.setting != task.setting {
-                return Err(TrainError::Config(format!(
-                    "the task {} is set in the {} setting, the low level {} was trained in the {} setting",
-                    task.name, task.setting, cfg.low, low_cfg.setting
-                )));
-            }
-            let set = setup.set.clone();
+            let (low, set) = load_low(cfg, &task)?;
             match cfg.backend.kinematic_config() {
                 Some(k) => AnyTaskEnv::HighKinematic(Box::new(
                     HighLevelEnv::new(KinematicBackend::new(k), set, task, low, cfg.high).map_err(env_err)?,
@@ -350,6 +404,33 @@ pub fn make_task_env(cfg: &TaskRunConfig) -> Result<AnyTaskEnv, TrainError> {
             }
         }
     })
+}
+
+/// The generator's high level of `cfg` (algo = sac): the frozen low level of
+/// `cfg.low` behind the sentence generator of `cfg.generator`.
+pub fn make_sentence_env(cfg: &TaskRunConfig) -> Result<AnySentenceEnv, TrainError> {
+    let task = cfg.load_task()?;
+    let env_err = |e: EnvError| TrainError::Config(e.to_string());
+    let (low, set) = load_low(cfg, &task)?;
+    let decoder = super::generator::Decoder::load(Path::new(&cfg.generator))?;
+    let scale = cfg.sac.noise_scale;
+    Ok(match cfg.backend.kinematic_config() {
+        Some(k) => AnySentenceEnv::Kinematic(Box::new(SentenceEnv::new(
+            HighLevelEnv::new(KinematicBackend::new(k), set, task, low, cfg.high).map_err(env_err)?,
+            decoder,
+            scale,
+        )?)),
+        None => AnySentenceEnv::Rapier(Box::new(SentenceEnv::new(
+            HighLevelEnv::new(RapierBackend::default(), set, task, low, cfg.high).map_err(env_err)?,
+            decoder,
+            scale,
+        )?)),
+    })
+}
+
+/// A SAC trainer for `cfg` (algo = sac).
+pub fn make_sac_trainer(cfg: &TaskRunConfig) -> Result<SacTrainer<AnySentenceEnv>, TrainError> {
+    SacTrainer::new(make_sentence_env(cfg)?, cfg.sac.clone(), cfg.schedule.clone(), cfg.seed)
 }
 
 /// The learner of `cfg` for an environment.
@@ -496,13 +577,23 @@ mod tests {
             let name = p.file_name().unwrap().to_string_lossy().to_string();
             if (name.starts_with("high_") || name.starts_with("flat_")) && name.ends_with(".toml") {
                 let c = TaskRunConfig::load(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
-                let c = TaskRunConfig { low: "runs/x".into(), ..c };
+                let c = TaskRunConfig { low: "runs/x".into(), generator: "runs/g".into(), ..c };
                 c.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
                 c.load_task().unwrap();
                 n += 1;
             }
         }
         assert!(n >= 3, "{n} task configs");
+        // SAC over the generator on the schedule of its comparison, the discrete high level with uniform replay
+        let sac = TaskRunConfig::load(&dir.join("high_sac.toml")).unwrap();
+        let uniform = TaskRunConfig::load(&dir.join("high_diverse_uniform.toml")).unwrap();
+        let diverse = TaskRunConfig::load(&dir.join("high_diverse.toml")).unwrap();
+        assert_eq!((sac.algo, uniform.algo), (Algo::Sac, Algo::Dqn));
+        assert_eq!((&sac.schedule, sac.high, &sac.task), (&uniform.schedule, uniform.high, &uniform.task));
+        assert!(!sac.replay.prioritized && !uniform.replay.prioritized && diverse.replay.prioritized);
+        assert_eq!(sac.sac.gamma, uniform.dqn.gamma);
+        let u = TaskRunConfig { name: diverse.name.clone(), replay: diverse.replay.clone(), ..uniform };
+        assert_eq!(u, diverse, "high_diverse_uniform is high_diverse with uniform replay");
         // the paper's values, App. C
         let p = TaskRunConfig::load(&dir.join("high_paper.toml")).unwrap();
         assert_eq!((p.dqn.lr, p.dqn.gamma, p.dqn.batch_size), (1e-4, 0.9, 256));

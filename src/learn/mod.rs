@@ -13,6 +13,8 @@
 //! | [`train`] | cycles/episodes/updates, checkpoints, metrics | Alg. 1, App. F |
 //! | [`offpolicy`] | the task learners' step loop: MLP Q-function, double DQN, schedule | Alg. 2, App. C |
 //! | [`high`] | HAL's high level, the flat baseline, the frozen low level | §4.3, §5.2, App. C, H.4 |
+//! | [`generator`] | the InfoGAN + VQ sentence generator | App. A |
+//! | [`sac`] | soft actor-critic over the generator's latents | App. A, Fig. 7 |
 //! | [`cli_task`] | `hal train high\|flat`, `hal eval high\|flat` | §5.2 |
 //! | [`env`] | the low-level environment as a [`train::GoalEnv`], config, splits | §5.1 |
 //! | [`cli`] | `hal train low`, `hal eval low`, `hal train bench` | §5.1 |
@@ -46,6 +48,7 @@ pub mod offpolicy;
 pub mod per;
 pub mod qnet;
 pub mod replay;
+pub mod sac;
 pub mod train;
 
 use encoder::{BowEncoder, EncoderKind, GoalTexts, GruEncoder, InstructionEncoder, LatentEncoder, OneHotEncoder};

@@ -914,13 +914,18 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
 
 /// Appends a metrics row, creating the file with its header.
 pub fn append_task_metrics(path: &Path, m: &TaskMetrics) -> Result<(), TrainError> {
+    append_row(path, TASK_METRICS_HEADER, &m.csv())
+}
+
+/// Appends a CSV row, creating the file with `header`.
+pub fn append_row(path: &Path, header: &str, row: &str) -> Result<(), TrainError> {
     let io = |error| TrainError::Io { path: path.display().to_string(), error };
     let new = !path.exists();
     let mut f = std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(io)?;
     if new {
-        writeln!(f, "{TASK_METRICS_HEADER}").map_err(io)?;
+        writeln!(f, "{header}").map_err(io)?;
     }
-    writeln!(f, "{}", m.csv()).map_err(io)
+    writeln!(f, "{row}").map_err(io)
 }
 
 /// Drops metrics rows at or after `rows` (written after the checkpoint a

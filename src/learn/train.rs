@@ -28,7 +28,7 @@ use super::hir::{store_episode, EpisodeStep, Relabel};
 use super::per::{PerConfig, Priorities};
 use super::qnet::NetConfig;
 use super::replay::{ReplayBuffer, ReplayError};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -179,6 +179,19 @@ pub fn cycle_rng(seed: u64, stream: u64, cycle: u64) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
     r.set_stream(cycle);
     r
+}
+
+/// `n` draws of N(0, 1) from `rng` (Box–Muller: two normals from two uniforms).
+pub fn standard_normals(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+    let mut z = Vec::with_capacity(n + 1);
+    while z.len() < n {
+        let (u1, u2): (f64, f64) = (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
+        let r = (-2.0 * u1.ln()).sqrt();
+        z.push((r * (std::f64::consts::TAU * u2).cos()) as f32);
+        z.push((r * (std::f64::consts::TAU * u2).sin()) as f32);
+    }
+    z.truncate(n);
+    z
 }
 
 /// The per-cycle metrics, one CSV row.

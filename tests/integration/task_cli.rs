@@ -276,6 +276,59 @@ fn the_diverse_tasks_train_over_a_diverse_low_level() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// SAC over a sentence generator, through every command: a generator of a
+/// few steps on the standard family, SAC over the shipped low level, a
+/// resume, the deterministic policy and random latents evaluated, and a
+/// recorded rollout.
+#[cfg(feature = "learn")]
+#[test]
+fn sac_over_the_generator_trains_resumes_evaluates_and_records() {
+    let d = tmp("sac");
+    let gen = d.join("gen");
+    let g = gen.to_str().unwrap();
+    stdout(&hal(&["train", "generator", "--family", "clevr_standard", "--steps", "10", "--out", g, "--quiet"]));
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/low-protocol-rapier-s1");
+    let sac = d.join("sac");
+    let s = sac.to_str().unwrap();
+    let run = ["train", "high", "--algo", "sac", "--generator", g, "--low", model, "--task", "object_sorting"];
+    let mut args = run.to_vec();
+    args.extend(["--preset", "quick", "--backend", "kinematic", "--steps", "1100", "--out", s, "--quiet"]);
+    let out = stdout(&hal(&args));
+    assert!(out.contains("SAC over the sentence generator") && out.contains("[−1, 1]^10"), "{out}");
+    assert!(out.contains("final: success") && out.contains("uniform random latents"), "{out}");
+    for f in ["metrics.csv", "learning_curve.png", "checkpoint/actor.safetensors", "checkpoint/actions.bin"] {
+        assert!(sac.join(f).exists(), "{f}");
+    }
+    let header = std::fs::read_to_string(sac.join("metrics.csv")).unwrap();
+    assert!(header.starts_with("row,") && header.contains("sac/alpha") && header.contains("sentences/goal_rate"));
+    let out = stdout(&hal(&["train", "high", "--out", s, "--steps", "1200", "--quiet"]));
+    assert!(out.starts_with("resuming") && out.contains("final: success"), "{out}");
+    let e = stdout(&hal(&["eval", "high", "--checkpoint", s, "--episodes", "2"]));
+    assert!(e.contains("the trained policy (deterministic)") && e.contains("named an instruction"), "{e}");
+    let e = stdout(&hal(&["eval", "high", "--checkpoint", s, "--episodes", "2", "--random"]));
+    assert!(e.contains("uniform random latents"), "{e}");
+    // SAC needs a generator, and samples its replay uniformly
+    let (x, y) = (d.join("x"), d.join("y"));
+    let mut args = run[..2].to_vec();
+    args.extend(["--algo", "sac", "--low", model, "--out", x.to_str().unwrap()]);
+    let o = hal(&args);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--generator"), "{o:?}");
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/high_diverse.toml");
+    let mut args = run.to_vec();
+    args.extend(["--config", cfg, "--out", y.to_str().unwrap()]);
+    let o = hal(&args);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("replay.prioritized"), "{o:?}");
+    #[cfg(feature = "rerun")]
+    {
+        let rrd = d.join("sac.rrd");
+        let args = ["rollout", "--task", "object_sorting", "--policy", "high", "--checkpoint", s, "--episodes", "1"];
+        let out = stdout(&hal(&[&args[..], &["--backend", "kinematic", "--rerun", rrd.to_str().unwrap()]].concat()));
+        assert!(out.contains("the trained SAC high level on object_sorting"), "{out}");
+        assert!(std::fs::metadata(&rrd).unwrap().len() > 1000);
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 /// The task file of the README's "Tasks and the hierarchy" section parses and
 /// means what the text says.
 #[test]

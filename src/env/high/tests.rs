@@ -118,6 +118,24 @@ fn episodes_end_on_success_and_at_the_step_limit() {
     assert!(ends.iter().all(|e| e.1 == -10.0 || e.1 == 0.0));
 }
 
+#[test]
+fn a_pass_leaves_the_world_as_it_is_and_counts_the_step() {
+    let cfg = HighLevelConfig { max_steps: 2, ..HighLevelConfig::default() };
+    let mut env = high("object_ordering", RandomPolicy(ChaCha8Rng::seed_from_u64(3)), cfg);
+    let state = env.reset(4).unwrap();
+    let s = env.pass().unwrap();
+    assert_eq!(s.state, state, "no push");
+    assert_eq!((s.low_steps, s.pushes.len(), s.instruction_holds), (0, 0, None));
+    assert_eq!(env.t(), 1);
+    assert_eq!(s.reward, env.task().reward(&env.check()));
+    assert!(!s.truncated);
+    // an instruction after a pass runs as usual, and the limit counts both
+    let s = env.step(3).unwrap();
+    assert_eq!(s.low_steps, 5);
+    assert!(s.truncated);
+    assert!(env.pass().unwrap_err().to_string().contains("episode is over"));
+}
+
 /// With the scripted oracle as the low level, a high level that names the
 /// first unsatisfied constraint at every step solves object_sorting more
 /// often than one that names random instructions: the environment, the task
