@@ -33,6 +33,10 @@ pub enum Metric {
 pub enum XAxis {
     /// environment steps
     EnvSteps,
+    /// agent steps of a task run (high-level steps for HAL, pushes for flat):
+    /// the axis that counts a step in which a generated sentence named no
+    /// instruction, and the low level did nothing
+    AgentSteps,
     /// gradient updates
     Updates,
     /// training wall-clock seconds
@@ -100,6 +104,7 @@ fn label_of(run: &Path) -> String {
 fn series_of(m: &Metrics, args: &PlotArgs, path: &Path) -> Result<Vec<(f64, f64)>> {
     let x = match args.x {
         XAxis::EnvSteps => &m.env_steps,
+        XAxis::AgentSteps => return Err(miette!("{}: --x agent-steps is for task runs", path.display())),
         XAxis::Updates => &m.updates,
         XAxis::Wall => &m.wall_s,
     };
@@ -129,6 +134,7 @@ fn series_of(m: &Metrics, args: &PlotArgs, path: &Path) -> Result<Vec<(f64, f64)
 fn task_series(path: &Path, args: &PlotArgs) -> Result<Vec<(f64, f64)>> {
     let x = match args.x {
         XAxis::EnvSteps => "charts/low_steps",
+        XAxis::AgentSteps => "charts/steps",
         XAxis::Updates => "charts/updates",
         XAxis::Wall => "perf/wall_s",
     };
@@ -197,6 +203,7 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
     let x_label = match args.x {
         XAxis::EnvSteps if args.metric != Metric::Goals => "low-level environment steps",
         XAxis::EnvSteps => "environment steps",
+        XAxis::AgentSteps => "agent steps (high-level steps)",
         XAxis::Updates => "gradient updates",
         XAxis::Wall => "training wall-clock [s]",
     };

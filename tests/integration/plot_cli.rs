@@ -100,3 +100,31 @@ fn mean_merges_the_runs_of_one_label_into_a_band() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--mean draws training curves"));
 }
+
+/// A task run plotted against its agent steps (the high level's steps,
+/// which count the steps whose sentence named no instruction) rather than
+/// its low-level steps; a low-level run has no such axis.
+#[test]
+fn task_runs_plot_against_agent_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("sac");
+    std::fs::create_dir_all(&run).unwrap();
+    let mut text = String::from("row,charts/steps,charts/low_steps,charts/updates,charts/success_rate,charts/eval_success_rate,charts/return,charts/eval_return,perf/wall_s\n");
+    for r in 0..10 {
+        // half the steps push nothing: low-level steps grow at 2.5 per step, not 5
+        text += &format!("{r},{},{},{},0.{r},NaN,-900,NaN,{r}\n", 2000 * (r + 1), 5000 * (r + 1), 100 * r);
+    }
+    std::fs::write(run.join("metrics.csv"), text).unwrap();
+    let svg = dir.path().join("sac.svg");
+    let (r, s) = (run.to_str().unwrap(), svg.to_str().unwrap());
+    let out = hal(&["plot", r, "--metric", "success", "--x", "agent-steps", "--out", s]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("agent steps (high-level steps)"), "{text}");
+    // the x ticks reach the 20,000 agent steps, not the 50,000 low-level steps
+    assert!(text.contains(">20k<") && !text.contains(">50k<"), "{text}");
+    let low = metrics(dir.path(), "low", 0.5);
+    let out = hal(&["plot", low.to_str().unwrap(), "--x", "agent-steps", "--out", s]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("agent-steps is for task runs"));
+}
