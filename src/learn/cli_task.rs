@@ -638,25 +638,40 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
             learner.greedy(s, mask)
         }
     };
+    let task = trainer.env.task().name.clone();
+    let who = if random { "random actions".to_string() } else { format!("the trained {} agent", cfg.agent) };
+    record_episodes(r, &who, &task, log, out, |e, seed, high_step, log| match &mut trainer.env {
+        AnyTaskEnv::HighKinematic(env) => {
+            crate::rollout::record_high_episode(env, e, seed, high_step, &mut choose, log)
+        }
+        AnyTaskEnv::HighRapier(env) => crate::rollout::record_high_episode(env, e, seed, high_step, &mut choose, log),
+        AnyTaskEnv::FlatKinematic(env) => {
+            crate::rollout::record_flat_episode(env, e, seed, high_step, &mut choose, log)
+        }
+        AnyTaskEnv::FlatRapier(env) => crate::rollout::record_flat_episode(env, e, seed, high_step, &mut choose, log),
+    })
+}
+
+/// Records `r.episodes` episodes (`record(episode, seed, first high step,
+/// log)`), printing a line for each and the total for `who` on `task`.
+fn record_episodes(
+    r: &TaskRollout,
+    who: &str,
+    task: &str,
+    log: &mut dyn crate::viz::TaskLogger,
+    out: &mut impl Write,
+    mut record: impl FnMut(
+        u64,
+        u64,
+        u64,
+        &mut dyn crate::viz::TaskLogger,
+    ) -> Result<crate::rollout::TaskEpisode, crate::rollout::TaskRolloutError>,
+) -> Result<()> {
     let mut results = Vec::new();
     let mut high_step = 0u64;
     for e in 0..r.episodes {
         let seed = r.seed.wrapping_add(e);
-        let ep = match &mut trainer.env {
-            AnyTaskEnv::HighKinematic(env) => {
-                crate::rollout::record_high_episode(env, e, seed, high_step, &mut choose, log)
-            }
-            AnyTaskEnv::HighRapier(env) => {
-                crate::rollout::record_high_episode(env, e, seed, high_step, &mut choose, log)
-            }
-            AnyTaskEnv::FlatKinematic(env) => {
-                crate::rollout::record_flat_episode(env, e, seed, high_step, &mut choose, log)
-            }
-            AnyTaskEnv::FlatRapier(env) => {
-                crate::rollout::record_flat_episode(env, e, seed, high_step, &mut choose, log)
-            }
-        }
-        .map_err(miette::Report::new)?;
+        let ep = record(e, seed, high_step, log).map_err(miette::Report::new)?;
         high_step += u64::from(ep.steps);
         writeln!(
             out,
@@ -673,9 +688,7 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
     let s = results.iter().filter(|e| e.success).count();
     writeln!(
         out,
-        "{} on {}: success in {s} of {} episodes, mean return {:.1}",
-        if random { "random actions".to_string() } else { format!("the trained {} agent", cfg.agent) },
-        trainer.env.task().name,
+        "{who} on {task}: success in {s} of {} episodes, mean return {:.1}",
         results.len(),
         results.iter().map(|e| e.ret).sum::<f64>() / results.len().max(1) as f64
     )
@@ -700,43 +713,17 @@ fn rollout_sac(
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(r.seed);
     let agent = &trainer.agent;
     let dim = agent.dim();
-    let mut results = Vec::new();
-    let mut high_step = 0u64;
-    for e in 0..r.episodes {
-        let seed = r.seed.wrapping_add(e);
-        let mut act = |state: &[f32]| -> Vec<f32> {
-            if r.random {
-                (0..dim).map(|_| rng.random_range(-1.0f32..=1.0)).collect()
-            } else {
-                agent.act(state, true, &mut rng)
-            }
-        };
-        let ep = match &mut trainer.env {
-            AnySentenceEnv::Kinematic(env) => env.record_episode(e, seed, high_step, &mut act, log),
-            AnySentenceEnv::Rapier(env) => env.record_episode(e, seed, high_step, &mut act, log),
+    let mut act = |state: &[f32]| -> Vec<f32> {
+        if r.random {
+            (0..dim).map(|_| rng.random_range(-1.0f32..=1.0)).collect()
+        } else {
+            agent.act(state, true, &mut rng)
         }
-        .map_err(miette::Report::new)?;
-        high_step += u64::from(ep.steps);
-        writeln!(
-            out,
-            "episode {e} (seed {seed}): {} after {} steps ({} low-level), return {:.0}",
-            if ep.success { "success" } else { "no success" },
-            ep.steps,
-            ep.low_steps,
-            ep.ret
-        )
-        .into_diagnostic()?;
-        results.push(ep);
-    }
-    log.flush().map_err(miette::Report::new)?;
-    let s = results.iter().filter(|e| e.success).count();
-    writeln!(
-        out,
-        "{} on {}: success in {s} of {} episodes, mean return {:.1}",
-        if r.random { "random latents" } else { "the trained SAC high level" },
-        trainer.env.task().name,
-        results.len(),
-        results.iter().map(|e| e.ret).sum::<f64>() / results.len().max(1) as f64
-    )
-    .into_diagnostic()
+    };
+    let task = trainer.env.task().name.clone();
+    let who = if r.random { "random latents" } else { "the trained SAC high level" };
+    record_episodes(r, who, &task, log, out, |e, seed, high_step, log| match &mut trainer.env {
+        AnySentenceEnv::Kinematic(env) => env.record_episode(e, seed, high_step, &mut act, log),
+        AnySentenceEnv::Rapier(env) => env.record_episode(e, seed, high_step, &mut act, log),
+    })
 }

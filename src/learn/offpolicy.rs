@@ -224,6 +224,25 @@ impl Default for TaskSchedule {
 }
 
 impl TaskSchedule {
+    /// Whether metrics row `row` ends with an evaluation (one every
+    /// `eval_every` episodes, at the row that crosses the multiple).
+    pub fn evaluates_after(&self, row: u64) -> bool {
+        self.eval_every > 0
+            && self.eval_episodes > 0
+            && (row + 1) * self.log_every / self.eval_every > row * self.log_every / self.eval_every
+    }
+
+    /// The environment seed of training episode `episode` of a run seeded
+    /// `seed` (every task learner meets the same scenes in the same order).
+    pub fn episode_seed(seed: u64, episode: u64) -> u64 {
+        seed.wrapping_mul(1_000_003) ^ episode.wrapping_mul(0x9E37_79B9)
+    }
+
+    /// The first episode seed of the evaluation after metrics row `row` of a run seeded `seed`.
+    pub fn eval_seed(&self, seed: u64, row: u64) -> u64 {
+        seed ^ 0xE7A1 ^ row << 32
+    }
+
     /// Checks the values; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
         for (name, v) in [
@@ -748,7 +767,7 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             }
             let e = self.state.episodes;
             let mut rng = cycle_rng(self.seed, 1, e);
-            let env_seed = self.seed.wrapping_mul(1_000_003) ^ e.wrapping_mul(0x9E37_79B9);
+            let env_seed = TaskSchedule::episode_seed(self.seed, e);
             let learning = e >= self.schedule.learning_starts;
             let mut state = self.env.reset(env_seed).map_err(|e| TrainError::Env(e.to_string()))?;
             let mut r = EpisodeResult::new();
@@ -773,12 +792,8 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             on_episode(&r);
             results.push(r);
         }
-        let (eval_success_rate, eval_return) = if self.schedule.eval_every > 0
-            && self.schedule.eval_episodes > 0
-            && (self.state.rows + 1) * self.schedule.log_every / self.schedule.eval_every
-                > self.state.rows * self.schedule.log_every / self.schedule.eval_every
-        {
-            let seed = self.seed ^ 0xE7A1 ^ self.state.rows << 32;
+        let (eval_success_rate, eval_return) = if self.schedule.evaluates_after(self.state.rows) {
+            let seed = self.schedule.eval_seed(self.seed, self.state.rows);
             let (n, eps) = (self.schedule.eval_episodes, self.schedule.eval_epsilon);
             let r = match &mut self.eval_env {
                 Some(env) => evaluate(env, &self.learner, n, eps, seed)?,

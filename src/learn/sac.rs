@@ -11,6 +11,12 @@
 //! program is one of the low level's meanings, hands that meaning to the
 //! frozen low level for T′ steps.
 //!
+//! **The generator must write the low level's instructions**: it is trained
+//! on the family of the low level's configuration (the diverse low level's
+//! `clevr_diverse_colors`, not `clevr_diverse`, whose texts name the looked-for
+//! object's shape and so are none of its meanings). [`SentenceEnv::new`]
+//! refuses a generator whose family shares no meaning with the low level's set.
+//!
 //! **A sentence that names no instruction is not an error.** When the grammar
 //! rejects the sentence, or its program is not a meaning of the low level's
 //! instruction set, the low level receives no goal: no push happens, the
@@ -531,6 +537,17 @@ impl<B: Backend, P: LowPolicy<B>> SentenceEnv<B, P> {
                 "the generator's high level needs every meaning of the low level's set as its instructions".into(),
             ));
         }
+        let low_set = env.low().supervisor().instructions();
+        let shared = decoder.set.meanings().iter().filter(|m| low_set.meaning_of(&m.program).is_some()).count();
+        if shared == 0 {
+            return Err(TrainError::Config(format!(
+                "the generator writes the family `{}`, which shares no meaning with the low level's {} \
+                 instructions: none of its sentences could name one; train a generator on the low level's \
+                 family (`hal train generator --family <the family of the low level's config.toml>`)",
+                decoder.config.family,
+                low_set.meanings().len()
+            )));
+        }
         if env.action_mask().is_some() {
             return Err(TrainError::Config(
                 "high.mask = \"open\" restricts a discrete choice; the generator's continuous high level has none \
@@ -907,7 +924,7 @@ impl<E: LatentTaskEnv> SacTrainer<E> {
             let e = self.state.episodes;
             let mut rng = cycle_rng(self.seed, 1, e);
             // the scenes of the discrete high level's episode e
-            let env_seed = self.seed.wrapping_mul(1_000_003) ^ e.wrapping_mul(0x9E37_79B9);
+            let env_seed = TaskSchedule::episode_seed(self.seed, e);
             let learning = e >= self.schedule.learning_starts;
             let mut state = self.env.reset(env_seed).map_err(|e| TrainError::Env(e.to_string()))?;
             let mut r = EpisodeResult::new();
@@ -940,12 +957,8 @@ impl<E: LatentTaskEnv> SacTrainer<E> {
             on_episode(&r);
             results.push(r);
         }
-        let (eval_success_rate, eval_return) = if self.schedule.eval_every > 0
-            && self.schedule.eval_episodes > 0
-            && (self.state.rows + 1) * self.schedule.log_every / self.schedule.eval_every
-                > self.state.rows * self.schedule.log_every / self.schedule.eval_every
-        {
-            let seed = self.seed ^ 0xE7A1 ^ self.state.rows << 32;
+        let (eval_success_rate, eval_return) = if self.schedule.evaluates_after(self.state.rows) {
+            let seed = self.schedule.eval_seed(self.seed, self.state.rows);
             let n = self.schedule.eval_episodes;
             let r = match &mut self.eval_env {
                 Some(env) => evaluate_sac(env, &self.agent, n, seed)?,

@@ -166,6 +166,18 @@ fn a_latent_names_its_program_or_passes() {
 }
 
 #[test]
+fn a_generator_of_another_family_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // the diverse family's meanings name the looked-for object's shape; clevr_diverse_colors' never do
+    let set = Family::shipped("clevr_diverse_colors").unwrap().instructions().unwrap();
+    let task = Task::shipped("color_ordering").unwrap().clone();
+    let backend = KinematicBackend::new(KinematicConfig::default());
+    let env = HighLevelEnv::new(backend, set, task, OraclePolicy::default(), HighLevelConfig::default()).unwrap();
+    let e = SentenceEnv::new(env, generator_run(dir.path()), 1.0).unwrap_err().to_string();
+    assert!(e.contains("`clevr_diverse`, which shares no meaning with the low level's 240 instructions"), "{e}");
+}
+
+#[test]
 fn the_open_mask_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let set = Family::shipped("clevr_diverse").unwrap().instructions().unwrap();
