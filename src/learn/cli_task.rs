@@ -173,8 +173,8 @@ trait RowRun {
     /// the run's first line: what is trained on what
     fn describe(&self, cfg: &TaskRunConfig) -> String;
     fn finished(&self) -> bool;
-    fn steps(&self) -> u64;
-    fn rows(&self) -> u64;
+    /// steps, rows and totals so far
+    fn progress(&self) -> &super::offpolicy::TaskRunState;
     /// one metrics row, appended to `metrics`; returns its progress line
     fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError>;
     fn save(&self, dir: &Path) -> Result<(), TrainError>;
@@ -218,11 +218,8 @@ impl RowRun for TaskTrainer<AnyTaskEnv, Mlp> {
     fn finished(&self) -> bool {
         TaskTrainer::finished(self)
     }
-    fn steps(&self) -> u64 {
-        self.state.steps
-    }
-    fn rows(&self) -> u64 {
-        self.state.rows
+    fn progress(&self) -> &super::offpolicy::TaskRunState {
+        &self.state
     }
     fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError> {
         let m = self.run_row(on_episode)?;
@@ -272,11 +269,8 @@ impl RowRun for SacTrainer<AnySentenceEnv> {
     fn finished(&self) -> bool {
         SacTrainer::finished(self)
     }
-    fn steps(&self) -> u64 {
-        self.state.steps
-    }
-    fn rows(&self) -> u64 {
-        self.state.rows
+    fn progress(&self) -> &super::offpolicy::TaskRunState {
+        &self.state
     }
     fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError> {
         let m = self.run_row(on_episode)?;
@@ -356,7 +350,7 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
     let metrics = dir.join("metrics.csv");
     if resume.is_some() {
         trainer.load(&dir).map_err(report)?;
-        truncate_task_metrics(&metrics, trainer.rows()).map_err(report)?;
+        truncate_task_metrics(&metrics, trainer.progress().rows).map_err(report)?;
     }
     writeln!(out, "run {}: {}", dir.display(), trainer.describe(&cfg)).into_diagnostic()?;
     let bar = if args.quiet {
@@ -368,7 +362,7 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps [{elapsed_precise}<{eta_precise}] {msg}")
             .expect("a valid template"),
     );
-    bar.set_position(trainer.steps());
+    bar.set_position(trainer.progress().steps);
     let rows_per_ck = cfg.schedule.checkpoint_every.div_ceil(cfg.schedule.log_every).max(1);
     let task_name = cfg.load_task().map_err(report)?.name;
     let mut trained = false;
@@ -388,7 +382,7 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
         } else {
             bar.println(line);
         }
-        if trainer.rows().is_multiple_of(rows_per_ck) || trainer.finished() {
+        if trainer.progress().rows.is_multiple_of(rows_per_ck) || trainer.finished() {
             trainer.save(&dir).map_err(report)?;
             let what = if cfg.algo == Algo::Sac { "high (SAC)".to_string() } else { agent.to_string() };
             let title = format!("{}: {what} on {task_name}, seed {}", cfg.name, cfg.seed);
