@@ -972,13 +972,7 @@ impl<E: LatentTaskEnv> SacTrainer<E> {
         self.state.wall_s += dt;
         self.state.updates = self.agent.updates;
         let (success_rate, ret) = summarize(&results);
-        let mean = |f: fn(&SacUpdate) -> f64| {
-            if updates.is_empty() {
-                f64::NAN
-            } else {
-                updates.iter().map(f).sum::<f64>() / updates.len() as f64
-            }
-        };
+        let mean = |f: fn(&SacUpdate) -> f64| super::train::mean_by(&updates, f);
         let m = SacMetrics {
             row: self.state.rows,
             episodes: self.state.episodes,

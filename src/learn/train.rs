@@ -181,6 +181,15 @@ pub fn cycle_rng(seed: u64, stream: u64, cycle: u64) -> ChaCha8Rng {
     r
 }
 
+/// The mean of `f` over `items` (NaN when there are none: a row without updates).
+pub fn mean_by<T>(items: &[T], f: impl Fn(&T) -> f64) -> f64 {
+    if items.is_empty() {
+        f64::NAN
+    } else {
+        items.iter().map(f).sum::<f64>() / items.len() as f64
+    }
+}
+
 /// `n` draws of N(0, 1) from `rng` (Box–Muller: two normals from two uniforms).
 pub fn standard_normals(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
     let mut z = Vec::with_capacity(n + 1);
@@ -493,13 +502,7 @@ impl<E: GoalEnv> Trainer<E> {
         self.state.wall_s += t_env + t_upd;
         self.state.next_cycle = c + 1;
         self.state.epsilon = self.agent.epsilon;
-        let mean = |f: fn(&UpdateStats) -> f64| {
-            if stats.is_empty() {
-                f64::NAN
-            } else {
-                stats.iter().map(f).sum::<f64>() / stats.len() as f64
-            }
-        };
+        let mean = |f: fn(&UpdateStats) -> f64| mean_by(&stats, f);
         let m = CycleMetrics {
             cycle: c,
             env_steps: self.state.env_steps,
