@@ -5,11 +5,13 @@
 //! | module | what | paper |
 //! |---|---|---|
 //! | [`replay`] | ring replay buffer, compact, atomic save/load | App. F |
+//! | [`pixels`] | the image setting's replay: byte frames, shared next frames, a byte bound | App. D, F |
 //! | [`hir`] | hindsight instruction relabeling | Alg. 1, Alg. 3 |
 //! | [`ddqn`] | double DQN: target, Huber, Adam, Polyak, ε-greedy | §4.3, App. F |
 //! | [`encoder`] | instruction encoders: GRU, one-hot bins, bag of words, frozen latents | App. E, G |
 //! | [`autoencoder`] | the non-compositional Seq2Seq auto-encoder | App. G.2 |
 //! | [`qnet`] | goal-conditioned self-attention UVFA | App. E |
+//! | [`convnet`] | the image Q-network: FiLM convolutions, the factorized 800-action head | App. D–E |
 //! | [`train`] | cycles/episodes/updates, checkpoints, metrics | Alg. 1, App. F |
 //! | [`offpolicy`] | the task learners' step loop: MLP Q-function, double DQN, schedule | Alg. 2, App. C |
 //! | [`high`] | HAL's high level, the flat baseline, the frozen low level | §4.3, §5.2, App. C, H.4 |
@@ -38,6 +40,7 @@ pub mod autoencoder;
 pub mod bench;
 pub mod cli;
 pub mod cli_task;
+pub mod convnet;
 pub mod ddqn;
 pub mod encoder;
 pub mod env;
@@ -46,6 +49,7 @@ pub mod high;
 pub mod hir;
 pub mod offpolicy;
 pub mod per;
+pub mod pixels;
 pub mod qnet;
 pub mod replay;
 pub mod sac;

@@ -78,6 +78,24 @@ pub enum ReplayError {
         /// the buffer's width
         want: usize,
     },
+    /// A frame of the wrong size ([`super::pixels`]).
+    #[error("replay buffer: {which} has {got} bytes, a frame is 64 × 64 × 3 = {want}")]
+    FrameBytes {
+        /// `frame` or `next frame`
+        which: &'static str,
+        /// its length
+        got: usize,
+        /// the frame size
+        want: usize,
+    },
+    /// A byte bound too small for the two frames of one step ([`super::pixels`]).
+    #[error("replay buffer: a bound of {bytes} bytes holds fewer than two frames of {frame} bytes")]
+    TooFewBytes {
+        /// the bound
+        bytes: usize,
+        /// a frame's size
+        frame: usize,
+    },
     /// A step pushed without any transition.
     #[error("replay buffer: a step must be stored with at least one label (transition)")]
     NoLabels,
@@ -110,11 +128,12 @@ pub enum ReplayError {
     },
 }
 
-/// A uniformly sampled minibatch, in flat row-major arrays.
+/// A uniformly sampled minibatch, in flat row-major arrays: state rows of
+/// `f32` here, 64 × 64 × 3 frames of bytes in [`super::pixels`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct Batch {
+pub struct Batch<S = f32> {
     /// `[size × width]` states
-    pub states: Vec<f32>,
+    pub states: Vec<S>,
     /// actions
     pub actions: Vec<u32>,
     /// goal ids
@@ -122,14 +141,26 @@ pub struct Batch {
     /// rewards
     pub rewards: Vec<f32>,
     /// `[size × width]` next states
-    pub next_states: Vec<f32>,
+    pub next_states: Vec<S>,
     /// 1.0 where the next state is terminal (no bootstrap), else 0.0
     pub terminated: Vec<f32>,
     /// 1.0 where the episode was cut by its time limit (still bootstrapped)
     pub truncated: Vec<f32>,
 }
 
-impl Batch {
+impl<S> Batch<S> {
+    /// An empty batch with room for `size` tuples of `width`-wide states.
+    pub fn with_capacity(size: usize, width: usize) -> Batch<S> {
+        Batch {
+            states: Vec::with_capacity(size * width),
+            actions: Vec::with_capacity(size),
+            goals: Vec::with_capacity(size),
+            rewards: Vec::with_capacity(size),
+            next_states: Vec::with_capacity(size * width),
+            terminated: Vec::with_capacity(size),
+            truncated: Vec::with_capacity(size),
+        }
+    }
     /// Number of tuples.
     pub fn len(&self) -> usize {
         self.actions.len()
@@ -321,16 +352,7 @@ impl ReplayBuffer {
     /// sampling ([`super::per`]) draws.
     pub fn gather(&self, slots: &[usize]) -> Batch {
         let w = self.width;
-        let size = slots.len();
-        let mut b = Batch {
-            states: Vec::with_capacity(size * w),
-            actions: Vec::with_capacity(size),
-            goals: Vec::with_capacity(size),
-            rewards: Vec::with_capacity(size),
-            next_states: Vec::with_capacity(size * w),
-            terminated: Vec::with_capacity(size),
-            truncated: Vec::with_capacity(size),
-        };
+        let mut b = Batch::with_capacity(slots.len(), w);
         for &j in slots {
             let s = self.t_step[j] as usize;
             b.states.extend_from_slice(&self.states[s * w..(s + 1) * w]);
@@ -357,12 +379,8 @@ impl ReplayBuffer {
 
     /// Write the buffer to `path` atomically (temporary file + rename).
     pub fn save(&self, path: &Path) -> Result<(), ReplayError> {
-        let io = |error| ReplayError::Io { path: path.display().to_string(), error };
-        let tmp = tmp_path(path);
-        {
-            let f = std::fs::File::create(&tmp).map_err(io)?;
-            let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
-            w.write_all(MAGIC).map_err(io)?;
+        save_atomic(path, |w| {
+            w.write_all(MAGIC)?;
             for v in [
                 self.capacity,
                 self.width,
@@ -372,20 +390,17 @@ impl ReplayBuffer {
                 self.t_head,
                 self.pushed as usize,
             ] {
-                w.write_all(&(v as u64).to_le_bytes()).map_err(io)?;
+                w.write_all(&(v as u64).to_le_bytes())?;
             }
-            write_f32(&mut w, &self.states).map_err(io)?;
-            write_f32(&mut w, &self.next_states).map_err(io)?;
-            write_u32(&mut w, &self.actions).map_err(io)?;
-            w.write_all(&self.truncated).map_err(io)?;
-            write_u32(&mut w, &self.t_step).map_err(io)?;
-            write_u32(&mut w, &self.t_goal).map_err(io)?;
-            write_f32(&mut w, &self.t_reward).map_err(io)?;
-            w.write_all(&self.t_terminated).map_err(io)?;
-            let f = w.into_inner().map_err(|e| io(e.into_error()))?;
-            f.sync_all().map_err(io)?;
-        }
-        std::fs::rename(&tmp, path).map_err(io)
+            write_f32(w, &self.states)?;
+            write_f32(w, &self.next_states)?;
+            write_u32(w, &self.actions)?;
+            w.write_all(&self.truncated)?;
+            write_u32(w, &self.t_step)?;
+            write_u32(w, &self.t_goal)?;
+            write_f32(w, &self.t_reward)?;
+            w.write_all(&self.t_terminated)
+        })
     }
 
     /// Read a buffer written by [`Self::save`].
@@ -437,6 +452,22 @@ impl ReplayBuffer {
         buf.pushed = pushed as u64;
         Ok(buf)
     }
+}
+
+/// Write a file through `write` into a temporary sibling of `path`, sync it
+/// and rename it into place, so a kill never leaves a torn file.
+pub(crate) fn save_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), ReplayError> {
+    let io = |error| ReplayError::Io { path: path.display().to_string(), error };
+    let tmp = tmp_path(path);
+    let f = std::fs::File::create(&tmp).map_err(io)?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+    write(&mut w).map_err(io)?;
+    let f = w.into_inner().map_err(|e| io(e.into_error()))?;
+    f.sync_all().map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
 }
 
 /// `path` with `.tmp` appended to its file name (same directory, so the

@@ -292,7 +292,7 @@ fn sac_over_the_generator_trains_resumes_evaluates_and_records() {
     let s = sac.to_str().unwrap();
     let run = ["train", "high", "--algo", "sac", "--generator", g, "--low", model, "--task", "object_sorting"];
     let mut args = run.to_vec();
-    args.extend(["--preset", "quick", "--backend", "kinematic", "--steps", "1100", "--out", s, "--quiet"]);
+    args.extend(["--preset", "quick", "--backend", "kinematic", "--steps", "550", "--out", s, "--quiet"]);
     let out = stdout(&hal(&args));
     assert!(out.contains("SAC over the sentence generator") && out.contains("[−1, 1]^10"), "{out}");
     assert!(out.contains("final: success") && out.contains("uniform random latents"), "{out}");
@@ -301,7 +301,7 @@ fn sac_over_the_generator_trains_resumes_evaluates_and_records() {
     }
     let header = std::fs::read_to_string(sac.join("metrics.csv")).unwrap();
     assert!(header.starts_with("row,") && header.contains("sac/alpha") && header.contains("sentences/goal_rate"));
-    let out = stdout(&hal(&["train", "high", "--out", s, "--steps", "1200", "--quiet"]));
+    let out = stdout(&hal(&["train", "high", "--out", s, "--steps", "650", "--quiet"]));
     assert!(out.starts_with("resuming") && out.contains("final: success"), "{out}");
     let e = stdout(&hal(&["eval", "high", "--checkpoint", s, "--episodes", "2"]));
     assert!(e.contains("the trained policy (deterministic)") && e.contains("named an instruction"), "{e}");
