@@ -47,8 +47,7 @@
 //! ```
 
 use super::convnet::FRAME_BYTES;
-use super::replay::{save_atomic, Batch, Label, ReplayError};
-use rand::Rng;
+use super::replay::{save_atomic, uniform_picks, Batch, Label, ReplayError};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 use std::io::{Read, Write};
@@ -232,12 +231,7 @@ impl PixelReplay {
 
     /// A minibatch of `size` transitions drawn uniformly with replacement.
     pub fn sample(&self, size: usize, rng: &mut ChaCha8Rng) -> Result<PixelBatch, ReplayError> {
-        if self.is_empty() {
-            return Err(ReplayError::Empty);
-        }
-        let n = self.len();
-        let picks: Vec<usize> = (0..size).map(|_| rng.random_range(0..n)).collect();
-        Ok(self.gather(&picks))
+        Ok(self.gather(&uniform_picks(self.len(), size, rng)?))
     }
 
     /// The held transitions at positions `picks` (oldest first, each `< len()`).
@@ -246,13 +240,7 @@ impl PixelReplay {
         for &i in picks {
             let t = self.transitions[i];
             let st = self.steps[(t.step - self.first_step) as usize];
-            b.states.extend_from_slice(self.frame(st.frame));
-            b.next_states.extend_from_slice(self.frame(st.next));
-            b.actions.push(st.action);
-            b.truncated.push(st.truncated as u8 as f32);
-            b.goals.push(t.label.goal);
-            b.rewards.push(t.label.reward);
-            b.terminated.push(t.label.terminated as u8 as f32);
+            b.push(self.frame(st.frame), st.action, self.frame(st.next), st.truncated, t.label);
         }
         b
     }

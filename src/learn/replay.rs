@@ -161,6 +161,19 @@ impl<S> Batch<S> {
             truncated: Vec::with_capacity(size),
         }
     }
+    /// Append one tuple.
+    pub fn push(&mut self, state: &[S], action: u32, next_state: &[S], truncated: bool, label: Label)
+    where
+        S: Copy,
+    {
+        self.states.extend_from_slice(state);
+        self.next_states.extend_from_slice(next_state);
+        self.actions.push(action);
+        self.truncated.push(truncated as u8 as f32);
+        self.goals.push(label.goal);
+        self.rewards.push(label.reward);
+        self.terminated.push(label.terminated as u8 as f32);
+    }
     /// Number of tuples.
     pub fn len(&self) -> usize {
         self.actions.len()
@@ -339,12 +352,7 @@ impl ReplayBuffer {
 
     /// A minibatch of `size` transitions drawn uniformly with replacement.
     pub fn sample(&self, size: usize, rng: &mut ChaCha8Rng) -> Result<Batch, ReplayError> {
-        if self.is_empty() {
-            return Err(ReplayError::Empty);
-        }
-        let n = self.len();
-        let slots: Vec<usize> = (0..size).map(|_| rng.random_range(0..n)).collect();
-        Ok(self.gather(&slots))
+        Ok(self.gather(&uniform_picks(self.len(), size, rng)?))
     }
 
     /// The transitions in ring slots `slots` (each `< len()`) as a minibatch;
@@ -355,13 +363,9 @@ impl ReplayBuffer {
         let mut b = Batch::with_capacity(slots.len(), w);
         for &j in slots {
             let s = self.t_step[j] as usize;
-            b.states.extend_from_slice(&self.states[s * w..(s + 1) * w]);
-            b.next_states.extend_from_slice(&self.next_states[s * w..(s + 1) * w]);
-            b.actions.push(self.actions[s]);
-            b.truncated.push(self.truncated[s] as f32);
-            b.goals.push(self.t_goal[j]);
-            b.rewards.push(self.t_reward[j]);
-            b.terminated.push(self.t_terminated[j] as f32);
+            let label = Label { goal: self.t_goal[j], reward: self.t_reward[j], terminated: self.t_terminated[j] != 0 };
+            let (state, next) = (&self.states[s * w..(s + 1) * w], &self.next_states[s * w..(s + 1) * w]);
+            b.push(state, self.actions[s], next, self.truncated[s] != 0, label);
         }
         b
     }
@@ -452,6 +456,15 @@ impl ReplayBuffer {
         buf.pushed = pushed as u64;
         Ok(buf)
     }
+}
+
+/// `size` positions drawn uniformly with replacement from `0..held`: a
+/// replay buffer's uniform minibatch (an empty buffer is an error).
+pub(crate) fn uniform_picks(held: usize, size: usize, rng: &mut ChaCha8Rng) -> Result<Vec<usize>, ReplayError> {
+    if held == 0 {
+        return Err(ReplayError::Empty);
+    }
+    Ok((0..size).map(|_| rng.random_range(0..held)).collect())
 }
 
 /// Write a file through `write` into a temporary sibling of `path`, sync it
