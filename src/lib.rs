@@ -25,6 +25,7 @@
 
 pub mod bench;
 pub mod clevr;
+pub mod crafting;
 pub mod env;
 pub mod family;
 pub mod input;

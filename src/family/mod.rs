@@ -51,7 +51,7 @@
 //! ```
 
 pub mod assume;
-mod parse;
+pub(crate) mod parse;
 mod split;
 
 pub use assume::{Assumption, AssumptionError};

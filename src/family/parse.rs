@@ -14,7 +14,7 @@ use std::sync::Arc;
 #[derive(pest_derive::Parser)]
 #[grammar = "../grammar/program.pest"]
 #[grammar = "../grammar/family.pest"]
-struct FamilyGrammar;
+pub(crate) struct FamilyGrammar;
 
 /// A family file that cannot be used: what is wrong and where (file, line, column).
 #[derive(Debug, thiserror::Error, miette::Diagnostic)]
@@ -46,14 +46,14 @@ impl FamilyError {
     }
 
     /// One error of several problems (at least one), in file order.
-    fn collect(mut problems: Vec<FamilyError>) -> FamilyError {
+    pub(crate) fn collect(mut problems: Vec<FamilyError>) -> FamilyError {
         problems.sort_by_key(|p| (p.line, p.column));
         let mut first = problems.remove(0);
         first.others = problems;
         first
     }
 
-    fn at(file: &FileSource, span: (usize, usize), message: String, label: &str) -> FamilyError {
+    pub(crate) fn at(file: &FileSource, span: (usize, usize), message: String, label: &str) -> FamilyError {
         let (line, column) = super::assume::line_col(&file.text, span.0);
         FamilyError {
             message,
@@ -113,7 +113,7 @@ impl FamilyError {
     }
 }
 
-fn rule_name(r: &Rule) -> &'static str {
+pub(crate) fn rule_name(r: &Rule) -> &'static str {
     match r {
         Rule::header | Rule::kw_family => "`family <name>`",
         Rule::item => "a declaration (use, assume, lexicon, phrase, slot, template, split)",
@@ -142,7 +142,7 @@ fn rule_name(r: &Rule) -> &'static str {
 }
 
 /// Keywords and punctuation: pairs that carry no content.
-fn is_token(r: Rule) -> bool {
+pub(crate) fn is_token(r: Rule) -> bool {
     use Rule::*;
     matches!(
         r,
@@ -165,7 +165,7 @@ fn is_token(r: Rule) -> bool {
     )
 }
 
-fn span(p: &Pair<'_, Rule>) -> (usize, usize) {
+pub(crate) fn span(p: &Pair<'_, Rule>) -> (usize, usize) {
     (p.as_span().start(), p.as_span().end())
 }
 
@@ -243,7 +243,7 @@ pub(super) fn parse_family(
     Ok(b.family)
 }
 
-fn string_body(p: Pair<'_, Rule>) -> String {
+pub(crate) fn string_body(p: Pair<'_, Rule>) -> String {
     p.into_inner().next().map_or(String::new(), |b| b.as_str().to_string())
 }
 

@@ -35,6 +35,13 @@ impl MeaningSet {
     pub fn new(n: usize) -> MeaningSet {
         MeaningSet { words: vec![0; n.div_ceil(64)] }
     }
+    /// Adds meaning `i`.
+    ///
+    /// # Panics
+    /// If `i` is beyond the `n` the set was made for (rounded up to 64).
+    pub fn insert(&mut self, i: usize) {
+        self.words[i / 64] |= 1 << (i % 64);
+    }
     /// Whether meaning `i` is in the set.
     pub fn contains(&self, i: usize) -> bool {
         self.words.get(i / 64).is_some_and(|w| w >> (i % 64) & 1 == 1)
