@@ -349,7 +349,7 @@ pub fn record_high_episode_with<B: Backend, P: crate::env::high::LowPolicy<B>>(
     mut choose: impl FnMut(&crate::env::high::HighLevelEnv<B, P>, &[f32]) -> HighChoice,
     log: &mut dyn crate::viz::TaskLogger,
 ) -> Result<TaskEpisode, TaskRolloutError> {
-    use crate::env::high::TaskEnv;
+    use crate::env::high::{PushTaskEnv, TaskEnv};
     let c = env.low().world().config();
     let (table, sizes) = (TableView { x: (c.table.x_min, c.table.x_max), y: (c.table.y_min, c.table.y_max) }, c.sizes);
     let per_episode = u64::from(env.config().max_steps) * u64::from(env.config().steps_per_instruction);
@@ -406,7 +406,7 @@ pub fn record_flat_episode<B: Backend>(
     mut choose: impl FnMut(&[f32], Option<&[bool]>) -> usize,
     log: &mut dyn crate::viz::TaskLogger,
 ) -> Result<TaskEpisode, TaskRolloutError> {
-    use crate::env::high::TaskEnv;
+    use crate::env::high::{PushTaskEnv, TaskEnv};
     let c = env.world().config();
     let (table, sizes) = (TableView { x: (c.table.x_min, c.table.x_max), y: (c.table.y_min, c.table.y_max) }, c.sizes);
     log.begin_episode(episode, &table)?;

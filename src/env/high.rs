@@ -142,14 +142,20 @@ pub trait TaskEnv {
     fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError>;
     /// Takes an action.
     fn step(&mut self, action: usize) -> Result<TaskStep, EnvError>;
-    /// The task.
-    fn task(&self) -> &Task;
-    /// The scene now.
-    fn scene(&self) -> &Scene;
     /// Which actions may be taken now (`None`: all of them). A mask always
     /// allows at least one action. (No default: an environment that wraps
     /// another must pass its mask on.)
     fn action_mask(&self) -> Option<&[bool]>;
+}
+
+/// A [`TaskEnv`] of the push world: a task file's task over a scene of
+/// objects. (The learners need only [`TaskEnv`]; the Crafting world's task
+/// environments implement that alone.)
+pub trait PushTaskEnv: TaskEnv {
+    /// The task.
+    fn task(&self) -> &Task;
+    /// The scene now.
+    fn scene(&self) -> &Scene;
 }
 
 /// Which instructions of I the high level may pick at a step.
@@ -438,14 +444,17 @@ impl<B: Backend, P: LowPolicy<B>> TaskEnv for HighLevelEnv<B, P> {
     fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
         self.step_with(action, |_, _| Ok(()))
     }
+    fn action_mask(&self) -> Option<&[bool]> {
+        (self.config.mask == InstructionMask::Open).then_some(&self.open[..])
+    }
+}
+
+impl<B: Backend, P: LowPolicy<B>> PushTaskEnv for HighLevelEnv<B, P> {
     fn task(&self) -> &Task {
         &self.task
     }
     fn scene(&self) -> &Scene {
         self.low.world().scene()
-    }
-    fn action_mask(&self) -> Option<&[bool]> {
-        (self.config.mask == InstructionMask::Open).then_some(&self.open[..])
     }
 }
 
@@ -539,14 +548,17 @@ impl<B: Backend> TaskEnv for FlatEnv<B> {
             instruction_holds: None,
         })
     }
+    fn action_mask(&self) -> Option<&[bool]> {
+        None
+    }
+}
+
+impl<B: Backend> PushTaskEnv for FlatEnv<B> {
     fn task(&self) -> &Task {
         &self.task
     }
     fn scene(&self) -> &Scene {
         self.world.scene()
-    }
-    fn action_mask(&self) -> Option<&[bool]> {
-        None
     }
 }
 

@@ -14,7 +14,7 @@ use super::sac::{
     append_sac_metrics, evaluate_random_latents, evaluate_sac, AnySentenceEnv, LatentTaskEnv, SacTrainer,
 };
 use super::train::TrainError;
-use crate::env::high::TaskEnv;
+use crate::env::high::{PushTaskEnv, TaskEnv};
 use crate::world::Setting;
 use clap::Args;
 use miette::{miette, IntoDiagnostic, Result};

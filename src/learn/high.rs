@@ -24,7 +24,7 @@ use super::offpolicy::{DqnLearner, Mlp, TaskDqnConfig, TaskSchedule, TaskTrainer
 use super::per::PerConfig;
 use super::sac::{AnySentenceEnv, SacConfig, SacTrainer, SentenceEnv};
 use super::train::{TrainError, Trainer};
-use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, TaskEnv, TaskStep};
+use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, PushTaskEnv, TaskEnv, TaskStep};
 use crate::env::{EnvError, LowLevelEnv};
 use crate::scene::Scene;
 use crate::task::Task;
@@ -338,14 +338,17 @@ impl TaskEnv for AnyTaskEnv {
     fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
         each!(self, e => e.step(action))
     }
+    fn action_mask(&self) -> Option<&[bool]> {
+        each!(self, e => e.action_mask())
+    }
+}
+
+impl PushTaskEnv for AnyTaskEnv {
     fn task(&self) -> &Task {
         each!(self, e => e.task())
     }
     fn scene(&self) -> &Scene {
         each!(self, e => e.scene())
-    }
-    fn action_mask(&self) -> Option<&[bool]> {
-        each!(self, e => e.action_mask())
     }
 }
 
@@ -434,7 +437,7 @@ pub fn make_sac_trainer(cfg: &TaskRunConfig) -> Result<SacTrainer<AnySentenceEnv
 }
 
 /// The learner of `cfg` for an environment.
-pub fn make_learner(cfg: &TaskRunConfig, env: &impl TaskEnv) -> Result<DqnLearner<Mlp>, TrainError> {
+pub fn make_learner(cfg: &TaskRunConfig, env: &impl PushTaskEnv) -> Result<DqnLearner<Mlp>, TrainError> {
     tch::manual_seed(cfg.seed as i64);
     let t = env.task();
     let rewards = (t.reward_otherwise as f64, t.reward_success as f64);

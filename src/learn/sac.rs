@@ -51,7 +51,7 @@ use super::high::LearnedLow;
 use super::offpolicy::{summarize, EpisodeResult, Mlp, QFunction, TaskRunState, TaskSchedule};
 use super::replay::{Label, ReplayBuffer};
 use super::train::{cycle_rng, standard_normals, TrainError};
-use crate::env::high::{HighLevelEnv, LowPolicy, TaskEnv, TaskStep};
+use crate::env::high::{HighLevelEnv, LowPolicy, PushTaskEnv, TaskEnv, TaskStep};
 use crate::env::EnvError;
 use crate::family::InstructionSet;
 use crate::scene::Scene;
