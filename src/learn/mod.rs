@@ -41,6 +41,7 @@ pub mod bench;
 pub mod cli;
 pub mod cli_task;
 pub mod convnet;
+pub mod crafting;
 pub mod ddqn;
 pub mod encoder;
 pub mod env;

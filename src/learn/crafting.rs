@@ -1,0 +1,888 @@
+//! Learning in the Crafting world (paper §5.3, Fig. 6 right): HAL's
+//! modules trained jointly with hindsight relabeling from binary module
+//! rewards, a high-level double DQN that picks a module for 5 steps, and the
+//! flat double DQN on the task reward.
+//!
+//! # The low level: the eight modules
+//! - **Networks**: one Q-network per module, as the paper trains them
+//!   ([`ModuleNet::Separate`], the default), or one network conditioned on
+//!   the module ([`ModuleNet::Shared`]; a one-hot of the module appended to
+//!   the state). Both are [`QFunction`]s over the observation followed by
+//!   the module's one-hot ([`INPUT`] numbers), so one double-DQN learner
+//!   ([`DqnLearner`]) trains either.
+//! - **Acting**: every episode (100 steps, a scene with both treasures) the
+//!   agent follows a module drawn uniformly, ε-greedily, until the module
+//!   completes or `steps_per_module` steps pass, then draws the next.
+//! - **Relabeling**: a step is stored once, with the set of modules it
+//!   completed ([`crate::crafting::Module::completed_by`]: the binary reward
+//!   of every module at once). At sampling time each tuple gets a module:
+//!   with probability `relabel_completed` one the step completed (when it
+//!   completed any), else one drawn uniformly; its reward and terminal flag
+//!   are whether the step completed it. Every transition thus trains every
+//!   module — the relabeling with every module completed that the paper
+//!   describes — and the buffer holds a step once, not eight times.
+//! - **Evaluation**: the ten tasks' sketches executed with the learnt
+//!   modules (each module followed until it completes; success when the
+//!   task's item is held within the episode), beside the same with the
+//!   scripted modules of [`crate::crafting::sketch`].
+//!
+//! # The high level and the flat baseline
+//! [`CraftHighEnv`] is a [`TaskEnv`] whose actions are the eight modules,
+//! each run for `steps_per_module` (T′ = 5) low-level steps by a frozen
+//! [`ModuleActor`] (the learnt modules, or the scripted ones); its reward is
+//! the task's. [`CraftFlatEnv`] is the same task over the five primitive
+//! actions. Both train with the push world's task learner
+//! ([`TaskTrainer`]): the same loop, replay, checkpoints and metrics.
+//!
+//! Every episode draws its random numbers from its own ChaCha8 stream (seed,
+//! episode) and checkpoints hold Adam's moments, so a resumed run continues
+//! bit for bit.
+
+use super::offpolicy::{
+    append_row, evaluate, evaluate_random, random_action, summarize, DqnLearner, EpisodeResult, Mlp, QFunction,
+    TaskDqnConfig, TaskRunState, TaskSchedule, TaskTrainer,
+};
+use super::per::PerConfig;
+use super::replay::{Batch, Label, ReplayBuffer};
+use super::train::{cycle_rng, find_checkpoint, write_checkpoint, TrainError};
+use crate::crafting::env::{CraftEnv, EPISODE_STEPS};
+use crate::crafting::sketch::ModulePolicy;
+use crate::crafting::{Action, CraftState, CraftTask, Module, ACTIONS, OBS_WIDTH, TASKS};
+use crate::env::high::{TaskEnv, TaskStep};
+use crate::env::EnvError;
+use crate::task::Check;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::Instant;
+use tch::nn;
+use tch::{Kind, Tensor};
+
+/// Number of modules.
+pub const MODULES: usize = Module::ALL.len();
+/// Width of a module network's input: the observation and the module's one-hot.
+pub const INPUT: usize = OBS_WIDTH + MODULES;
+
+/// How the modules' Q-functions are built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ModuleNet {
+    /// one network per module (the paper)
+    #[default]
+    Separate,
+    /// one network conditioned on the module's one-hot
+    Shared,
+}
+
+/// The modules' Q-functions over [observation ‖ one-hot module] (module docs).
+#[derive(Debug)]
+pub enum ModuleQ {
+    /// one MLP per module, each over the observation
+    Separate(Vec<Mlp>),
+    /// one MLP over the observation and the one-hot
+    Shared(Mlp),
+}
+
+impl ModuleQ {
+    /// The networks of `kind` with `hidden` widths under `p`.
+    pub fn new(p: &nn::Path, kind: ModuleNet, hidden: &[i64]) -> ModuleQ {
+        let a = ACTIONS as i64;
+        match kind {
+            ModuleNet::Separate => ModuleQ::Separate(
+                (0..MODULES).map(|m| Mlp::new(&(p / format!("m{m}")), OBS_WIDTH as i64, hidden, a)).collect(),
+            ),
+            ModuleNet::Shared => ModuleQ::Shared(Mlp::new(&(p / "shared"), INPUT as i64, hidden, a)),
+        }
+    }
+}
+
+impl QFunction for ModuleQ {
+    fn forward(&self, x: &Tensor) -> Tensor {
+        match self {
+            ModuleQ::Shared(n) => n.forward(x),
+            ModuleQ::Separate(nets) => {
+                let s = x.narrow(1, 0, OBS_WIDTH as i64);
+                let onehot = x.narrow(1, OBS_WIDTH as i64, MODULES as i64);
+                let q = Tensor::stack(&nets.iter().map(|n| n.forward(&s)).collect::<Vec<_>>(), 1); // [B, M, A]
+                (q * onehot.unsqueeze(2)).sum_dim_intlist([1i64].as_slice(), false, Kind::Float)
+            }
+        }
+    }
+}
+
+/// `obs` followed by the one-hot of module `m`.
+pub fn module_input(obs: &[f32], m: usize) -> Vec<f32> {
+    let mut v = Vec::with_capacity(INPUT);
+    v.extend_from_slice(obs);
+    v.extend((0..MODULES).map(|k| if k == m { 1.0 } else { 0.0 }));
+    v
+}
+
+/// A low level the high level can call: the action for `module` in a state.
+pub trait ModuleActor {
+    /// The action for module `m` (an index in [`Module::ALL`]).
+    fn act(&self, state: &CraftState, obs: &[f32], m: usize, rng: &mut ChaCha8Rng) -> Action;
+}
+
+/// The scripted modules ([`ModulePolicy`]): the oracle low level.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ScriptedModules;
+
+impl ModuleActor for ScriptedModules {
+    fn act(&self, state: &CraftState, _obs: &[f32], m: usize, _rng: &mut ChaCha8Rng) -> Action {
+        ModulePolicy { module: Module::ALL[m] }.act(state)
+    }
+}
+
+/// The learnt modules, ε-greedy.
+pub struct LearntModules {
+    /// the learner (its online network acts)
+    pub learner: DqnLearner<ModuleQ>,
+    /// ε of acting
+    pub epsilon: f64,
+}
+
+impl std::fmt::Debug for LearntModules {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LearntModules").field("epsilon", &self.epsilon).finish()
+    }
+}
+
+impl ModuleActor for LearntModules {
+    fn act(&self, _state: &CraftState, obs: &[f32], m: usize, rng: &mut ChaCha8Rng) -> Action {
+        let a = self.learner.act(&module_input(obs, m), ACTIONS, None, self.epsilon, rng);
+        Action::ALL[a]
+    }
+}
+
+/// Runs `task`'s sketch with `actor`'s modules from scene `seed`: each module
+/// until it completes; whether the task's item was held within the episode.
+pub fn run_sketch(task: &'static CraftTask, actor: &impl ModuleActor, seed: u64, rng: &mut ChaCha8Rng) -> bool {
+    let mut env = CraftEnv::new(Some(task), EPISODE_STEPS);
+    env.reset(seed);
+    for module in task.sketch {
+        let m = Module::ALL.iter().position(|x| x == module).expect("a module of the sketches");
+        loop {
+            let a = actor.act(env.state(), env.observation(), m, rng);
+            let step = env.step(a);
+            if step.terminated {
+                return true;
+            }
+            if step.truncated {
+                return false;
+            }
+            if module.completed_by(&step.outcome) {
+                break;
+            }
+        }
+    }
+    false
+}
+
+/// Success rate of every task's sketch over `episodes` scenes each (seeds
+/// `seed`, `seed + 1`, …), in [`TASKS`] order.
+pub fn sketch_success(actor: &impl ModuleActor, episodes: u64, seed: u64) -> Vec<f64> {
+    let mut rng = cycle_rng(seed, 3, 0);
+    TASKS
+        .iter()
+        .map(|t| (0..episodes).filter(|&e| run_sketch(t, actor, seed + e, &mut rng)).count() as f64 / episodes.max(1) as f64)
+        .collect()
+}
+
+/// Which learner a crafting run trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CraftAgent {
+    /// the modules
+    #[default]
+    Low,
+    /// the high level over frozen modules
+    High,
+    /// the flat double DQN on primitive actions
+    Flat,
+}
+
+impl std::fmt::Display for CraftAgent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CraftAgent::Low => "low",
+            CraftAgent::High => "high",
+            CraftAgent::Flat => "flat",
+        })
+    }
+}
+
+/// A crafting run's configuration (`configs/crafting_*.toml`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CraftRunConfig {
+    /// run name (the start of the run directory's name)
+    pub name: String,
+    /// what is trained
+    pub agent: CraftAgent,
+    /// the task (high, flat): one of the ten of policy sketches
+    pub task: String,
+    /// run directory of the frozen modules (high); `scripted`: the sketch's scripted modules
+    pub low: String,
+    /// seed
+    pub seed: u64,
+    /// libtorch intra-op threads (0: libtorch's default)
+    pub threads: i32,
+    /// the modules' networks (low)
+    pub net: ModuleNet,
+    /// low: steps on one module before another is drawn; high: T′, the steps a chosen module runs. Steps.
+    pub steps_per_module: u32,
+    /// low: probability of relabeling a tuple with a module its step completed. Probability.
+    pub relabel_completed: f64,
+    /// low: ε of the modules when the high level or the sketch evaluation runs them. Probability.
+    pub low_epsilon: f64,
+    /// the double DQN (`hidden`: each network's widths)
+    pub dqn: TaskDqnConfig,
+    /// steps, replay, rows, checkpoints, evaluations (`total_steps`: primitive steps for low and flat,
+    /// high-level steps for high; `eval_episodes`: per task for low)
+    pub schedule: TaskSchedule,
+}
+
+impl Default for CraftRunConfig {
+    fn default() -> Self {
+        CraftRunConfig::defaults(CraftAgent::Low)
+    }
+}
+
+impl CraftRunConfig {
+    /// The defaults for `agent` (the values of `configs/crafting_<agent>.toml`).
+    pub fn defaults(agent: CraftAgent) -> CraftRunConfig {
+        let dqn = TaskDqnConfig {
+            gamma: 0.95,
+            batch_size: 64,
+            lr: 5e-4,
+            target_every: 500,
+            eps_end: 0.1,
+            eps_fraction: 0.3,
+            hidden: vec![128, 128],
+            ..TaskDqnConfig::default()
+        };
+        let schedule = TaskSchedule {
+            total_steps: 300_000,
+            learning_starts: 20,
+            train_every: 2,
+            buffer_capacity: 100_000,
+            log_every: 100,
+            checkpoint_every: 500,
+            eval_every: 500,
+            eval_episodes: 20,
+            eval_epsilon: 0.0,
+        };
+        let base = CraftRunConfig {
+            name: format!("crafting_{agent}"),
+            agent,
+            task: "gem".into(),
+            low: String::new(),
+            seed: 0,
+            threads: 1,
+            net: ModuleNet::Separate,
+            steps_per_module: 20,
+            relabel_completed: 0.5,
+            low_epsilon: 0.05,
+            dqn,
+            schedule,
+        };
+        match agent {
+            CraftAgent::Low => base,
+            CraftAgent::High => CraftRunConfig {
+                steps_per_module: 5,
+                low: "scripted".into(),
+                schedule: TaskSchedule { total_steps: 40_000, learning_starts: 50, train_every: 1, ..base.schedule.clone() },
+                ..base
+            },
+            CraftAgent::Flat => CraftRunConfig {
+                steps_per_module: 1,
+                schedule: TaskSchedule { total_steps: 200_000, learning_starts: 50, train_every: 1, ..base.schedule.clone() },
+                ..base
+            },
+        }
+    }
+
+    /// Reads a configuration file (fields it leaves out keep the low level's defaults
+    /// unless its `agent` names another learner: then that learner's).
+    pub fn load(path: &Path) -> Result<CraftRunConfig, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|error| TrainError::Io { path: path.display().to_string(), error })?;
+        CraftRunConfig::parse(&text).map_err(|e| TrainError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// Parses a configuration's text.
+    pub fn parse(text: &str) -> Result<CraftRunConfig, String> {
+        #[derive(Deserialize)]
+        struct AgentOnly {
+            #[serde(default)]
+            agent: CraftAgent,
+        }
+        let a: AgentOnly = toml::from_str(text).map_err(|e| e.to_string())?;
+        let mut v: toml::Value = toml::Value::try_from(CraftRunConfig::defaults(a.agent)).map_err(|e| e.to_string())?;
+        let over: toml::Value = toml::from_str(text).map_err(|e| e.to_string())?;
+        merge(&mut v, over);
+        v.try_into().map_err(|e: toml::de::Error| e.to_string())
+    }
+
+    /// The configuration as TOML (what a run directory's `config.toml` holds).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a configuration serializes")
+    }
+
+    /// The task.
+    pub fn task(&self) -> Result<&'static CraftTask, TrainError> {
+        CraftTask::named(&self.task).ok_or_else(|| {
+            TrainError::Config(format!("task = `{}` is not a crafting task; the tasks are {}", self.task, CraftTask::names()))
+        })
+    }
+
+    /// Checks the values; the error names the field.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        self.dqn.validate().map_err(TrainError::Config)?;
+        self.schedule.validate().map_err(TrainError::Config)?;
+        if self.agent != CraftAgent::Low {
+            self.task()?;
+        }
+        if self.steps_per_module == 0 {
+            return Err(TrainError::Config("steps_per_module must be at least 1".into()));
+        }
+        for (name, p) in [("relabel_completed", self.relabel_completed), ("low_epsilon", self.low_epsilon)] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(TrainError::Config(format!("{name} = {p} must be in [0, 1]")));
+            }
+        }
+        if self.agent == CraftAgent::High && self.low.is_empty() {
+            return Err(TrainError::Config(
+                "low = \"\": the high level needs modules (a `hal train low --world crafting` run, or \"scripted\")".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn merge(base: &mut toml::Value, over: toml::Value) {
+    match (base, over) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+/// The modules' learner of a configuration.
+pub fn module_learner(cfg: &CraftRunConfig) -> Result<DqnLearner<ModuleQ>, TrainError> {
+    tch::manual_seed(cfg.seed as i64);
+    let (net, hidden) = (cfg.net, cfg.dqn.hidden.clone());
+    DqnLearner::new(cfg.dqn.clone(), (0.0, 1.0), |p| ModuleQ::new(&(p / "q"), net, &hidden))
+}
+
+/// Loads the modules of a `hal train low --world crafting` run (its final checkpoint).
+pub fn load_modules(dir: &Path, epsilon: f64) -> Result<LearntModules, TrainError> {
+    let cfg = CraftRunConfig::load(&dir.join("config.toml"))?;
+    if cfg.agent != CraftAgent::Low {
+        return Err(TrainError::Config(format!("{} is a crafting {} run, not a low level", dir.display(), cfg.agent)));
+    }
+    let ck = find_checkpoint(dir).ok_or_else(|| TrainError::Checkpoint {
+        path: dir.display().to_string(),
+        reason: "no checkpoint (checkpoint/state.json) in this run directory".into(),
+    })?;
+    let mut learner = module_learner(&cfg)?;
+    learner.load(&ck)?;
+    Ok(LearntModules { learner, epsilon })
+}
+
+/// The column names of a low-level run's `metrics.csv`.
+pub fn low_metrics_header() -> String {
+    let mut h = "row,charts/episodes,charts/steps,charts/updates,charts/epsilon,charts/goals_per_episode,\
+                 charts/completions_per_episode,charts/eval_sketch_success,losses/huber,losses/q_mean,\
+                 charts/buffer_len,perf/wall_s,perf/steps_per_s"
+        .to_string();
+    for t in &TASKS {
+        h.push_str(&format!(",eval/{}", t.name));
+    }
+    h
+}
+
+/// The modules' training run (module docs).
+pub struct CraftLowTrainer {
+    /// the configuration
+    pub cfg: CraftRunConfig,
+    /// the learner
+    pub learner: DqnLearner<ModuleQ>,
+    /// replay: one tuple per step, its label's `goal` the bits of the modules it completed
+    pub buffer: ReplayBuffer,
+    /// progress
+    pub state: TaskRunState,
+    env: CraftEnv,
+}
+
+impl std::fmt::Debug for CraftLowTrainer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CraftLowTrainer").field("state", &self.state).finish()
+    }
+}
+
+/// What a low-level metrics row holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CraftLowMetrics {
+    /// row index
+    pub row: u64,
+    /// the run's progress after the row
+    pub state: TaskRunState,
+    /// ε at the row's end
+    pub epsilon: f64,
+    /// drawn modules completed per episode
+    pub goals_per_episode: f64,
+    /// module completions of any kind per episode
+    pub completions_per_episode: f64,
+    /// per task, the sketch's success with the learnt modules (empty without an evaluation)
+    pub eval: Vec<f64>,
+    /// mean Huber loss
+    pub loss: f64,
+    /// mean Q of the updates
+    pub q_mean: f64,
+    /// tuples held
+    pub buffer_len: usize,
+    /// steps per second in this row
+    pub steps_per_s: f64,
+}
+
+impl CraftLowMetrics {
+    /// The CSV row ([`low_metrics_header`]).
+    pub fn csv(&self) -> String {
+        let mean = if self.eval.is_empty() { f64::NAN } else { self.eval.iter().sum::<f64>() / self.eval.len() as f64 };
+        let mut r = format!(
+            "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.6},{:.4},{},{:.1},{:.1}",
+            self.row,
+            self.state.episodes,
+            self.state.steps,
+            self.state.updates,
+            self.epsilon,
+            self.goals_per_episode,
+            self.completions_per_episode,
+            mean,
+            self.loss,
+            self.q_mean,
+            self.buffer_len,
+            self.state.wall_s,
+            self.steps_per_s
+        );
+        for t in 0..TASKS.len() {
+            r.push_str(&format!(",{:.4}", self.eval.get(t).copied().unwrap_or(f64::NAN)));
+        }
+        r
+    }
+}
+
+/// A uniformly drawn set bit of `bits` (which is not 0).
+fn some_bit(bits: u32, rng: &mut ChaCha8Rng) -> usize {
+    let k = rng.random_range(0..bits.count_ones());
+    (0..32).filter(|b| bits >> b & 1 == 1).nth(k as usize).expect("k < the number of set bits")
+}
+
+/// The relabeled, module-conditioned minibatch of stored steps (module docs).
+pub fn relabel(b: &Batch, p_completed: f64, rng: &mut ChaCha8Rng) -> Batch {
+    let w = OBS_WIDTH;
+    let mut out = Batch::with_capacity(b.len(), INPUT);
+    for i in 0..b.len() {
+        let bits = b.goals[i];
+        let m = if bits != 0 && rng.random::<f64>() < p_completed { some_bit(bits, rng) } else { rng.random_range(0..MODULES) };
+        let done = bits >> m & 1 == 1;
+        let s = module_input(&b.states[i * w..(i + 1) * w], m);
+        let s2 = module_input(&b.next_states[i * w..(i + 1) * w], m);
+        let label = Label { goal: m as u32, reward: if done { 1.0 } else { 0.0 }, terminated: done };
+        out.push(&s, b.actions[i], &s2, b.truncated[i] > 0.5, label);
+    }
+    out
+}
+
+impl CraftLowTrainer {
+    /// A fresh run.
+    pub fn new(cfg: CraftRunConfig) -> Result<CraftLowTrainer, TrainError> {
+        cfg.validate()?;
+        let learner = module_learner(&cfg)?;
+        let buffer = ReplayBuffer::new(cfg.schedule.buffer_capacity, OBS_WIDTH)?;
+        let state = TaskRunState { episodes: 0, steps: 0, low_steps: 0, updates: 0, rows: 0, wall_s: 0.0 };
+        Ok(CraftLowTrainer { cfg, learner, buffer, state, env: CraftEnv::new(None, EPISODE_STEPS) })
+    }
+
+    /// Whether the step budget is spent.
+    pub fn finished(&self) -> bool {
+        self.state.steps >= self.cfg.schedule.total_steps
+    }
+
+    /// One metrics row of `log_every` episodes (and an evaluation when due).
+    pub fn run_row(&mut self) -> Result<CraftLowMetrics, TrainError> {
+        let t0 = Instant::now();
+        let steps0 = self.state.steps;
+        let sch = self.cfg.schedule.clone();
+        let (mut goals, mut completions, mut episodes) = (0u64, 0u64, 0u64);
+        let (mut losses, mut qs) = (vec![], vec![]);
+        for _ in 0..sch.log_every {
+            if self.finished() {
+                break;
+            }
+            let e = self.state.episodes;
+            let mut rng = cycle_rng(self.cfg.seed, 1, e);
+            let mut obs = self.env.reset(TaskSchedule::episode_seed(self.cfg.seed, e)).to_vec();
+            let mut goal = rng.random_range(0..MODULES);
+            let mut on_goal = 0;
+            loop {
+                let eps = self.cfg.dqn.epsilon(self.state.steps, sch.total_steps);
+                let a = self.learner.act(&module_input(&obs, goal), ACTIONS, None, eps, &mut rng);
+                let step = self.env.step(Action::ALL[a]);
+                let bits = step.modules.iter().fold(0u32, |acc, m| {
+                    acc | 1 << Module::ALL.iter().position(|x| x == m).expect("a module")
+                });
+                let next = self.env.observation().to_vec();
+                let label = Label { goal: bits, reward: 0.0, terminated: false };
+                self.buffer.push_step(&obs, a as u32, &next, step.truncated, &[label])?;
+                self.state.steps += 1;
+                self.state.low_steps += 1;
+                completions += u64::from(bits.count_ones());
+                on_goal += 1;
+                if bits >> goal & 1 == 1 || on_goal >= self.cfg.steps_per_module {
+                    goals += u64::from(bits >> goal & 1);
+                    goal = rng.random_range(0..MODULES);
+                    on_goal = 0;
+                }
+                let batch = self.cfg.dqn.batch_size;
+                if e >= sch.learning_starts && self.state.steps.is_multiple_of(sch.train_every) && self.buffer.len() >= batch {
+                    let n = self.buffer.len();
+                    let slots: Vec<usize> = (0..batch).map(|_| rng.random_range(0..n)).collect();
+                    let b = relabel(&self.buffer.gather(&slots), self.cfg.relabel_completed, &mut rng);
+                    let (u, _) = self.learner.update(&b, None, None);
+                    losses.push(u.loss);
+                    qs.push(u.q_mean);
+                }
+                if step.terminated || step.truncated {
+                    break;
+                }
+                obs = next;
+            }
+            self.state.episodes += 1;
+            episodes += 1;
+        }
+        let eval = if sch.evaluates_after(self.state.rows) {
+            self.evaluate(sch.eval_episodes, sch.eval_seed(self.cfg.seed, self.state.rows))
+        } else {
+            vec![]
+        };
+        let dt = t0.elapsed().as_secs_f64();
+        self.state.wall_s += dt;
+        self.state.updates = self.learner.updates;
+        let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+        let per = |x: u64| x as f64 / episodes.max(1) as f64;
+        let m = CraftLowMetrics {
+            row: self.state.rows,
+            state: self.state.clone(),
+            epsilon: self.cfg.dqn.epsilon(self.state.steps, sch.total_steps),
+            goals_per_episode: per(goals),
+            completions_per_episode: per(completions),
+            eval,
+            loss: mean(&losses),
+            q_mean: mean(&qs),
+            buffer_len: self.buffer.len(),
+            steps_per_s: (self.state.steps - steps0) as f64 / dt.max(1e-9),
+        };
+        self.state.rows += 1;
+        Ok(m)
+    }
+
+    /// Every task's sketch with the learnt modules (at the run's `low_epsilon`).
+    pub fn evaluate(&self, episodes: u64, seed: u64) -> Vec<f64> {
+        sketch_success(&Borrowed(&self.learner, self.cfg.low_epsilon), episodes, seed)
+    }
+
+    /// Writes weights, Adam, replay and progress to `dir/checkpoint/` atomically.
+    pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
+        write_checkpoint(dir, |new| {
+            self.learner.save(new)?;
+            self.buffer.save(&new.join("replay.bin"))?;
+            let sp = new.join("state.json");
+            std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
+                .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
+        })
+    }
+
+    /// Restores what [`Self::save_checkpoint`] wrote.
+    pub fn load_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
+        let ck = find_checkpoint(dir).ok_or_else(|| TrainError::Checkpoint {
+            path: dir.display().to_string(),
+            reason: "no checkpoint (checkpoint/state.json) in this run directory".into(),
+        })?;
+        let sp = ck.join("state.json");
+        let text = std::fs::read_to_string(&sp).map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
+        let state: TaskRunState = serde_json::from_str(&text)
+            .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
+        self.learner.load(&ck)?;
+        self.learner.updates = state.updates;
+        let buffer = ReplayBuffer::load(&ck.join("replay.bin"))?;
+        if buffer.width() != OBS_WIDTH {
+            return Err(TrainError::Checkpoint {
+                path: ck.display().to_string(),
+                reason: format!("replay rows of {} numbers, a crafting observation has {OBS_WIDTH}", buffer.width()),
+            });
+        }
+        self.buffer = buffer;
+        self.state = state;
+        Ok(())
+    }
+}
+
+/// The trainer's learner as a [`ModuleActor`] without moving it.
+struct Borrowed<'a>(&'a DqnLearner<ModuleQ>, f64);
+
+impl ModuleActor for Borrowed<'_> {
+    fn act(&self, _state: &CraftState, obs: &[f32], m: usize, rng: &mut ChaCha8Rng) -> Action {
+        Action::ALL[self.0.act(&module_input(obs, m), ACTIONS, None, self.1, rng)]
+    }
+}
+
+/// Appends a low-level metrics row.
+pub fn append_low_metrics(path: &Path, m: &CraftLowMetrics) -> Result<(), TrainError> {
+    append_row(path, &low_metrics_header(), &m.csv())
+}
+
+fn task_step(env: &CraftEnv, reward: f32, terminated: bool, truncated: bool, low_steps: u32, held: Option<bool>) -> TaskStep {
+    TaskStep {
+        state: env.observation().to_vec(),
+        reward,
+        terminated,
+        truncated,
+        success: terminated,
+        check: Check { parts: vec![vec![terminated]] },
+        low_steps,
+        pushes: vec![],
+        instruction_holds: held,
+    }
+}
+
+/// The high level's environment: a module per action, run for T′ steps
+/// by a frozen [`ModuleActor`] (module docs).
+#[derive(Debug)]
+pub struct CraftHighEnv<L: ModuleActor> {
+    env: CraftEnv,
+    low: L,
+    steps_per_module: u32,
+    rng: ChaCha8Rng,
+}
+
+impl<L: ModuleActor> CraftHighEnv<L> {
+    /// `task` over the modules of `low`, each chosen module run for `steps_per_module` steps.
+    pub fn new(task: &'static CraftTask, low: L, steps_per_module: u32) -> CraftHighEnv<L> {
+        CraftHighEnv { env: CraftEnv::new(Some(task), EPISODE_STEPS), low, steps_per_module, rng: cycle_rng(0, 5, 0) }
+    }
+    /// The world now.
+    pub fn env(&self) -> &CraftEnv {
+        &self.env
+    }
+    /// The frozen modules.
+    pub fn low(&self) -> &L {
+        &self.low
+    }
+    /// [`TaskEnv::step`], calling `on_low(env, step)` after every low-level step.
+    pub fn step_with(&mut self, action: usize, mut on_low: impl FnMut(&CraftEnv, &crate::crafting::env::CraftStep)) -> TaskStep {
+        let module = Module::ALL[action];
+        let (mut reward, mut held, mut n) = (0.0, false, 0);
+        for _ in 0..self.steps_per_module {
+            let a = self.low.act(self.env.state(), self.env.observation(), action, &mut self.rng);
+            let s = self.env.step(a);
+            on_low(&self.env, &s);
+            n += 1;
+            reward += s.reward;
+            held |= module.completed_by(&s.outcome);
+            if s.terminated || s.truncated {
+                return task_step(&self.env, reward, s.terminated, s.truncated, n, Some(held));
+            }
+        }
+        task_step(&self.env, reward, false, false, n, Some(held))
+    }
+}
+
+impl<L: ModuleActor> TaskEnv for CraftHighEnv<L> {
+    fn num_actions(&self) -> usize {
+        MODULES
+    }
+    fn state_width(&self) -> usize {
+        OBS_WIDTH
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        self.rng = cycle_rng(seed, 5, 0);
+        Ok(self.env.reset(seed).to_vec())
+    }
+    fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
+        Ok(self.step_with(action, |_, _| {}))
+    }
+    fn action_mask(&self) -> Option<&[bool]> {
+        None
+    }
+}
+
+/// The flat baseline's environment: the task over the five primitive actions.
+#[derive(Debug, Clone)]
+pub struct CraftFlatEnv {
+    env: CraftEnv,
+}
+
+impl CraftFlatEnv {
+    /// `task` over primitive actions.
+    pub fn new(task: &'static CraftTask) -> CraftFlatEnv {
+        CraftFlatEnv { env: CraftEnv::new(Some(task), EPISODE_STEPS) }
+    }
+    /// The world now.
+    pub fn env(&self) -> &CraftEnv {
+        &self.env
+    }
+}
+
+impl TaskEnv for CraftFlatEnv {
+    fn num_actions(&self) -> usize {
+        ACTIONS
+    }
+    fn state_width(&self) -> usize {
+        OBS_WIDTH
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        Ok(self.env.reset(seed).to_vec())
+    }
+    fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
+        let s = self.env.step(Action::ALL[action]);
+        Ok(task_step(&self.env, s.reward, s.terminated, s.truncated, 1, None))
+    }
+    fn action_mask(&self) -> Option<&[bool]> {
+        None
+    }
+}
+
+/// The modules a high-level run stands on.
+#[derive(Debug)]
+pub enum AnyModules {
+    /// the scripted modules
+    Scripted(ScriptedModules),
+    /// learnt ones
+    Learnt(Box<LearntModules>),
+}
+
+impl ModuleActor for AnyModules {
+    fn act(&self, state: &CraftState, obs: &[f32], m: usize, rng: &mut ChaCha8Rng) -> Action {
+        match self {
+            AnyModules::Scripted(s) => s.act(state, obs, m, rng),
+            AnyModules::Learnt(l) => l.act(state, obs, m, rng),
+        }
+    }
+}
+
+/// The modules `low` names: `scripted`, or a low-level run directory.
+pub fn modules(low: &str, epsilon: f64) -> Result<AnyModules, TrainError> {
+    if low == "scripted" {
+        Ok(AnyModules::Scripted(ScriptedModules))
+    } else {
+        Ok(AnyModules::Learnt(Box::new(load_modules(Path::new(low), epsilon)?)))
+    }
+}
+
+/// A crafting task environment: the high level's or the flat one's.
+#[derive(Debug)]
+pub enum AnyCraftEnv {
+    /// modules as actions
+    High(Box<CraftHighEnv<AnyModules>>),
+    /// primitive actions
+    Flat(CraftFlatEnv),
+}
+
+impl TaskEnv for AnyCraftEnv {
+    fn num_actions(&self) -> usize {
+        match self {
+            AnyCraftEnv::High(e) => e.num_actions(),
+            AnyCraftEnv::Flat(e) => e.num_actions(),
+        }
+    }
+    fn state_width(&self) -> usize {
+        OBS_WIDTH
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        match self {
+            AnyCraftEnv::High(e) => e.reset(seed),
+            AnyCraftEnv::Flat(e) => e.reset(seed),
+        }
+    }
+    fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
+        match self {
+            AnyCraftEnv::High(e) => e.step(action),
+            AnyCraftEnv::Flat(e) => e.step(action),
+        }
+    }
+    fn action_mask(&self) -> Option<&[bool]> {
+        None
+    }
+}
+
+/// The task environment of a high or flat configuration.
+pub fn task_env(cfg: &CraftRunConfig) -> Result<AnyCraftEnv, TrainError> {
+    let task = cfg.task()?;
+    Ok(match cfg.agent {
+        CraftAgent::High => {
+            AnyCraftEnv::High(Box::new(CraftHighEnv::new(task, modules(&cfg.low, cfg.low_epsilon)?, cfg.steps_per_module)))
+        }
+        CraftAgent::Flat => AnyCraftEnv::Flat(CraftFlatEnv::new(task)),
+        CraftAgent::Low => return Err(TrainError::Config("the low level has no task environment".into())),
+    })
+}
+
+/// The task learner of a high or flat configuration.
+pub fn task_trainer(cfg: &CraftRunConfig) -> Result<TaskTrainer<AnyCraftEnv, Mlp>, TrainError> {
+    let env = task_env(cfg)?;
+    tch::manual_seed(cfg.seed as i64);
+    let (w, n, hidden) = (OBS_WIDTH as i64, env.num_actions() as i64, cfg.dqn.hidden.clone());
+    let learner = DqnLearner::new(cfg.dqn.clone(), (0.0, 1.0), |p| Mlp::new(&(p / "q"), w, &hidden, n))?;
+    TaskTrainer::new(env, learner, cfg.schedule.clone(), &PerConfig::default(), cfg.seed)
+}
+
+/// Success rate and mean return of a task learner over `episodes` episodes, and of uniform random actions.
+pub fn evaluate_task(
+    trainer: &mut TaskTrainer<AnyCraftEnv, Mlp>,
+    episodes: u64,
+    epsilon: f64,
+    seed: u64,
+) -> Result<((f64, f64), (f64, f64)), TrainError> {
+    let learned: Vec<EpisodeResult> = evaluate(&mut trainer.env, &trainer.learner, episodes, epsilon, seed)?;
+    let random = evaluate_random(&mut trainer.env, episodes, seed)?;
+    Ok((summarize(&learned), summarize(&random)))
+}
+
+/// A uniformly random module (or action) sequence's success on `task`, as a reference line.
+pub fn random_success(task: &'static CraftTask, high: bool, episodes: u64, seed: u64) -> f64 {
+    let mut env: AnyCraftEnv = if high {
+        AnyCraftEnv::High(Box::new(CraftHighEnv::new(task, AnyModules::Scripted(ScriptedModules), 5)))
+    } else {
+        AnyCraftEnv::Flat(CraftFlatEnv::new(task))
+    };
+    let mut rng = cycle_rng(seed, 7, 0);
+    let mut wins = 0;
+    for e in 0..episodes {
+        let _ = env.reset(seed + e);
+        loop {
+            let a = random_action(env.num_actions(), None, &mut rng);
+            let s = env.step(a).expect("a crafting step does not fail");
+            if s.terminated {
+                wins += 1;
+            }
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+    }
+    wins as f64 / episodes.max(1) as f64
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,164 @@
+use super::*;
+use crate::learn::encoder::DEVICE;
+use rand::SeedableRng;
+
+fn tiny(agent: CraftAgent) -> CraftRunConfig {
+    let mut c = CraftRunConfig::defaults(agent);
+    c.dqn.hidden = vec![16];
+    c.dqn.batch_size = 8;
+    c.schedule.log_every = 2;
+    c.schedule.learning_starts = 1;
+    c.schedule.eval_every = 2;
+    c.schedule.eval_episodes = 1;
+    c.schedule.checkpoint_every = 2;
+    c
+}
+
+#[test]
+fn module_networks_have_the_right_shapes_and_keep_modules_apart() {
+    for net in [ModuleNet::Separate, ModuleNet::Shared] {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(DEVICE);
+        let q = ModuleQ::new(&vs.root(), net, &[8]);
+        let obs = vec![0.5f32; OBS_WIDTH];
+        let x: Vec<f32> = (0..MODULES).flat_map(|m| module_input(&obs, m)).collect();
+        let out = q.forward(&Tensor::from_slice(&x).view([MODULES as i64, INPUT as i64]));
+        assert_eq!(out.size(), vec![MODULES as i64, ACTIONS as i64]);
+        let d = (out.get(0) - out.get(1)).abs().max().double_value(&[]);
+        assert!(d > 1e-6, "{net:?}: two modules, the same values");
+    }
+    // separate networks: a loss on module 2 moves only module 2's weights
+    let vs = nn::VarStore::new(DEVICE);
+    let q = ModuleQ::new(&vs.root(), ModuleNet::Separate, &[8]);
+    let x = Tensor::from_slice(&module_input(&vec![1.0; OBS_WIDTH], 2)).view([1, INPUT as i64]);
+    q.forward(&x).sum(Kind::Float).backward();
+    for (name, t) in vs.variables() {
+        let g = t.grad();
+        let moved = g.defined() && g.abs().sum(Kind::Float).double_value(&[]) > 0.0;
+        assert_eq!(moved, name.starts_with("m2."), "{name}");
+    }
+}
+
+#[test]
+fn relabeling_gives_each_tuple_a_module_and_its_reward() {
+    let mut buf = ReplayBuffer::new(10, OBS_WIDTH).unwrap();
+    let s = vec![0.0; OBS_WIDTH];
+    // step 0 completed get_grass (bit 1) and make0 (bit 5); step 1 nothing
+    buf.push_step(&s, 4, &s, false, &[Label { goal: 0b10_0010, reward: 0.0, terminated: false }]).unwrap();
+    buf.push_step(&s, 1, &s, true, &[Label { goal: 0, reward: 0.0, terminated: false }]).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let b = relabel(&buf.gather(&[0; 200]), 1.0, &mut rng);
+    assert_eq!(b.states.len(), 200 * INPUT);
+    let picked: std::collections::BTreeSet<u32> = b.goals.iter().copied().collect();
+    assert_eq!(picked, [1, 5].into(), "always a completed module");
+    assert!(b.rewards.iter().all(|&r| r == 1.0) && b.terminated.iter().all(|&t| t == 1.0));
+    for i in 0..200 {
+        let onehot = &b.states[i * INPUT + OBS_WIDTH..(i + 1) * INPUT];
+        assert_eq!(onehot[b.goals[i] as usize], 1.0);
+        assert_eq!(onehot.iter().sum::<f32>(), 1.0);
+    }
+    let b = relabel(&buf.gather(&[1; 100]), 1.0, &mut rng);
+    assert!(b.rewards.iter().all(|&r| r == 0.0) && b.truncated.iter().all(|&t| t == 1.0));
+    assert!(b.goals.iter().collect::<std::collections::BTreeSet<_>>().len() > 4, "uniform over the modules");
+    // p = 0: uniform even where the step completed some
+    let b = relabel(&buf.gather(&[0; 400]), 0.0, &mut rng);
+    let pos = b.rewards.iter().filter(|&&r| r == 1.0).count();
+    assert!((50..150).contains(&pos), "{pos} of 400 ≈ 2/8");
+}
+
+#[test]
+fn the_low_level_trains_checkpoints_and_resumes_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = tiny(CraftAgent::Low);
+    cfg.schedule.total_steps = 800;
+    let mut a = CraftLowTrainer::new(cfg.clone()).unwrap();
+    let mut rows = vec![];
+    while !a.finished() {
+        rows.push(a.run_row().unwrap().csv());
+        if a.state.rows == 2 {
+            a.save_checkpoint(dir.path()).unwrap();
+        }
+    }
+    assert_eq!(rows.len(), 4);
+    assert!(a.state.updates > 0);
+    assert_eq!(rows[1].split(',').count(), low_metrics_header().split(',').count());
+    let mut b = CraftLowTrainer::new(cfg).unwrap();
+    b.load_checkpoint(dir.path()).unwrap();
+    let mut rest = vec![];
+    while !b.finished() {
+        rest.push(b.run_row().unwrap().csv());
+    }
+    // equal but for the wall clock columns
+    let strip = |r: &String| r.split(',').enumerate().filter(|(i, _)| *i != 11 && *i != 12).map(|(_, x)| x.to_string()).collect::<Vec<_>>();
+    assert_eq!(rest.iter().map(strip).collect::<Vec<_>>(), rows[2..].iter().map(strip).collect::<Vec<_>>());
+}
+
+#[test]
+fn the_high_level_over_scripted_modules_follows_a_sketch_to_success() {
+    let task = CraftTask::named("bridge").unwrap();
+    let mut env = CraftHighEnv::new(task, ScriptedModules, 5);
+    env.reset(4).unwrap();
+    let mut done = false;
+    'sketch: for m in task.sketch {
+        let a = Module::ALL.iter().position(|x| x == m).unwrap();
+        for _ in 0..10 {
+            let s = env.step(a).unwrap();
+            assert!(s.low_steps <= 5);
+            if s.terminated {
+                assert_eq!((s.reward, s.success), (1.0, true));
+                done = true;
+                break 'sketch;
+            }
+            if s.instruction_holds == Some(true) {
+                continue 'sketch;
+            }
+        }
+    }
+    assert!(done, "the sketch's modules in order make a bridge");
+}
+
+#[test]
+fn high_and_flat_runs_train_from_a_configuration() {
+    for agent in [CraftAgent::High, CraftAgent::Flat] {
+        let mut cfg = tiny(agent);
+        cfg.task = "plank".into();
+        cfg.schedule.total_steps = 150;
+        let mut t = task_trainer(&cfg).unwrap();
+        while !t.finished() {
+            t.run_row(|_| {}).unwrap();
+        }
+        assert!(t.learner.updates > 0, "{agent}");
+        assert_eq!(t.env.num_actions(), if agent == CraftAgent::High { MODULES } else { ACTIONS });
+    }
+}
+
+#[test]
+fn configurations_parse_merge_and_refuse_bad_values() {
+    let c = CraftRunConfig::parse("agent = \"high\"\n[dqn]\nlr = 0.001\n").unwrap();
+    assert_eq!((c.agent, c.steps_per_module, c.dqn.lr), (CraftAgent::High, 5, 0.001));
+    assert_eq!(c.dqn.gamma, 0.95, "the rest stays the defaults");
+    let e = CraftRunConfig::parse("[dqn]\nlearning_rate = 1\n").unwrap_err();
+    assert!(e.contains("learning_rate"), "{e}");
+    let mut bad = CraftRunConfig::defaults(CraftAgent::Flat);
+    bad.task = "sword".into();
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("`sword` is not a crafting task") && e.contains("gem"), "{e}");
+    for (agent, file) in [
+        (CraftAgent::Low, include_str!("../../../configs/crafting_low.toml")),
+        (CraftAgent::High, include_str!("../../../configs/crafting_high.toml")),
+        (CraftAgent::Flat, include_str!("../../../configs/crafting_flat.toml")),
+    ] {
+        assert_eq!(CraftRunConfig::parse(file).unwrap(), CraftRunConfig::defaults(agent), "configs/crafting_{agent}.toml");
+    }
+}
+
+#[test]
+fn scripted_modules_execute_every_sketch_mostly() {
+    let s = sketch_success(&ScriptedModules, 20, 100);
+    assert_eq!(s.len(), TASKS.len());
+    assert!(s.iter().all(|&x| x >= 0.9), "{s:?}");
+    // and random modules or actions are far from that on the long tasks
+    let gem = CraftTask::named("gem").unwrap();
+    assert!(random_success(gem, true, 20, 0) < 0.5);
+    assert!(random_success(gem, false, 20, 0) < 0.1);
+}
