@@ -35,6 +35,8 @@ pub enum BackendKind {
 pub enum PolicyArg {
     /// the scripted oracle (low level)
     Oracle,
+    /// the crafting world's scripted oracle: each task's sketch, module by module
+    Sketch,
     /// uniform random actions (pushes; with --task, instructions)
     Random,
     /// the trained high level of --checkpoint (with --task)
@@ -56,8 +58,11 @@ pub struct RolloutArgs {
     /// `hal train high` run), flat (a `hal train flat` run) or random (random instructions)
     #[arg(long, default_value = "oracle")]
     pub policy: PolicyArg,
-    /// a high-level task (`hal task list`): record the trained agent of --checkpoint on it
-    #[cfg(feature = "learn")]
+    /// the world: push (the CLEVR table) or crafting (the grid of policy sketches)
+    #[arg(long, value_enum, default_value = "push")]
+    pub world: hal::crafting::WorldKind,
+    /// push world: a high-level task (`hal task list`), to record the trained agent of
+    /// --checkpoint on it (feature `learn`); crafting world: one of its ten tasks (default: each in turn)
     #[arg(long)]
     pub task: Option<String>,
     /// run directory of `hal train high|flat` (with --task)
@@ -101,7 +106,7 @@ pub struct RolloutArgs {
 
 /// The rerun recorders the arguments ask for.
 #[cfg(feature = "rerun")]
-fn rerun_loggers(args: &RolloutArgs) -> Result<Vec<hal::viz::RerunLogger>> {
+pub(crate) fn rerun_loggers(args: &RolloutArgs) -> Result<Vec<hal::viz::RerunLogger>> {
     let mut out = Vec::new();
     if let Some(path) = &args.rerun {
         out.push(hal::viz::RerunLogger::save(path).map_err(miette::Report::new)?);
@@ -147,9 +152,19 @@ fn instruction_set(args: &RolloutArgs) -> Result<InstructionSet> {
 
 /// Runs `hal rollout`, printing one line per episode and a summary to `out`.
 pub fn run(args: &RolloutArgs, out: &mut impl Write) -> Result<()> {
-    #[cfg(feature = "learn")]
+    if args.world == hal::crafting::WorldKind::Crafting {
+        return super::crafting::rollout(args, out);
+    }
+    if args.policy == PolicyArg::Sketch {
+        return Err(miette::miette!("--policy sketch is the crafting world's oracle: add --world crafting"));
+    }
     if let Some(task) = &args.task {
+        #[cfg(feature = "learn")]
         return run_task(task, args, out);
+        #[cfg(not(feature = "learn"))]
+        return Err(miette::miette!(
+            "--task {task}: a push-world task rollout runs a trained agent, which needs the `learn` feature"
+        ));
     }
     if matches!(args.policy, PolicyArg::High | PolicyArg::Flat) {
         return Err(miette::miette!(
@@ -215,7 +230,7 @@ fn run_task(task: &str, args: &RolloutArgs, out: &mut impl Write) -> Result<()> 
     let random = match args.policy {
         PolicyArg::High | PolicyArg::Flat => false,
         PolicyArg::Random => true,
-        PolicyArg::Oracle => {
+        PolicyArg::Oracle | PolicyArg::Sketch => {
             return Err(miette::miette!(
                 "--task takes --policy high, flat or random (the oracle is a low-level policy)"
             ))

@@ -437,8 +437,7 @@ impl Builder<'_> {
             }
             Rule::phrase_decl => {
                 let v = it.next().expect("grammar: value");
-                let value =
-                    Value::named("item", v.as_str()).or_else(|| Value::named("workshop", v.as_str()));
+                let value = Value::named("item", v.as_str()).or_else(|| Value::named("workshop", v.as_str()));
                 let Some(value) = value else {
                     self.err(span(&v), format!("`{}` is neither a crafting item nor a workshop", v.as_str()));
                     return None;
@@ -465,7 +464,10 @@ impl Builder<'_> {
                     values = Value::every(ty);
                 }
                 let n = self.slots.len();
-                if self.slots.insert(name.as_str().to_string(), (n, SlotDecl { name: name.as_str().into(), values })).is_some()
+                if self
+                    .slots
+                    .insert(name.as_str().to_string(), (n, SlotDecl { name: name.as_str().into(), values }))
+                    .is_some()
                 {
                     self.err(span(&name), format!("slot `{}` is declared twice", name.as_str()));
                 }
@@ -666,7 +668,10 @@ impl Builder<'_> {
         for v in values {
             let forms = self.forms(v);
             if forms.is_empty() && t.texts.iter().any(|(p, _)| !slots_in(p).is_empty()) {
-                self.err(t.at, format!("template `{}`: `{}` has no words (give it lexicon words or a phrase)", t.name, v.kind()));
+                self.err(
+                    t.at,
+                    format!("template `{}`: `{}` has no words (give it lexicon words or a phrase)", t.name, v.kind()),
+                );
                 return;
             }
             let statement = match (fun.as_str(), v) {
@@ -836,7 +841,10 @@ mod tests {
              template a { text \"get the <R>\"\n program got[R] }\ntemplate b { text \"get the <I>\"\n program have[I] }\n",
         );
         assert_eq!(p.len(), 1, "{p:#?}");
-        assert!(p[0].starts_with("7:20:") && p[0].contains("two meanings: have[gold] here and got[gold] before"), "{p:#?}");
+        assert!(
+            p[0].starts_with("7:20:") && p[0].contains("two meanings: have[gold] here and got[gold] before"),
+            "{p:#?}"
+        );
     }
 
     #[test]

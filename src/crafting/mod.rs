@@ -74,6 +74,17 @@ pub const ACTIONS: usize = 5;
 /// Number of workshops.
 pub const WORKSHOPS: usize = 3;
 
+/// Which world a command runs in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum WorldKind {
+    /// the CLEVR table of pushed objects
+    #[default]
+    Push,
+    /// the Crafting grid of policy sketches
+    Crafting,
+}
+
 /// A kind of thing: environment, raw material or craftable item.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -571,6 +582,20 @@ impl Module {
         match self {
             Module::Get(k) => format!("get_{k}"),
             Module::Make(n) => format!("make{n}"),
+        }
+    }
+    /// Ω for a module: whether it can be completed from `s` without another
+    /// module first — its raw material is on the grid (gold only with a
+    /// bridge held, the gem only with an axe held, as their rings need), or
+    /// some recipe of its workshop has every ingredient held.
+    pub fn applies(self, s: &CraftState) -> bool {
+        match self {
+            Module::Get(k) => {
+                s.count_on_grid(k) > 0
+                    && (k != Kind::Gold || s.held(Kind::Bridge) > 0)
+                    && (k != Kind::Gem || s.held(Kind::Axe) > 0)
+            }
+            Module::Make(n) => RECIPES.iter().any(|r| r.workshop == n && r.inputs.iter().all(|i| s.held(*i) > 0)),
         }
     }
     /// Whether a step with this outcome completes the module (its binary

@@ -134,6 +134,10 @@ impl SketchPolicy {
     pub fn module(&self) -> Option<Module> {
         self.task.sketch.get(self.next).copied()
     }
+    /// How many of the sketch's modules are still to be completed.
+    pub fn remaining(&self) -> usize {
+        self.task.sketch.len() - self.next
+    }
     /// The next action.
     pub fn act(&self, s: &CraftState) -> Action {
         self.module().map_or(Action::Use, |module| ModulePolicy { module }.act(s))
@@ -171,12 +175,16 @@ mod tests {
                 }
             }
         }
-        let reachable_beside = |c: (usize, usize)| MOVES.iter().any(|&a| neighbour(c, a).is_some_and(|n| seen[n.0][n.1]));
+        let reachable_beside =
+            |c: (usize, usize)| MOVES.iter().any(|&a| neighbour(c, a).is_some_and(|n| seen[n.0][n.1]));
         let cells_of = |k: Kind| s.things().filter(move |&(_, x)| x == k).map(|(c, _)| c);
         task.sketch.iter().any(|m| match *m {
             Module::Make(n) => !cells_of(Kind::workshop_kind(n).unwrap()).any(reachable_beside),
             Module::Get(k) if k == Kind::Gold || k == Kind::Gem => !cells_of(k).any(|g| {
-                MOVES.iter().filter_map(|&a| neighbour(g, a)).any(|r| s.at(r.0, r.1) != Some(Kind::Boundary) && reachable_beside(r))
+                MOVES
+                    .iter()
+                    .filter_map(|&a| neighbour(g, a))
+                    .any(|r| s.at(r.0, r.1) != Some(Kind::Boundary) && reachable_beside(r))
             }),
             Module::Get(k) => !cells_of(k).any(reachable_beside),
         })
@@ -207,7 +215,12 @@ mod tests {
                         steps.push(n);
                     }
                     None if walled_off(&scene, task) => walled += 1,
-                    None => panic!("{} seed {seed}: not done, at {:?}\n{}", task.name, p.module(), env.state().render_text()),
+                    None => panic!(
+                        "{} seed {seed}: not done, at {:?}\n{}",
+                        task.name,
+                        p.module(),
+                        env.state().render_text()
+                    ),
                 }
             }
         }

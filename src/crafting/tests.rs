@@ -260,3 +260,16 @@ fn render_text_draws_the_agent_and_inventory() {
     assert_eq!(&rows[HEIGHT - 2][..6], "##@vw1");
     assert_eq!(rows[HEIGHT], "inventory: gold 1");
 }
+
+#[test]
+fn omega_says_which_modules_can_be_completed_now() {
+    let mut s = CraftState::sample(Treasure::Both, &mut ChaCha8Rng::seed_from_u64(1));
+    let open = |s: &CraftState| Module::ALL.iter().filter(|m| m.applies(s)).map(|m| m.name()).collect::<Vec<_>>();
+    assert_eq!(open(&s), ["get_wood", "get_grass", "get_iron"], "nothing held: no recipe, no treasure");
+    s.give(Kind::Wood, 1);
+    assert_eq!(open(&s), ["get_wood", "get_grass", "get_iron", "make0", "make1"]);
+    s.give(Kind::Iron, 1);
+    s.give(Kind::Bridge, 1);
+    s.give(Kind::Axe, 1);
+    assert_eq!(open(&s).len(), 8);
+}

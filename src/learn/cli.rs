@@ -14,6 +14,15 @@ use std::path::{Path, PathBuf};
 /// Arguments of `hal train low`.
 #[derive(Debug, Args)]
 pub struct TrainLowArgs {
+    /// the world: push (the CLEVR table) or crafting (the eight modules of policy sketches)
+    #[arg(long, value_enum, default_value = "push")]
+    pub world: crate::crafting::WorldKind,
+    /// crafting: total environment steps (overrides the schedule)
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// crafting: one network per module (separate, the paper) or one conditioned on the module (shared)
+    #[arg(long, value_enum)]
+    pub net: Option<super::crafting::ModuleNet>,
     /// configuration file (TOML; default: the built-in defaults = configs/low_state.toml;
     /// configs/low_paper.toml: the paper's values; configs/long_language.toml: the tuned ones)
     #[arg(long)]
@@ -50,6 +59,9 @@ pub struct TrainLowArgs {
 /// Arguments of `hal eval low`.
 #[derive(Debug, Args)]
 pub struct EvalLowArgs {
+    /// the world: push, or crafting (each task's sketch run with the modules, per task)
+    #[arg(long, value_enum, default_value = "push")]
+    pub world: crate::crafting::WorldKind,
     /// a run directory (or its checkpoint/ directory)
     #[arg(long)]
     pub checkpoint: PathBuf,
@@ -124,8 +136,41 @@ pub enum TrainCommand {
 
 /// Runs `hal train …`.
 pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
+    use super::cli_crafting as cc;
+    use super::crafting::CraftAgent;
+    use crate::crafting::WorldKind::Crafting;
     match cmd {
-        TrainCommand::Low(args) => train_low(&args, out),
+        TrainCommand::Low(a) if a.world == Crafting => {
+            cc::refuse_push_flags(
+                "hal train low",
+                &[
+                    ("--preset", a.preset.is_some()),
+                    ("--backend", a.backend.is_some()),
+                    ("--encoder", a.encoder.is_some()),
+                    ("--no-hir", a.no_hir),
+                    ("--split", a.split.is_some()),
+                    ("--cycles", a.cycles.is_some()),
+                ],
+            )?;
+            let o = cc::CraftTrainOpts {
+                config: a.config,
+                seed: a.seed,
+                steps: a.steps,
+                out: a.out,
+                quiet: a.quiet,
+                net: a.net,
+                ..Default::default()
+            };
+            cc::train(CraftAgent::Low, &o, out)
+        }
+        TrainCommand::High(a) if a.world == Crafting => train_crafting_task(CraftAgent::High, a, out),
+        TrainCommand::Flat(a) if a.world == Crafting => train_crafting_task(CraftAgent::Flat, a, out),
+        TrainCommand::Low(args) => {
+            if args.steps.is_some() || args.net.is_some() {
+                return Err(miette!("--steps and --net are the crafting world's (`--world crafting`); the push world's low level counts --cycles"));
+            }
+            train_low(&args, out)
+        }
         TrainCommand::High(args) => super::cli_task::train_task(super::high::AgentKind::High, &args, out),
         TrainCommand::Flat(args) => super::cli_task::train_task(super::high::AgentKind::Flat, &args, out),
         TrainCommand::Generator(args) => super::generator::train_cli(&args, out),
@@ -158,6 +203,58 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn train_crafting_task(
+    agent: super::crafting::CraftAgent,
+    a: super::cli_task::TrainTaskArgs,
+    out: &mut impl Write,
+) -> Result<()> {
+    use super::cli_crafting as cc;
+    let command = format!("hal train {agent}");
+    let push = vec![
+        ("--setting", a.setting.is_some()),
+        ("--preset", a.preset.is_some()),
+        ("--backend", a.backend.is_some()),
+        ("--algo", a.algo.is_some()),
+        ("--generator", a.generator.is_some()),
+    ];
+    cc::refuse_push_flags(&command, &push)?;
+    if agent == super::crafting::CraftAgent::Flat && a.low.is_some() {
+        return Err(miette!("--low is for `hal train high`: the flat agent acts on the primitive actions itself"));
+    }
+    let o = cc::CraftTrainOpts {
+        config: a.config,
+        task: a.task,
+        low: a.low,
+        seed: a.seed,
+        steps: a.steps,
+        out: a.out,
+        quiet: a.quiet,
+        net: None,
+    };
+    cc::train(agent, &o, out)
+}
+
+fn eval_crafting_task(
+    agent: super::crafting::CraftAgent,
+    a: super::cli_task::EvalTaskArgs,
+    out: &mut impl Write,
+) -> Result<()> {
+    use super::cli_crafting as cc;
+    cc::refuse_push_flags(
+        &format!("hal eval {agent}"),
+        &[("--low", a.low.is_some()), ("--backend", a.backend.is_some())],
+    )?;
+    let o = cc::CraftEvalOpts {
+        checkpoint: a.checkpoint,
+        episodes: a.episodes,
+        epsilon: a.epsilon,
+        seed: a.seed,
+        random: a.random,
+        task: a.task,
+    };
+    cc::eval(agent, &o, out)
 }
 
 /// What a run directory from before one text per goal and the anchor conditions is read with
@@ -377,7 +474,27 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
 
 /// Runs `hal eval …`.
 pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
+    use super::cli_crafting as cc;
+    use super::crafting::CraftAgent;
+    use crate::crafting::WorldKind::Crafting;
     let args = match cmd {
+        EvalCommand::Low(a) if a.world == Crafting => {
+            let mut push = vec![("--backend", a.backend.is_some()), ("--steps-per-goal", a.steps_per_goal.is_some())];
+            #[cfg(feature = "rerun")]
+            push.push(("--rerun", a.rerun.is_some()));
+            cc::refuse_push_flags("hal eval low", &push)?;
+            let o = cc::CraftEvalOpts {
+                checkpoint: Some(a.checkpoint),
+                episodes: a.episodes as u64,
+                epsilon: a.epsilon,
+                seed: a.seed,
+                random: false,
+                task: None,
+            };
+            return cc::eval(CraftAgent::Low, &o, out);
+        }
+        EvalCommand::High(a) if a.world == Crafting => return eval_crafting_task(CraftAgent::High, a, out),
+        EvalCommand::Flat(a) if a.world == Crafting => return eval_crafting_task(CraftAgent::Flat, a, out),
         EvalCommand::Low(args) => args,
         EvalCommand::High(args) => return super::cli_task::eval_task(super::high::AgentKind::High, &args, out),
         EvalCommand::Flat(args) => return super::cli_task::eval_task(super::high::AgentKind::Flat, &args, out),

@@ -24,6 +24,9 @@ use std::path::{Path, PathBuf};
 /// Arguments of `hal train high` and `hal train flat`.
 #[derive(Debug, Args)]
 pub struct TrainTaskArgs {
+    /// the world: push (the CLEVR table) or crafting (a task of policy sketches: --task gem)
+    #[arg(long, value_enum, default_value = "push")]
+    pub world: crate::crafting::WorldKind,
     /// the task: a shipped name (`hal task list`) or a task file
     #[arg(long)]
     pub task: Option<String>,
@@ -67,6 +70,9 @@ pub struct TrainTaskArgs {
 /// Arguments of `hal eval high` and `hal eval flat`.
 #[derive(Debug, Args)]
 pub struct EvalTaskArgs {
+    /// the world: push, or crafting
+    #[arg(long, value_enum, default_value = "push")]
+    pub world: crate::crafting::WorldKind,
     /// a run directory of `hal train high|flat` (or its checkpoint/)
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,

@@ -4,15 +4,24 @@
 //! flat double DQN on the task reward.
 //!
 //! # The low level: the eight modules
-//! - **Networks**: one Q-network per module, as the paper trains them
-//!   ([`ModuleNet::Separate`], the default), or one network conditioned on
-//!   the module ([`ModuleNet::Shared`]; a one-hot of the module appended to
-//!   the state). Both are [`QFunction`]s over the observation followed by
-//!   the module's one-hot ([`INPUT`] numbers), so one double-DQN learner
-//!   ([`DqnLearner`]) trains either.
+//! - **Networks**: one network conditioned on the module
+//!   ([`ModuleNet::Shared`], the default: the module's one-hot appended to
+//!   the state, as HAL's low level is one policy conditioned on its
+//!   instruction), or one Q-network per module, as the paper trains them
+//!   here ([`ModuleNet::Separate`]). Both are [`QFunction`]s over the
+//!   observation followed by the module's one-hot ([`INPUT`] numbers), so
+//!   one double-DQN learner ([`DqnLearner`]) trains either. Why the shared
+//!   one is the default: on one CPU core an update at batch 64 costs about
+//!   10 ms shared and 65 ms separate (eight first layers of 1076 × 128, each
+//!   updated by Adam at every step), and the shared network's features of
+//!   the grid (where things are, how to reach them) serve every module.
 //! - **Acting**: every episode (100 steps, a scene with both treasures) the
-//!   agent follows a module drawn uniformly, ε-greedily, until the module
-//!   completes or `steps_per_module` steps pass, then draws the next.
+//!   agent follows a module ε-greedily until the module completes or
+//!   `steps_per_module` steps pass, then draws the next. Modules are drawn
+//!   uniformly among those that apply to the state (Ω, [`draw_goal`]), as
+//!   the push world draws its goals among the instructions Ω(s) offers:
+//!   "make at workshop 0" with nothing to make, or the gold without a
+//!   bridge, would spend the goal's steps on a reward that cannot come.
 //! - **Relabeling**: a step is stored once, with the set of modules it
 //!   completed ([`crate::crafting::Module::completed_by`]: the binary reward
 //!   of every module at once). At sampling time each tuple gets a module:
@@ -57,7 +66,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
 use tch::nn;
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
 /// Number of modules.
 pub const MODULES: usize = Module::ALL.len();
@@ -69,9 +78,9 @@ pub const INPUT: usize = OBS_WIDTH + MODULES;
 #[serde(rename_all = "lowercase")]
 pub enum ModuleNet {
     /// one network per module (the paper)
-    #[default]
     Separate,
-    /// one network conditioned on the module's one-hot
+    /// one network conditioned on the module's one-hot (the default: see the module docs)
+    #[default]
     Shared,
 }
 
@@ -102,10 +111,28 @@ impl QFunction for ModuleQ {
         match self {
             ModuleQ::Shared(n) => n.forward(x),
             ModuleQ::Separate(nets) => {
+                // each row goes through its own module's network only: the rows are
+                // grouped by module, run, and put back in their places
                 let s = x.narrow(1, 0, OBS_WIDTH as i64);
-                let onehot = x.narrow(1, OBS_WIDTH as i64, MODULES as i64);
-                let q = Tensor::stack(&nets.iter().map(|n| n.forward(&s)).collect::<Vec<_>>(), 1); // [B, M, A]
-                (q * onehot.unsqueeze(2)).sum_dim_intlist([1i64].as_slice(), false, Kind::Float)
+                let module = x.narrow(1, OBS_WIDTH as i64, MODULES as i64).argmax(1, false);
+                let ms = Vec::<i64>::try_from(&module).expect("module indices");
+                let mut rows: Vec<Vec<i64>> = vec![vec![]; MODULES];
+                for (i, &m) in ms.iter().enumerate() {
+                    rows[m as usize].push(i as i64);
+                }
+                let mut parts = vec![];
+                let mut order = vec![];
+                for (m, r) in rows.iter().enumerate().filter(|(_, r)| !r.is_empty()) {
+                    let idx = Tensor::from_slice(r).to_device(x.device());
+                    parts.push(nets[m].forward(&s.index_select(0, &idx)));
+                    order.extend_from_slice(r);
+                }
+                // rows in grouped order → rows in batch order
+                let mut inverse = vec![0i64; order.len()];
+                for (k, &i) in order.iter().enumerate() {
+                    inverse[i as usize] = k as i64;
+                }
+                Tensor::cat(&parts, 0).index_select(0, &Tensor::from_slice(&inverse).to_device(x.device()))
             }
         }
     }
@@ -186,7 +213,9 @@ pub fn sketch_success(actor: &impl ModuleActor, episodes: u64, seed: u64) -> Vec
     let mut rng = cycle_rng(seed, 3, 0);
     TASKS
         .iter()
-        .map(|t| (0..episodes).filter(|&e| run_sketch(t, actor, seed + e, &mut rng)).count() as f64 / episodes.max(1) as f64)
+        .map(|t| {
+            (0..episodes).filter(|&e| run_sketch(t, actor, seed + e, &mut rng)).count() as f64 / episodes.max(1) as f64
+        })
         .collect()
 }
 
@@ -281,7 +310,7 @@ impl CraftRunConfig {
             low: String::new(),
             seed: 0,
             threads: 1,
-            net: ModuleNet::Separate,
+            net: ModuleNet::Shared,
             steps_per_module: 20,
             relabel_completed: 0.5,
             low_epsilon: 0.05,
@@ -293,12 +322,22 @@ impl CraftRunConfig {
             CraftAgent::High => CraftRunConfig {
                 steps_per_module: 5,
                 low: "scripted".into(),
-                schedule: TaskSchedule { total_steps: 40_000, learning_starts: 50, train_every: 1, ..base.schedule.clone() },
+                schedule: TaskSchedule {
+                    total_steps: 40_000,
+                    learning_starts: 50,
+                    train_every: 1,
+                    ..base.schedule.clone()
+                },
                 ..base
             },
             CraftAgent::Flat => CraftRunConfig {
                 steps_per_module: 1,
-                schedule: TaskSchedule { total_steps: 200_000, learning_starts: 50, train_every: 1, ..base.schedule.clone() },
+                schedule: TaskSchedule {
+                    total_steps: 200_000,
+                    learning_starts: 50,
+                    train_every: 1,
+                    ..base.schedule.clone()
+                },
                 ..base
             },
         }
@@ -307,7 +346,8 @@ impl CraftRunConfig {
     /// Reads a configuration file (fields it leaves out keep the low level's defaults
     /// unless its `agent` names another learner: then that learner's).
     pub fn load(path: &Path) -> Result<CraftRunConfig, TrainError> {
-        let text = std::fs::read_to_string(path).map_err(|error| TrainError::Io { path: path.display().to_string(), error })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|error| TrainError::Io { path: path.display().to_string(), error })?;
         CraftRunConfig::parse(&text).map_err(|e| TrainError::Config(format!("{}: {e}", path.display())))
     }
 
@@ -333,7 +373,11 @@ impl CraftRunConfig {
     /// The task.
     pub fn task(&self) -> Result<&'static CraftTask, TrainError> {
         CraftTask::named(&self.task).ok_or_else(|| {
-            TrainError::Config(format!("task = `{}` is not a crafting task; the tasks are {}", self.task, CraftTask::names()))
+            TrainError::Config(format!(
+                "task = `{}` is not a crafting task; the tasks are {}",
+                self.task,
+                CraftTask::names()
+            ))
         })
     }
 
@@ -354,7 +398,8 @@ impl CraftRunConfig {
         }
         if self.agent == CraftAgent::High && self.low.is_empty() {
             return Err(TrainError::Config(
-                "low = \"\": the high level needs modules (a `hal train low --world crafting` run, or \"scripted\")".into(),
+                "low = \"\": the high level needs modules (a `hal train low --world crafting` run, or \"scripted\")"
+                    .into(),
             ));
         }
         Ok(())
@@ -482,6 +527,17 @@ impl CraftLowMetrics {
     }
 }
 
+/// The module to follow next: one drawn uniformly among those Ω offers
+/// ([`Module::applies`]), or among all when none applies.
+pub fn draw_goal(s: &CraftState, rng: &mut ChaCha8Rng) -> usize {
+    let open: Vec<usize> = (0..MODULES).filter(|&m| Module::ALL[m].applies(s)).collect();
+    if open.is_empty() {
+        rng.random_range(0..MODULES)
+    } else {
+        open[rng.random_range(0..open.len())]
+    }
+}
+
 /// A uniformly drawn set bit of `bits` (which is not 0).
 fn some_bit(bits: u32, rng: &mut ChaCha8Rng) -> usize {
     let k = rng.random_range(0..bits.count_ones());
@@ -494,7 +550,11 @@ pub fn relabel(b: &Batch, p_completed: f64, rng: &mut ChaCha8Rng) -> Batch {
     let mut out = Batch::with_capacity(b.len(), INPUT);
     for i in 0..b.len() {
         let bits = b.goals[i];
-        let m = if bits != 0 && rng.random::<f64>() < p_completed { some_bit(bits, rng) } else { rng.random_range(0..MODULES) };
+        let m = if bits != 0 && rng.random::<f64>() < p_completed {
+            some_bit(bits, rng)
+        } else {
+            rng.random_range(0..MODULES)
+        };
         let done = bits >> m & 1 == 1;
         let s = module_input(&b.states[i * w..(i + 1) * w], m);
         let s2 = module_input(&b.next_states[i * w..(i + 1) * w], m);
@@ -533,15 +593,16 @@ impl CraftLowTrainer {
             let e = self.state.episodes;
             let mut rng = cycle_rng(self.cfg.seed, 1, e);
             let mut obs = self.env.reset(TaskSchedule::episode_seed(self.cfg.seed, e)).to_vec();
-            let mut goal = rng.random_range(0..MODULES);
+            let mut goal = draw_goal(self.env.state(), &mut rng);
             let mut on_goal = 0;
             loop {
                 let eps = self.cfg.dqn.epsilon(self.state.steps, sch.total_steps);
                 let a = self.learner.act(&module_input(&obs, goal), ACTIONS, None, eps, &mut rng);
                 let step = self.env.step(Action::ALL[a]);
-                let bits = step.modules.iter().fold(0u32, |acc, m| {
-                    acc | 1 << Module::ALL.iter().position(|x| x == m).expect("a module")
-                });
+                let bits = step
+                    .modules
+                    .iter()
+                    .fold(0u32, |acc, m| acc | 1 << Module::ALL.iter().position(|x| x == m).expect("a module"));
                 let next = self.env.observation().to_vec();
                 let label = Label { goal: bits, reward: 0.0, terminated: false };
                 self.buffer.push_step(&obs, a as u32, &next, step.truncated, &[label])?;
@@ -551,11 +612,14 @@ impl CraftLowTrainer {
                 on_goal += 1;
                 if bits >> goal & 1 == 1 || on_goal >= self.cfg.steps_per_module {
                     goals += u64::from(bits >> goal & 1);
-                    goal = rng.random_range(0..MODULES);
+                    goal = draw_goal(self.env.state(), &mut rng);
                     on_goal = 0;
                 }
                 let batch = self.cfg.dqn.batch_size;
-                if e >= sch.learning_starts && self.state.steps.is_multiple_of(sch.train_every) && self.buffer.len() >= batch {
+                if e >= sch.learning_starts
+                    && self.state.steps.is_multiple_of(sch.train_every)
+                    && self.buffer.len() >= batch
+                {
                     let n = self.buffer.len();
                     let slots: Vec<usize> = (0..batch).map(|_| rng.random_range(0..n)).collect();
                     let b = relabel(&self.buffer.gather(&slots), self.cfg.relabel_completed, &mut rng);
@@ -620,7 +684,8 @@ impl CraftLowTrainer {
             reason: "no checkpoint (checkpoint/state.json) in this run directory".into(),
         })?;
         let sp = ck.join("state.json");
-        let text = std::fs::read_to_string(&sp).map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
+        let text =
+            std::fs::read_to_string(&sp).map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
         let state: TaskRunState = serde_json::from_str(&text)
             .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
         self.learner.load(&ck)?;
@@ -652,7 +717,14 @@ pub fn append_low_metrics(path: &Path, m: &CraftLowMetrics) -> Result<(), TrainE
     append_row(path, &low_metrics_header(), &m.csv())
 }
 
-fn task_step(env: &CraftEnv, reward: f32, terminated: bool, truncated: bool, low_steps: u32, held: Option<bool>) -> TaskStep {
+fn task_step(
+    env: &CraftEnv,
+    reward: f32,
+    terminated: bool,
+    truncated: bool,
+    low_steps: u32,
+    held: Option<bool>,
+) -> TaskStep {
     TaskStep {
         state: env.observation().to_vec(),
         reward,
@@ -690,7 +762,11 @@ impl<L: ModuleActor> CraftHighEnv<L> {
         &self.low
     }
     /// [`TaskEnv::step`], calling `on_low(env, step)` after every low-level step.
-    pub fn step_with(&mut self, action: usize, mut on_low: impl FnMut(&CraftEnv, &crate::crafting::env::CraftStep)) -> TaskStep {
+    pub fn step_with(
+        &mut self,
+        action: usize,
+        mut on_low: impl FnMut(&CraftEnv, &crate::crafting::env::CraftStep),
+    ) -> TaskStep {
         let module = Module::ALL[action];
         let (mut reward, mut held, mut n) = (0.0, false, 0);
         for _ in 0..self.steps_per_module {
@@ -830,9 +906,11 @@ impl TaskEnv for AnyCraftEnv {
 pub fn task_env(cfg: &CraftRunConfig) -> Result<AnyCraftEnv, TrainError> {
     let task = cfg.task()?;
     Ok(match cfg.agent {
-        CraftAgent::High => {
-            AnyCraftEnv::High(Box::new(CraftHighEnv::new(task, modules(&cfg.low, cfg.low_epsilon)?, cfg.steps_per_module)))
-        }
+        CraftAgent::High => AnyCraftEnv::High(Box::new(CraftHighEnv::new(
+            task,
+            modules(&cfg.low, cfg.low_epsilon)?,
+            cfg.steps_per_module,
+        ))),
         CraftAgent::Flat => AnyCraftEnv::Flat(CraftFlatEnv::new(task)),
         CraftAgent::Low => return Err(TrainError::Config("the low level has no task environment".into())),
     })

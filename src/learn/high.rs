@@ -24,7 +24,9 @@ use super::offpolicy::{DqnLearner, Mlp, TaskDqnConfig, TaskSchedule, TaskTrainer
 use super::per::PerConfig;
 use super::sac::{AnySentenceEnv, SacConfig, SacTrainer, SentenceEnv};
 use super::train::{TrainError, Trainer};
-use crate::env::high::{FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, PushTaskEnv, TaskEnv, TaskStep};
+use crate::env::high::{
+    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, PushTaskEnv, TaskEnv, TaskStep,
+};
 use crate::env::{EnvError, LowLevelEnv};
 use crate::scene::Scene;
 use crate::task::Task;

@@ -39,6 +39,7 @@ pub mod adam;
 pub mod autoencoder;
 pub mod bench;
 pub mod cli;
+pub mod cli_crafting;
 pub mod cli_task;
 pub mod convnet;
 pub mod crafting;

@@ -49,6 +49,8 @@
 //! assert!(String::from_utf8(steps).unwrap().starts_with("episode,step,instruction,reward,achieved\n"));
 //! ```
 
+#[cfg(feature = "rerun")]
+pub mod crafting;
 mod csv;
 pub mod plot;
 #[cfg(feature = "rerun")]

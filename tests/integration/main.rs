@@ -15,6 +15,7 @@ mod assume_cli;
 mod clevr_generated;
 mod clevr_properties;
 mod cli_inputs;
+mod crafting_cli;
 mod diagnostics;
 mod families;
 mod family_checks;

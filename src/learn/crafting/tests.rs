@@ -1,6 +1,7 @@
 use super::*;
 use crate::learn::encoder::DEVICE;
 use rand::SeedableRng;
+use tch::Kind;
 
 fn tiny(agent: CraftAgent) -> CraftRunConfig {
     let mut c = CraftRunConfig::defaults(agent);
@@ -89,7 +90,9 @@ fn the_low_level_trains_checkpoints_and_resumes_bit_for_bit() {
         rest.push(b.run_row().unwrap().csv());
     }
     // equal but for the wall clock columns
-    let strip = |r: &String| r.split(',').enumerate().filter(|(i, _)| *i != 11 && *i != 12).map(|(_, x)| x.to_string()).collect::<Vec<_>>();
+    let strip = |r: &String| {
+        r.split(',').enumerate().filter(|(i, _)| *i != 11 && *i != 12).map(|(_, x)| x.to_string()).collect::<Vec<_>>()
+    };
     assert_eq!(rest.iter().map(strip).collect::<Vec<_>>(), rows[2..].iter().map(strip).collect::<Vec<_>>());
 }
 
@@ -148,7 +151,11 @@ fn configurations_parse_merge_and_refuse_bad_values() {
         (CraftAgent::High, include_str!("../../../configs/crafting_high.toml")),
         (CraftAgent::Flat, include_str!("../../../configs/crafting_flat.toml")),
     ] {
-        assert_eq!(CraftRunConfig::parse(file).unwrap(), CraftRunConfig::defaults(agent), "configs/crafting_{agent}.toml");
+        assert_eq!(
+            CraftRunConfig::parse(file).unwrap(),
+            CraftRunConfig::defaults(agent),
+            "configs/crafting_{agent}.toml"
+        );
     }
 }
 

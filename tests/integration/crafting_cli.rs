@@ -1,0 +1,139 @@
+//! The Crafting world through the binary: `hal rollout --world crafting`
+//! (the sketch oracle, random actions, a rerun recording), the push world's
+//! flags refused by name, and (feature `learn`) the modules, the high level
+//! and the flat agent training, resuming and evaluating from the CLI.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn hal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hal")).args(args).output().unwrap()
+}
+
+fn stdout(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "failed: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn stderr_of_failure(o: &Output) -> String {
+    assert!(!o.status.success(), "should have failed: {}", String::from_utf8_lossy(&o.stdout));
+    String::from_utf8_lossy(&o.stderr).replace('\n', " ").split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hal-crafting-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn the_sketch_oracle_finishes_tasks_and_random_actions_do_not() {
+    let out = stdout(&hal(&["rollout", "--world", "crafting", "--policy", "sketch", "--episodes", "20"]));
+    assert!(out.contains("sketch policy, crafting world: 20 of 20 episodes done (100 %)"), "{out}");
+    assert!(out.contains("task gem: done in"), "every task in turn: {out}");
+    let out =
+        stdout(&hal(&["rollout", "--world", "crafting", "--policy", "random", "--task", "gem", "--episodes", "10"]));
+    assert!(out.contains("random policy, crafting world: 0 of 10 episodes done"), "{out}");
+    // the same seed, the same episode
+    let a = stdout(&hal(&["rollout", "--world", "crafting", "--task", "bed", "--seed", "9", "--episodes", "3"]));
+    let b = stdout(&hal(&["rollout", "--world", "crafting", "--task", "bed", "--seed", "9", "--episodes", "3"]));
+    assert_eq!(a, b);
+}
+
+#[test]
+fn bad_crafting_inputs_are_named() {
+    let e = stderr_of_failure(&hal(&["rollout", "--world", "crafting", "--task", "sword"]));
+    assert!(e.contains("--task sword is not a crafting task") && e.contains("plank"), "{e}");
+    let e = stderr_of_failure(&hal(&["rollout", "--world", "crafting", "--policy", "high"]));
+    assert!(e.contains("not a crafting policy"), "{e}");
+    let e = stderr_of_failure(&hal(&["rollout", "--policy", "sketch"]));
+    assert!(e.contains("add --world crafting"), "{e}");
+}
+
+#[cfg(feature = "rerun")]
+#[test]
+fn a_crafting_rollout_records_to_rerun() {
+    let d = tmp("rrd");
+    let rrd = d.join("craft.rrd");
+    let out = stdout(&hal(&[
+        "rollout",
+        "--world",
+        "crafting",
+        "--task",
+        "gold",
+        "--episodes",
+        "2",
+        "--rerun",
+        rrd.to_str().unwrap(),
+    ]));
+    assert!(out.contains("2 of 2 episodes done"), "{out}");
+    let bytes = std::fs::read(&rrd).unwrap();
+    assert!(bytes.len() > 10_000, "{} bytes", bytes.len());
+    assert_eq!(&bytes[..4], b"RRF2", "a rerun recording");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[cfg(feature = "learn")]
+#[test]
+fn the_crafting_learners_train_resume_and_evaluate_from_the_cli() {
+    let d = tmp("learn");
+    let low = d.join("low");
+    let l = low.to_str().unwrap();
+    let out = stdout(&hal(&["train", "low", "--world", "crafting", "--steps", "600", "--out", l, "--quiet"]));
+    assert!(out.contains("crafting modules (one shared network"), "{out}");
+    assert!(out.contains("final: the sketches with the learnt modules succeed"), "{out}");
+    for f in ["config.toml", "metrics.csv", "learning_curve.png", "checkpoint/state.json"] {
+        assert!(low.join(f).exists(), "{f}");
+    }
+    // resuming a finished run does nothing; --steps extends it
+    let out = stdout(&hal(&["train", "low", "--world", "crafting", "--out", l, "--quiet"]));
+    assert!(out.contains("resuming") && out.contains("nothing to do"), "{out}");
+    let out = stdout(&hal(&["train", "low", "--world", "crafting", "--steps", "1000", "--out", l, "--quiet"]));
+    assert!(out.contains("steps     1000"), "{out}");
+    let out = stdout(&hal(&["eval", "low", "--world", "crafting", "--checkpoint", l, "--episodes", "2"]));
+    assert!(out.contains("learnt modules") && out.contains("gem") && out.contains("mean"), "{out}");
+
+    let high = d.join("high");
+    let h = high.to_str().unwrap();
+    let out = stdout(&hal(&[
+        "train", "high", "--world", "crafting", "--task", "plank", "--low", l, "--steps", "200", "--out", h, "--quiet",
+    ]));
+    assert!(out.contains("crafting high on plank, 8 actions"), "{out}");
+    let out = stdout(&hal(&["eval", "high", "--world", "crafting", "--checkpoint", h, "--episodes", "5"]));
+    assert!(out.contains("crafting high on plank: success"), "{out}");
+    let out = stdout(&hal(&["eval", "high", "--world", "crafting", "--random", "--task", "rope", "--episodes", "5"]));
+    assert!(out.contains("random modules (scripted, T′ = 5) on rope"), "{out}");
+
+    let flat = d.join("flat");
+    let f = flat.to_str().unwrap();
+    let out = stdout(&hal(&[
+        "train", "flat", "--world", "crafting", "--task", "stick", "--steps", "300", "--out", f, "--quiet",
+    ]));
+    assert!(out.contains("crafting flat on stick, 5 actions"), "{out}");
+
+    let e = stderr_of_failure(&hal(&["train", "low", "--world", "crafting", "--backend", "rapier"]));
+    assert!(e.contains("--backend is the push world's"), "{e}");
+    let e = stderr_of_failure(&hal(&["train", "flat", "--world", "crafting", "--low", l]));
+    assert!(e.contains("--low is for `hal train high`"), "{e}");
+    let e = stderr_of_failure(&hal(&[
+        "train",
+        "high",
+        "--world",
+        "crafting",
+        "--task",
+        "sword",
+        "--out",
+        d.join("x").to_str().unwrap(),
+    ]));
+    assert!(e.contains("`sword` is not a crafting task"), "{e}");
+    assert!(!d.join("x").exists(), "a bad task leaves no run directory");
+    let e = stderr_of_failure(&hal(&["train", "low", "--steps", "10"]));
+    assert!(e.contains("--steps and --net are the crafting world's"), "{e}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
