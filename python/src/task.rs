@@ -21,7 +21,8 @@ use crate::errors::{self, plain, Kind};
 use crate::low::{env_families, obs_dict, state_array, Frames, GoalCache, StepTuple};
 use crate::tokens::{lang_of, Lang};
 use hal::env::high::{
-    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, OraclePolicy, PushTaskEnv, RandomPolicy, TaskEnv, TaskStep,
+    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, OraclePolicy, PushTaskEnv, RandomPolicy,
+    TaskEnv, TaskStep,
 };
 use hal::env::{EnvError, LowLevelEnv};
 use hal::task::Task;
