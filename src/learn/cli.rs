@@ -253,6 +253,7 @@ fn eval_crafting_task(
         seed: a.seed,
         random: a.random,
         task: a.task,
+        open: a.open,
     };
     cc::eval(agent, &o, out)
 }
@@ -490,6 +491,7 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
                 seed: a.seed,
                 random: false,
                 task: None,
+                open: false,
             };
             return cc::eval(CraftAgent::Low, &o, out);
         }

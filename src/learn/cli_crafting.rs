@@ -316,6 +316,8 @@ pub struct CraftEvalOpts {
     pub random: bool,
     /// the task (with --random)
     pub task: Option<String>,
+    /// with --random, high: draw among the modules Ω offers
+    pub open: bool,
 }
 
 fn run_dir(p: &Path) -> PathBuf {
@@ -365,8 +367,12 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
         let task = crate::crafting::CraftTask::named(&name).ok_or_else(|| {
             miette!("--task {name} is not a crafting task; the tasks are {}", crate::crafting::CraftTask::names())
         })?;
-        let r = random_success(task, agent == CraftAgent::High, o.episodes, o.seed);
-        let what = if agent == CraftAgent::High { "random modules (scripted, T′ = 5)" } else { "random actions" };
+        let r = random_success(task, agent == CraftAgent::High, o.open, o.episodes, o.seed);
+        let what = match (agent, o.open) {
+            (CraftAgent::High, false) => "random modules (scripted, T′ = 5)",
+            (CraftAgent::High, true) => "random open modules (scripted, T′ = 5, among those Ω offers)",
+            _ => "random actions",
+        };
         return writeln!(out, "{what} on {name}: success {:.1} % over {} episodes", 100.0 * r, o.episodes)
             .into_diagnostic();
     }

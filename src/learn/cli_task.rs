@@ -86,6 +86,9 @@ pub struct EvalTaskArgs {
     /// the random baseline: uniform actions (random instructions, or random pushes)
     #[arg(long)]
     pub random: bool,
+    /// crafting, with --random on the high level: draw among the modules Ω offers
+    #[arg(long)]
+    pub open: bool,
     /// for --random without a checkpoint: the task
     #[arg(long)]
     pub task: Option<String>,

@@ -39,7 +39,9 @@
 //! [`CraftHighEnv`] is a [`TaskEnv`] whose actions are the eight modules,
 //! each run for `steps_per_module` (T′ = 5) low-level steps by a frozen
 //! [`ModuleActor`] (the learnt modules, or the scripted ones); its reward is
-//! the task's. [`CraftFlatEnv`] is the same task over the five primitive
+//! the task's. With `mask = "open"` it offers only the modules Ω offers
+//! ([`Module::applies`]), as the push world's high level can be restricted
+//! to its open instructions. [`CraftFlatEnv`] is the same task over the five primitive
 //! actions. Both train with the push world's task learner
 //! ([`TaskTrainer`]): the same loop, replay, checkpoints and metrics.
 //!
@@ -266,6 +268,8 @@ pub struct CraftRunConfig {
     pub relabel_completed: f64,
     /// low: ε of the modules when the high level or the sketch evaluation runs them. Probability.
     pub low_epsilon: f64,
+    /// high: which modules may be picked: "all" (the paper) or "open" (those Ω offers, [`Module::applies`])
+    pub mask: crate::env::high::InstructionMask,
     /// the double DQN (`hidden`: each network's widths)
     pub dqn: TaskDqnConfig,
     /// steps, replay, rows, checkpoints, evaluations (`total_steps`: primitive steps for low and flat,
@@ -314,6 +318,7 @@ impl CraftRunConfig {
             steps_per_module: 20,
             relabel_completed: 0.5,
             low_epsilon: 0.05,
+            mask: crate::env::high::InstructionMask::All,
             dqn,
             schedule,
         };
@@ -746,12 +751,37 @@ pub struct CraftHighEnv<L: ModuleActor> {
     low: L,
     steps_per_module: u32,
     rng: ChaCha8Rng,
+    /// with the open mask: which modules Ω offers now
+    open: Option<Vec<bool>>,
 }
 
 impl<L: ModuleActor> CraftHighEnv<L> {
     /// `task` over the modules of `low`, each chosen module run for `steps_per_module` steps.
     pub fn new(task: &'static CraftTask, low: L, steps_per_module: u32) -> CraftHighEnv<L> {
-        CraftHighEnv { env: CraftEnv::new(Some(task), EPISODE_STEPS), low, steps_per_module, rng: cycle_rng(0, 5, 0) }
+        CraftHighEnv {
+            env: CraftEnv::new(Some(task), EPISODE_STEPS),
+            low,
+            steps_per_module,
+            rng: cycle_rng(0, 5, 0),
+            open: None,
+        }
+    }
+    /// Offers only the modules Ω offers at each step ([`Module::applies`];
+    /// all of them where none applies).
+    pub fn with_open_mask(mut self) -> CraftHighEnv<L> {
+        self.open = Some(vec![true; MODULES]);
+        self.refresh_mask();
+        self
+    }
+    fn refresh_mask(&mut self) {
+        if let Some(m) = &mut self.open {
+            for (k, slot) in m.iter_mut().enumerate() {
+                *slot = Module::ALL[k].applies(self.env.state());
+            }
+            if !m.iter().any(|&b| b) {
+                m.fill(true);
+            }
+        }
     }
     /// The world now.
     pub fn env(&self) -> &CraftEnv {
@@ -777,9 +807,11 @@ impl<L: ModuleActor> CraftHighEnv<L> {
             reward += s.reward;
             held |= module.completed_by(&s.outcome);
             if s.terminated || s.truncated {
+                self.refresh_mask();
                 return task_step(&self.env, reward, s.terminated, s.truncated, n, Some(held));
             }
         }
+        self.refresh_mask();
         task_step(&self.env, reward, false, false, n, Some(held))
     }
 }
@@ -793,13 +825,15 @@ impl<L: ModuleActor> TaskEnv for CraftHighEnv<L> {
     }
     fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
         self.rng = cycle_rng(seed, 5, 0);
-        Ok(self.env.reset(seed).to_vec())
+        let obs = self.env.reset(seed).to_vec();
+        self.refresh_mask();
+        Ok(obs)
     }
     fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
         Ok(self.step_with(action, |_, _| {}))
     }
     fn action_mask(&self) -> Option<&[bool]> {
-        None
+        self.open.as_deref()
     }
 }
 
@@ -898,7 +932,10 @@ impl TaskEnv for AnyCraftEnv {
         }
     }
     fn action_mask(&self) -> Option<&[bool]> {
-        None
+        match self {
+            AnyCraftEnv::High(e) => e.action_mask(),
+            AnyCraftEnv::Flat(e) => e.action_mask(),
+        }
     }
 }
 
@@ -906,11 +943,11 @@ impl TaskEnv for AnyCraftEnv {
 pub fn task_env(cfg: &CraftRunConfig) -> Result<AnyCraftEnv, TrainError> {
     let task = cfg.task()?;
     Ok(match cfg.agent {
-        CraftAgent::High => AnyCraftEnv::High(Box::new(CraftHighEnv::new(
-            task,
-            modules(&cfg.low, cfg.low_epsilon)?,
-            cfg.steps_per_module,
-        ))),
+        CraftAgent::High => {
+            let env = CraftHighEnv::new(task, modules(&cfg.low, cfg.low_epsilon)?, cfg.steps_per_module);
+            let open = cfg.mask == crate::env::high::InstructionMask::Open;
+            AnyCraftEnv::High(Box::new(if open { env.with_open_mask() } else { env }))
+        }
         CraftAgent::Flat => AnyCraftEnv::Flat(CraftFlatEnv::new(task)),
         CraftAgent::Low => return Err(TrainError::Config("the low level has no task environment".into())),
     })
@@ -937,10 +974,12 @@ pub fn evaluate_task(
     Ok((summarize(&learned), summarize(&random)))
 }
 
-/// A uniformly random module (or action) sequence's success on `task`, as a reference line.
-pub fn random_success(task: &'static CraftTask, high: bool, episodes: u64, seed: u64) -> f64 {
+/// A uniformly random module (or action) sequence's success on `task`, as
+/// a reference line (modules: scripted, T′ = 5, among those Ω offers with `open`).
+pub fn random_success(task: &'static CraftTask, high: bool, open: bool, episodes: u64, seed: u64) -> f64 {
     let mut env: AnyCraftEnv = if high {
-        AnyCraftEnv::High(Box::new(CraftHighEnv::new(task, AnyModules::Scripted(ScriptedModules), 5)))
+        let e = CraftHighEnv::new(task, AnyModules::Scripted(ScriptedModules), 5);
+        AnyCraftEnv::High(Box::new(if open { e.with_open_mask() } else { e }))
     } else {
         AnyCraftEnv::Flat(CraftFlatEnv::new(task))
     };
@@ -949,7 +988,7 @@ pub fn random_success(task: &'static CraftTask, high: bool, episodes: u64, seed:
     for e in 0..episodes {
         let _ = env.reset(seed + e);
         loop {
-            let a = random_action(env.num_actions(), None, &mut rng);
+            let a = random_action(env.num_actions(), env.action_mask(), &mut rng);
             let s = env.step(a).expect("a crafting step does not fail");
             if s.terminated {
                 wins += 1;

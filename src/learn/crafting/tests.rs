@@ -166,6 +166,6 @@ fn scripted_modules_execute_every_sketch_mostly() {
     assert!(s.iter().all(|&x| x >= 0.9), "{s:?}");
     // and random modules or actions are far from that on the long tasks
     let gem = CraftTask::named("gem").unwrap();
-    assert!(random_success(gem, true, 20, 0) < 0.5);
-    assert!(random_success(gem, false, 20, 0) < 0.1);
+    assert!(random_success(gem, true, false, 20, 0) < 0.5);
+    assert!(random_success(gem, false, false, 20, 0) < 0.1);
 }
