@@ -35,6 +35,14 @@
 //!   task's item is held within the episode), beside the same with the
 //!   scripted modules of [`crate::crafting::sketch`].
 //!
+//! Why a trainer of its own rather than the push world's low-level loop
+//! ([`super::train`] over a `GoalEnv`): that loop is built around
+//! instruction texts (a GRU or bag-of-words encoder, paraphrases, cached
+//! goal embeddings) and relabels whole episodes by cycles; here the goals
+//! are eight modules, every module's reward is known at every step, and
+//! relabeling is a draw at sampling time. The parts are shared: the replay
+//! buffer, the double-DQN learner, Adam, checkpoints and metrics files.
+//!
 //! # The high level and the flat baseline
 //! [`CraftHighEnv`] is a [`TaskEnv`] whose actions are the eight modules,
 //! each run for `steps_per_module` (T′ = 5) low-level steps by a frozen
