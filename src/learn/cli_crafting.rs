@@ -16,6 +16,7 @@ use super::crafting::{
     append_low_metrics, evaluate_task, load_modules, modules, random_success, sketch_success, task_trainer, CraftAgent,
     CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
 };
+use super::high::run_dir;
 use super::offpolicy::{append_task_metrics, truncate_task_metrics};
 use super::train::{find_checkpoint, TrainError};
 use crate::crafting::TASKS;
@@ -318,14 +319,6 @@ pub struct CraftEvalOpts {
     pub task: Option<String>,
     /// with --random, high: draw among the modules Ω offers
     pub open: bool,
-}
-
-fn run_dir(p: &Path) -> PathBuf {
-    if p.join("state.json").exists() {
-        p.parent().map(Path::to_path_buf).unwrap_or_else(|| p.to_path_buf())
-    } else {
-        p.to_path_buf()
-    }
 }
 
 /// Runs `hal eval <agent> --world crafting`.

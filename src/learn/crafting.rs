@@ -692,15 +692,7 @@ impl CraftLowTrainer {
 
     /// Restores what [`Self::save_checkpoint`] wrote.
     pub fn load_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
-        let ck = find_checkpoint(dir).ok_or_else(|| TrainError::Checkpoint {
-            path: dir.display().to_string(),
-            reason: "no checkpoint (checkpoint/state.json) in this run directory".into(),
-        })?;
-        let sp = ck.join("state.json");
-        let text =
-            std::fs::read_to_string(&sp).map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
-        let state: TaskRunState = serde_json::from_str(&text)
-            .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
+        let (ck, state) = super::offpolicy::read_checkpoint_state(dir)?;
         self.learner.load(&ck)?;
         self.learner.updates = state.updates;
         let buffer = ReplayBuffer::load(&ck.join("replay.bin"))?;
@@ -970,13 +962,16 @@ pub fn task_trainer(cfg: &CraftRunConfig) -> Result<TaskTrainer<AnyCraftEnv, Mlp
     TaskTrainer::new(env, learner, cfg.schedule.clone(), &PerConfig::default(), cfg.seed)
 }
 
+/// A success rate and a mean return.
+pub type SuccessAndReturn = (f64, f64);
+
 /// Success rate and mean return of a task learner over `episodes` episodes, and of uniform random actions.
 pub fn evaluate_task(
     trainer: &mut TaskTrainer<AnyCraftEnv, Mlp>,
     episodes: u64,
     epsilon: f64,
     seed: u64,
-) -> Result<((f64, f64), (f64, f64)), TrainError> {
+) -> Result<(SuccessAndReturn, SuccessAndReturn), TrainError> {
     let learned: Vec<EpisodeResult> = evaluate(&mut trainer.env, &trainer.learner, episodes, epsilon, seed)?;
     let random = evaluate_random(&mut trainer.env, episodes, seed)?;
     Ok((summarize(&learned), summarize(&random)))

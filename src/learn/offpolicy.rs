@@ -893,15 +893,7 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
 
     /// Restores weights, replay and progress.
     pub fn load_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
-        let ck = Self::checkpoint_dir(dir).ok_or_else(|| TrainError::Checkpoint {
-            path: dir.display().to_string(),
-            reason: "no checkpoint (checkpoint/state.json) in this run directory".into(),
-        })?;
-        let sp = ck.join("state.json");
-        let text =
-            std::fs::read_to_string(&sp).map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
-        let state: TaskRunState = serde_json::from_str(&text)
-            .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
+        let (ck, state) = read_checkpoint_state(dir)?;
         self.learner.load(&ck)?;
         self.learner.updates = state.updates;
         let buffer = ReplayBuffer::load(&ck.join("replay.bin"))?;
@@ -925,6 +917,20 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         self.state = state;
         Ok(())
     }
+}
+
+/// The checkpoint directory of run `dir` and the progress it saved (`state.json`).
+pub fn read_checkpoint_state(dir: &Path) -> Result<(PathBuf, TaskRunState), TrainError> {
+    let ck = super::train::find_checkpoint(dir).ok_or_else(|| TrainError::Checkpoint {
+        path: dir.display().to_string(),
+        reason: "no checkpoint (checkpoint/state.json) in this run directory".into(),
+    })?;
+    let sp = ck.join("state.json");
+    let text =
+        std::fs::read_to_string(&sp).map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
+    let state: TaskRunState = serde_json::from_str(&text)
+        .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
+    Ok((ck, state))
 }
 
 /// Appends a metrics row, creating the file with its header.

@@ -3,33 +3,19 @@
 //! flags refused by name, and (feature `learn`) the modules, the high level
 //! and the flat agent training, resuming and evaluating from the CLI.
 
+use crate::common::{hal, stdout};
+#[cfg(any(feature = "rerun", feature = "learn"))]
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn hal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hal")).args(args).output().unwrap()
-}
-
-fn stdout(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "failed: {}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
+use std::process::Output;
 
 fn stderr_of_failure(o: &Output) -> String {
     assert!(!o.status.success(), "should have failed: {}", String::from_utf8_lossy(&o.stdout));
     String::from_utf8_lossy(&o.stderr).replace('\n', " ").split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
+#[cfg(any(feature = "rerun", feature = "learn"))]
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hal-crafting-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::common::tmp("crafting-cli", name)
 }
 
 #[test]

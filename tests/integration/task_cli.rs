@@ -2,28 +2,11 @@
 //! located errors in a user's task file, and (feature `learn`) the high-level
 //! and flat agents training, resuming, evaluating and recording from the CLI.
 
+use crate::common::{hal, stdout};
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn hal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hal")).args(args).output().unwrap()
-}
-
-fn stdout(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "failed: {}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hal-task-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::common::tmp("task-cli", name)
 }
 
 const ORDERED: &str = r#"{"objects": [
