@@ -3,19 +3,21 @@
 
 use super::rollout::{PolicyArg, RolloutArgs};
 use hal::crafting::env::CraftEnv;
+#[cfg(feature = "rerun")]
 use hal::crafting::family::{CraftFamily, Statement};
 use hal::crafting::sketch::SketchPolicy;
-use hal::crafting::{Action, CraftTask, Module, TASKS};
+use hal::crafting::{Action, CraftTask, TASKS};
 use miette::{miette, IntoDiagnostic, Result};
 use rand::{Rng, SeedableRng};
 use std::io::Write;
 
 /// The text the shipped family gives a module (its canonical reading).
-pub fn module_text(m: Module) -> String {
+#[cfg(feature = "rerun")]
+pub fn module_text(m: hal::crafting::Module) -> String {
     let f = CraftFamily::shipped();
     let s = match m {
-        Module::Get(k) => Statement::Got(k),
-        Module::Make(n) => Statement::Made(n),
+        hal::crafting::Module::Get(k) => Statement::Got(k),
+        hal::crafting::Module::Make(n) => Statement::Made(n),
     };
     f.statement_index(s).map_or_else(|| m.name(), |i| f.text_of(i).to_string())
 }
@@ -43,7 +45,9 @@ pub fn rollout(args: &RolloutArgs, out: &mut impl Write) -> Result<()> {
         }
         args.rerun.as_ref().map(hal::viz::crafting::CraftRecorder::save).transpose().map_err(miette::Report::new)?
     };
-    let (mut wins, mut global) = (0u64, 0u64);
+    let mut wins = 0u64;
+    #[cfg(feature = "rerun")]
+    let mut global = 0u64;
     for e in 0..args.episodes {
         let task = tasks[e as usize % tasks.len()];
         let seed = args.seed + e;
@@ -99,7 +103,6 @@ pub fn rollout(args: &RolloutArgs, out: &mut impl Write) -> Result<()> {
     if let Some(r) = rec.as_mut() {
         r.flush().map_err(miette::Report::new)?;
     }
-    let _ = global;
     writeln!(
         out,
         "{} policy, crafting world: {wins} of {} episodes done ({:.0} %)",
