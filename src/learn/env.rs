@@ -652,10 +652,11 @@ mod tests {
         let mut n = 0;
         for e in std::fs::read_dir(dir).unwrap() {
             let p = e.unwrap().path();
-            // the high level, the flat baseline and the sentence generator have their own loaders and tests
+            // the high level, the flat baseline, the sentence generator and the crafting
+            // world's learners have their own loaders and tests
             let other_config = p.file_name().is_some_and(|n| {
                 let n = n.to_string_lossy();
-                n.starts_with("high_") || n.starts_with("flat_") || n.starts_with("generator")
+                ["high_", "flat_", "generator", "crafting_"].iter().any(|pre| n.starts_with(pre))
             });
             if p.extension().is_some_and(|x| x == "toml") && !other_config {
                 let c = LowConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));

@@ -157,6 +157,20 @@ fn configurations_parse_merge_and_refuse_bad_values() {
             "configs/crafting_{agent}.toml"
         );
     }
+    // every shipped crafting config loads and validates
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs"));
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.file_name().is_some_and(|f| f.to_string_lossy().starts_with("crafting_")) {
+            let c = CraftRunConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            c.validate().unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "{n} crafting configs");
+    let open = CraftRunConfig::load(&dir.join("crafting_high_open.toml")).unwrap();
+    assert_eq!(open.mask, crate::env::high::InstructionMask::Open);
 }
 
 #[test]
