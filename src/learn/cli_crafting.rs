@@ -13,7 +13,7 @@
 //! with its frozen configuration (`--steps` may extend it).
 
 use super::crafting::{
-    append_low_metrics, evaluate_task, load_modules, modules, random_success, sketch_success, task_trainer, CraftAgent,
+    append_low_metrics, evaluate_task, load_modules, random_success, sketch_success, task_trainer, CraftAgent,
     CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
 };
 use super::high::run_dir;
@@ -375,7 +375,6 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
     if cfg.agent != agent {
         return Err(miette!("{} is a crafting {} run, not a {agent} one", dir.display(), cfg.agent));
     }
-    let _ = modules(&cfg.low, cfg.low_epsilon).map_err(report)?;
     let mut t = task_trainer(&cfg).map_err(report)?;
     t.load_checkpoint(&dir).map_err(report)?;
     let ((ls, lr), (rs, rr)) = evaluate_task(&mut t, o.episodes, o.epsilon, o.seed).map_err(report)?;

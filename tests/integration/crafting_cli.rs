@@ -102,6 +102,8 @@ fn the_crafting_learners_train_resume_and_evaluate_from_the_cli() {
         "train", "flat", "--world", "crafting", "--task", "stick", "--steps", "300", "--out", f, "--quiet",
     ]));
     assert!(out.contains("crafting flat on stick, 5 actions"), "{out}");
+    let out = stdout(&hal(&["eval", "flat", "--world", "crafting", "--checkpoint", f, "--episodes", "5"]));
+    assert!(out.contains("crafting flat on stick: success"), "{out}");
 
     let e = stderr_of_failure(&hal(&["train", "low", "--world", "crafting", "--backend", "rapier"]));
     assert!(e.contains("--backend is the push world's"), "{e}");
