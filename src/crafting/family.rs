@@ -368,8 +368,8 @@ impl CraftSupervisor {
 /// A template as read, before expansion.
 struct Template {
     texts: Vec<(Vec<Piece>, (usize, usize))>,
-    /// `(function, slot or value, span)`
-    program: Option<(String, Arg, (usize, usize))>,
+    /// `(function, slot or value)`
+    program: Option<(String, Arg)>,
     name: String,
     at: (usize, usize),
 }
@@ -527,7 +527,7 @@ impl Builder<'_> {
         Some(t)
     }
 
-    fn program(&mut self, s: Pair<'_, Rule>) -> Option<(String, Arg, (usize, usize))> {
+    fn program(&mut self, s: Pair<'_, Rule>) -> Option<(String, Arg)> {
         let pipeline = s.into_inner().find(|q| q.as_rule() == Rule::pipeline).expect("grammar: pipeline");
         let psp = span(&pipeline);
         let stages: Vec<Pair<'_, Rule>> = pipeline.into_inner().collect();
@@ -577,7 +577,7 @@ impl Builder<'_> {
             }
             Arg::Value(v)
         };
-        Some((fun.to_string(), a, span(&word)))
+        Some((fun.to_string(), a))
     }
 
     fn text(&mut self, body: &str, off: usize) -> Option<Vec<Piece>> {
@@ -648,7 +648,7 @@ impl Builder<'_> {
 
     /// Every text of `t` for every value of its program's slot.
     fn expand(&mut self, t: &Template) {
-        let Some((fun, arg, arg_at)) = &t.program else { return };
+        let Some((fun, arg)) = &t.program else { return };
         let slot_of = |k: usize| self.slots.values().find(|(i, _)| *i == k).map(|(_, s)| s);
         let (slot, values) = match arg {
             Arg::Slot(k) => (Some(*k), slot_of(*k).expect("a declared slot").values.clone()),
@@ -664,7 +664,6 @@ impl Builder<'_> {
                 }
             }
         }
-        let _ = arg_at;
         for v in values {
             let forms = self.forms(v);
             if forms.is_empty() && t.texts.iter().any(|(p, _)| !slots_in(p).is_empty()) {

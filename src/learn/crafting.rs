@@ -989,7 +989,7 @@ pub fn random_success(task: &'static CraftTask, high: bool, open: bool, episodes
     let mut rng = cycle_rng(seed, 7, 0);
     let mut wins = 0;
     for e in 0..episodes {
-        let _ = env.reset(seed + e);
+        env.reset(seed + e).expect("a crafting reset does not fail");
         loop {
             let a = random_action(env.num_actions(), env.action_mask(), &mut rng);
             let s = env.step(a).expect("a crafting step does not fail");
