@@ -53,7 +53,7 @@
 //! ```
 
 use super::{CraftState, Kind, Module, StepOutcome};
-use crate::family::parse::{is_token, span, string_body, FamilyError, FamilyGrammar, Rule};
+use crate::family::parse::{is_token, span, string_body, text_piece, FamilyError, FamilyGrammar, Rule};
 use crate::family::{FileSource, Piece};
 use crate::supervisor::MeaningSet;
 use miette::{NamedSource, SourceSpan};
@@ -593,48 +593,27 @@ impl Builder<'_> {
         let mut out = vec![];
         for p in top.into_inner() {
             if p.as_rule() != Rule::EOI {
-                out.push(self.piece(p, off)?);
+                out.push(text_piece(p, &mut |q| self.slot_piece(q, off).ok_or(())).ok()?);
             }
         }
         Some(out)
     }
 
-    fn piece(&mut self, p: Pair<'_, Rule>, off: usize) -> Option<Piece> {
-        Some(match p.as_rule() {
-            Rule::literal | Rule::literal_in_choice => Piece::Text(p.as_str().to_string()),
-            Rule::slot_ref => {
-                let (a, b) = span(&p);
-                let mut it = p.into_inner();
-                let id = it.next().expect("grammar: ident");
-                if it.next().is_some() {
-                    self.err((off + a, off + b), "a crafting family has no plurals (`<…>s`)".into());
-                    return None;
-                }
-                let Some((k, _)) = self.slots.get(id.as_str()) else {
-                    let (a, b) = span(&id);
-                    self.err((off + a, off + b), format!("unknown slot `{}` in the text", id.as_str()));
-                    return None;
-                };
-                Piece::Slot(*k, false)
-            }
-            Rule::choice | Rule::optional => {
-                let opt = p.as_rule() == Rule::optional;
-                let mut alts = vec![];
-                for a in p.into_inner() {
-                    let mut seq = vec![];
-                    for q in a.into_inner() {
-                        seq.push(self.piece(q, off)?);
-                    }
-                    alts.push(seq);
-                }
-                if opt {
-                    Piece::Optional(alts)
-                } else {
-                    Piece::Choice(alts)
-                }
-            }
-            r => unreachable!("grammar: {r:?} in a text"),
-        })
+    /// A slot reference of a text: its slot index (no plurals here).
+    fn slot_piece(&mut self, p: Pair<'_, Rule>, off: usize) -> Option<Piece> {
+        let (a, b) = span(&p);
+        let mut it = p.into_inner();
+        let id = it.next().expect("grammar: ident");
+        if it.next().is_some() {
+            self.err((off + a, off + b), "a crafting family has no plurals (`<…>s`)".into());
+            return None;
+        }
+        let Some((k, _)) = self.slots.get(id.as_str()) else {
+            let (a, b) = span(&id);
+            self.err((off + a, off + b), format!("unknown slot `{}` in the text", id.as_str()));
+            return None;
+        };
+        Some(Piece::Slot(*k, false))
     }
 
     fn forms(&self, v: Value) -> Vec<String> {

@@ -141,6 +141,36 @@ pub(crate) fn rule_name(r: &Rule) -> &'static str {
     }
 }
 
+/// One piece of a text template (`grammar/family.pest`'s `text_template`):
+/// literal text, a choice or optional choice of sequences, or a slot
+/// reference, which `slot` turns into a piece (or refuses).
+pub(crate) fn text_piece<E>(
+    p: Pair<'_, Rule>,
+    slot: &mut dyn FnMut(Pair<'_, Rule>) -> Result<Piece, E>,
+) -> Result<Piece, E> {
+    Ok(match p.as_rule() {
+        Rule::literal | Rule::literal_in_choice => Piece::Text(p.as_str().to_string()),
+        Rule::slot_ref => slot(p)?,
+        Rule::choice | Rule::optional => {
+            let opt = p.as_rule() == Rule::optional;
+            let mut alts = vec![];
+            for a in p.into_inner() {
+                let mut seq = vec![];
+                for q in a.into_inner() {
+                    seq.push(text_piece(q, slot)?);
+                }
+                alts.push(seq);
+            }
+            if opt {
+                Piece::Optional(alts)
+            } else {
+                Piece::Choice(alts)
+            }
+        }
+        r => unreachable!("grammar: {r:?} in text"),
+    })
+}
+
 /// Keywords and punctuation: pairs that carry no content.
 pub(crate) fn is_token(r: Rule) -> bool {
     use Rule::*;
@@ -685,66 +715,42 @@ impl Builder<'_> {
             if p.as_rule() == Rule::EOI {
                 continue;
             }
-            out.push(self.piece(p, off, used)?);
+            out.push(text_piece(p, &mut |q| self.slot_piece(q, off, used))?);
         }
         Ok(out)
     }
 
-    fn piece(
+    /// A slot reference of a text: its slot index, checked.
+    fn slot_piece(
         &self,
         p: Pair<'_, Rule>,
         off: usize,
         used: &mut std::collections::BTreeSet<usize>,
     ) -> Result<Piece, FamilyError> {
-        Ok(match p.as_rule() {
-            Rule::literal | Rule::literal_in_choice => Piece::Text(p.as_str().to_string()),
-            Rule::slot_ref => {
-                let p_span = p.clone();
-                let mut it = p.into_inner();
-                let id = it.next().expect("grammar: ident");
-                let plural = it.next().is_some();
-                let k = self.slot_index.get(id.as_str()).copied().ok_or_else(|| {
-                    let (a, b) = span(&id);
-                    self.err((off + a, off + b), format!("unknown slot `{}` in the text", id.as_str()))
-                })?;
-                if plural {
-                    let slot = &self.family.slots[k];
-                    if slot.ty != SlotType::Attr(Attribute::Shape) {
-                        let (a, b) = span(&p_span);
-                        let kind = match slot.ty {
-                            SlotType::Relation => "relation".to_string(),
-                            SlotType::Attr(a) => a.to_string(),
-                        };
-                        return Err(self.err(
-                            (off + a, off + b),
-                            format!(
-                                "`<{0}>s`: only a shape slot has a plural, and `{0}` is a {kind} slot",
-                                id.as_str()
-                            ),
-                        ));
-                    }
-                }
-                used.insert(k);
-                Piece::Slot(k, plural)
+        let p_span = p.clone();
+        let mut it = p.into_inner();
+        let id = it.next().expect("grammar: ident");
+        let plural = it.next().is_some();
+        let k = self.slot_index.get(id.as_str()).copied().ok_or_else(|| {
+            let (a, b) = span(&id);
+            self.err((off + a, off + b), format!("unknown slot `{}` in the text", id.as_str()))
+        })?;
+        if plural {
+            let slot = &self.family.slots[k];
+            if slot.ty != SlotType::Attr(Attribute::Shape) {
+                let (a, b) = span(&p_span);
+                let kind = match slot.ty {
+                    SlotType::Relation => "relation".to_string(),
+                    SlotType::Attr(a) => a.to_string(),
+                };
+                return Err(self.err(
+                    (off + a, off + b),
+                    format!("`<{0}>s`: only a shape slot has a plural, and `{0}` is a {kind} slot", id.as_str()),
+                ));
             }
-            Rule::choice | Rule::optional => {
-                let opt = p.as_rule() == Rule::optional;
-                let mut alts = vec![];
-                for a in p.into_inner() {
-                    let mut seq = vec![];
-                    for q in a.into_inner() {
-                        seq.push(self.piece(q, off, used)?);
-                    }
-                    alts.push(seq);
-                }
-                if opt {
-                    Piece::Optional(alts)
-                } else {
-                    Piece::Choice(alts)
-                }
-            }
-            r => unreachable!("grammar: {r:?} in text"),
-        })
+        }
+        used.insert(k);
+        Ok(Piece::Slot(k, plural))
     }
 }
 
