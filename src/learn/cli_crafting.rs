@@ -13,13 +13,13 @@
 //! with its frozen configuration (`--steps` may extend it).
 
 use super::crafting::{
-    append_low_metrics, evaluate_task, load_modules, random_success, sketch_success, task_trainer, CraftAgent,
-    CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
+    append_low_metrics, evaluate_task, load_modules, module_success, random_success, sketch_success, task_trainer,
+    CraftAgent, CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
 };
 use super::high::run_dir;
 use super::offpolicy::{append_task_metrics, truncate_task_metrics};
 use super::train::{find_checkpoint, TrainError};
-use crate::crafting::TASKS;
+use crate::crafting::{Module, TASKS};
 use crate::env::high::TaskEnv;
 use miette::{miette, IntoDiagnostic, Result};
 use std::io::Write;
@@ -340,7 +340,7 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
             writeln!(out, "{:<8} {:>13.0} % {:>15.0} %", t.name, 100.0 * l[k], 100.0 * s[k]).into_diagnostic()?;
         }
         let mean = |v: &[f64]| 100.0 * v.iter().sum::<f64>() / v.len() as f64;
-        return writeln!(
+        writeln!(
             out,
             "mean     {:>13.0} % {:>15.0} %   ({} scenes a task from seed {}, the modules at ε {})",
             mean(&l),
@@ -349,7 +349,28 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
             o.seed,
             o.epsilon
         )
-        .into_diagnostic();
+        .into_diagnostic()?;
+        let l = module_success(&learnt, o.episodes, o.seed);
+        let s = module_success(&ScriptedModules, o.episodes, o.seed);
+        writeln!(
+            out,
+            "\n{:<12} {:>14} {:>16}   (each module alone, from where its sketches need it)",
+            "module", "learnt", "scripted"
+        )
+        .into_diagnostic()?;
+        for (k, m) in Module::ALL.iter().enumerate() {
+            writeln!(
+                out,
+                "{:<12} {:>5.0} % {:>4.1} st {:>6.0} % {:>5.1} st",
+                m.name(),
+                100.0 * l[k].0,
+                l[k].1,
+                100.0 * s[k].0,
+                s[k].1
+            )
+            .into_diagnostic()?;
+        }
+        return Ok(());
     }
     if o.random {
         let name = match (&o.task, &o.checkpoint) {

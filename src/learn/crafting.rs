@@ -22,6 +22,10 @@
 //!   the push world draws its goals among the instructions Ω(s) offers:
 //!   "make at workshop 0" with nothing to make, or the gold without a
 //!   bridge, would spend the goal's steps on a reward that cannot come.
+//!   With `exploring_starts` = p, an episode starts with a random inventory
+//!   and the treasures' rings perhaps opened, with probability p
+//!   ([`exploring_start`]), so that the modules late in the sketches are
+//!   drawn and rewarded as often as the first ones.
 //! - **Relabeling**: a step is stored once, with the set of modules it
 //!   completed ([`crate::crafting::Module::completed_by`]: the binary reward
 //!   of every module at once). At sampling time each tuple gets a module:
@@ -229,6 +233,58 @@ pub fn sketch_success(actor: &impl ModuleActor, episodes: u64, seed: u64) -> Vec
         .collect()
 }
 
+/// Steps a module is given in [`module_success`].
+pub const MODULE_STEPS: u32 = 50;
+
+/// Each module alone, from the states the sketches need it in: for module
+/// `m` and scene `seed + e`, a task whose sketch holds `m` (the tasks that do
+/// take turns) has the modules before `m` executed by the scripted modules,
+/// then `actor` follows `m` for at most [`MODULE_STEPS`] steps. Returns, in
+/// [`Module::ALL`] order, the share of scenes where `m` completed and the
+/// mean steps it took when it did (NaN when it never did). Scenes where the
+/// scripted prefix does not finish within an episode are not counted.
+pub fn module_success(actor: &impl ModuleActor, episodes: u64, seed: u64) -> Vec<(f64, f64)> {
+    let mut rng = cycle_rng(seed, 4, 0);
+    Module::ALL
+        .iter()
+        .enumerate()
+        .map(|(m, module)| {
+            let tasks: Vec<&'static CraftTask> = TASKS.iter().filter(|t| t.sketch.contains(module)).collect();
+            let (mut tried, mut done, mut steps) = (0u64, 0u64, 0u64);
+            for e in 0..episodes {
+                let task = tasks[e as usize % tasks.len()];
+                let mut env = CraftEnv::new(Some(task), EPISODE_STEPS);
+                env.reset(seed + e);
+                let prefix = &task.sketch[..task.sketch.iter().position(|x| x == module).expect("in the sketch")];
+                let mut ready = true;
+                for before in prefix {
+                    let policy = ModulePolicy { module: *before };
+                    ready = (0..EPISODE_STEPS).any(|_| before.completed_by(&env.step(policy.act(env.state())).outcome));
+                    if !ready {
+                        break;
+                    }
+                }
+                if !ready {
+                    continue;
+                }
+                tried += 1;
+                let mut obs = env.state().observation();
+                for k in 1..=MODULE_STEPS {
+                    let step = env.step(actor.act(env.state(), &obs, m, &mut rng));
+                    if module.completed_by(&step.outcome) {
+                        done += 1;
+                        steps += u64::from(k);
+                        break;
+                    }
+                    obs.copy_from_slice(env.observation());
+                }
+            }
+            let rate = done as f64 / tried.max(1) as f64;
+            (rate, if done == 0 { f64::NAN } else { steps as f64 / done as f64 })
+        })
+        .collect()
+}
+
 /// Which learner a crafting run trains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -276,6 +332,9 @@ pub struct CraftRunConfig {
     pub relabel_completed: f64,
     /// low: ε of the modules when the high level or the sketch evaluation runs them. Probability.
     pub low_epsilon: f64,
+    /// low: probability that a training episode starts with a random inventory ([`exploring_start`]);
+    /// 0: every episode starts empty-handed, as every task does. Probability.
+    pub exploring_starts: f64,
     /// high: which modules may be picked: "all" (the paper) or "open" (those Ω offers, [`Module::applies`])
     pub mask: crate::env::high::InstructionMask,
     /// the double DQN (`hidden`: each network's widths)
@@ -326,6 +385,7 @@ impl CraftRunConfig {
             steps_per_module: 20,
             relabel_completed: 0.5,
             low_epsilon: 0.05,
+            exploring_starts: 0.0,
             mask: crate::env::high::InstructionMask::All,
             dqn,
             schedule,
@@ -404,7 +464,11 @@ impl CraftRunConfig {
         if self.steps_per_module == 0 {
             return Err(TrainError::Config("steps_per_module must be at least 1".into()));
         }
-        for (name, p) in [("relabel_completed", self.relabel_completed), ("low_epsilon", self.low_epsilon)] {
+        for (name, p) in [
+            ("relabel_completed", self.relabel_completed),
+            ("low_epsilon", self.low_epsilon),
+            ("exploring_starts", self.exploring_starts),
+        ] {
             if !(0.0..=1.0).contains(&p) {
                 return Err(TrainError::Config(format!("{name} = {p} must be in [0, 1]")));
             }
@@ -551,6 +615,44 @@ pub fn draw_goal(s: &CraftState, rng: &mut ChaCha8Rng) -> usize {
     }
 }
 
+/// What an exploring start may put in the inventory: every ingredient and
+/// tool a module needs (the raw materials, the intermediate plank and stick,
+/// the bridge and the axe that open the treasures' rings).
+pub const START_ITEMS: [crate::crafting::Kind; 7] = {
+    use crate::crafting::Kind::*;
+    [Wood, Iron, Grass, Plank, Stick, Bridge, Axe]
+};
+
+/// An exploring start: each of [`START_ITEMS`] is put in `s`'s inventory
+/// (one of it) with probability 1/2, and each treasure's ring is opened with
+/// probability 1/2 (the water or stone cell above the treasure cleared, as a
+/// bridge or an axe would clear it).
+///
+/// Why: an episode that starts empty-handed reaches the states a late module
+/// starts from (a bridge held before the gold, a plank and grass before the
+/// bed) only after earlier modules happen to succeed, so those modules are
+/// drawn and learnt last and least. And the treasures are two acts deep: the
+/// ring is cleared, then the treasure is taken, and a module that has never
+/// taken one learns nothing from clearing the ring. An opened ring makes the
+/// second act an ordinary walk-and-use, whose value the first act then
+/// learns from by bootstrapping. The tasks and the evaluations still start
+/// empty-handed with the rings closed.
+pub fn exploring_start(s: &mut CraftState, rng: &mut ChaCha8Rng) {
+    use crate::crafting::Kind;
+    for k in START_ITEMS {
+        if rng.random::<bool>() {
+            s.give(k, 1);
+        }
+    }
+    let treasures: Vec<(usize, usize)> =
+        s.things().filter(|&(_, k)| k == Kind::Gold || k == Kind::Gem).map(|(c, _)| c).collect();
+    for (x, y) in treasures {
+        if rng.random::<bool>() && matches!(s.at(x, y + 1), Some(Kind::Water | Kind::Stone)) {
+            s.set(x, y + 1, None);
+        }
+    }
+}
+
 /// A uniformly drawn set bit of `bits` (which is not 0).
 fn some_bit(bits: u32, rng: &mut ChaCha8Rng) -> usize {
     let k = rng.random_range(0..bits.count_ones());
@@ -606,6 +708,11 @@ impl CraftLowTrainer {
             let e = self.state.episodes;
             let mut rng = cycle_rng(self.cfg.seed, 1, e);
             let mut obs = self.env.reset(TaskSchedule::episode_seed(self.cfg.seed, e)).to_vec();
+            // drawn only when asked for, so that a run without them keeps its random stream
+            if self.cfg.exploring_starts > 0.0 && rng.random::<f64>() < self.cfg.exploring_starts {
+                exploring_start(self.env.state_mut(), &mut rng);
+                obs = self.env.state().observation();
+            }
             let mut goal = draw_goal(self.env.state(), &mut rng);
             let mut on_goal = 0;
             loop {

@@ -84,6 +84,7 @@ fn the_crafting_learners_train_resume_and_evaluate_from_the_cli() {
     assert!(out.contains("steps     1000"), "{out}");
     let out = stdout(&hal(&["eval", "low", "--world", "crafting", "--checkpoint", l, "--episodes", "2"]));
     assert!(out.contains("learnt modules") && out.contains("gem") && out.contains("mean"), "{out}");
+    assert!(out.contains("each module alone") && out.contains("get_gold") && out.contains("make2"), "{out}");
 
     let high = d.join("high");
     let h = high.to_str().unwrap();

@@ -97,6 +97,58 @@ fn the_low_level_trains_checkpoints_and_resumes_bit_for_bit() {
 }
 
 #[test]
+fn exploring_starts_fill_the_inventory_with_ingredients_only_when_asked() {
+    // the draw itself: only START_ITEMS, one each, every one of them seen
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    use crate::crafting::Kind as K;
+    let mut seen = [0u32; crate::crafting::KINDS];
+    let mut opened = [0u32; 2];
+    for _ in 0..64 {
+        let before = CraftState::sample(crate::crafting::Treasure::Both, &mut rng);
+        let mut s = before.clone();
+        exploring_start(&mut s, &mut rng);
+        for (i, &n) in s.inventory().iter().enumerate() {
+            assert!(n <= 1);
+            seen[i] += n;
+        }
+        // at most the cell above each treasure changed, from its ring's wall to free
+        let changed: Vec<_> = before.things().filter(|&((x, y), k)| s.at(x, y) != Some(k)).collect();
+        assert!(changed.len() <= 2, "{changed:?}");
+        for ((x, y), k) in changed {
+            assert!(matches!(k, K::Water | K::Stone), "{k:?} changed");
+            let treasure = if k == K::Water { K::Gold } else { K::Gem };
+            assert_eq!(s.at(x, y), None);
+            assert_eq!(s.at(x, y - 1), Some(treasure), "the cell above its treasure");
+            opened[usize::from(k == K::Stone)] += 1;
+        }
+        assert_eq!(s.pos(), before.pos());
+    }
+    for k in START_ITEMS {
+        assert!((16..48).contains(&seen[k.index()]), "{k:?} held in {} of 64 starts", seen[k.index()]);
+    }
+    assert!(opened.iter().all(|n| (16..48).contains(n)), "rings opened {opened:?} of 64");
+    assert_eq!(seen.iter().sum::<u32>(), START_ITEMS.iter().map(|k| seen[k.index()]).sum::<u32>());
+    // in the trainer: the first stored state of each episode (the inventory counts follow both windows)
+    let inventory = |t: &CraftLowTrainer, slot: usize| {
+        let b = t.buffer.gather(&[slot]);
+        let at = 2 * crate::crafting::WINDOW * crate::crafting::WINDOW * crate::crafting::KINDS;
+        b.states[at..at + crate::crafting::KINDS].iter().sum::<f32>()
+    };
+    for (p, any) in [(0.0, false), (1.0, true)] {
+        let mut cfg = tiny(CraftAgent::Low);
+        cfg.exploring_starts = p;
+        cfg.schedule.total_steps = 400;
+        cfg.schedule.learning_starts = 100;
+        let mut t = CraftLowTrainer::new(cfg).unwrap();
+        while !t.finished() {
+            t.run_row().unwrap();
+        }
+        let held: Vec<f32> = (0..4).map(|e| inventory(&t, e * EPISODE_STEPS as usize)).collect();
+        assert_eq!(held.iter().any(|&n| n > 0.0), any, "exploring_starts = {p}: inventories {held:?}");
+    }
+}
+
+#[test]
 fn the_high_level_over_scripted_modules_follows_a_sketch_to_success() {
     let task = CraftTask::named("bridge").unwrap();
     let mut env = CraftHighEnv::new(task, ScriptedModules, 5);
@@ -146,6 +198,10 @@ fn configurations_parse_merge_and_refuse_bad_values() {
     bad.task = "sword".into();
     let e = bad.validate().unwrap_err().to_string();
     assert!(e.contains("`sword` is not a crafting task") && e.contains("gem"), "{e}");
+    let mut bad = CraftRunConfig::defaults(CraftAgent::Low);
+    bad.exploring_starts = 1.5;
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("exploring_starts = 1.5 must be in [0, 1]"), "{e}");
     for (agent, file) in [
         (CraftAgent::Low, include_str!("../../../configs/crafting_low.toml")),
         (CraftAgent::High, include_str!("../../../configs/crafting_high.toml")),
@@ -182,4 +238,26 @@ fn scripted_modules_execute_every_sketch_mostly() {
     let gem = CraftTask::named("gem").unwrap();
     assert!(random_success(gem, true, false, 20, 0) < 0.5);
     assert!(random_success(gem, false, false, 20, 0) < 0.1);
+}
+
+#[test]
+fn each_module_is_measured_alone_from_where_its_sketches_need_it() {
+    let scripted = module_success(&ScriptedModules, 12, 7);
+    assert_eq!(scripted.len(), MODULES);
+    for (m, (rate, steps)) in scripted.iter().enumerate() {
+        assert!(*rate >= 0.9, "scripted {}: {rate}", Module::ALL[m]);
+        assert!(*steps >= 1.0 && *steps <= MODULE_STEPS as f64, "scripted {}: {steps} steps", Module::ALL[m]);
+    }
+    // uniform actions: far from it on the treasures, which want a bridge or an axe used first
+    struct Uniform;
+    impl ModuleActor for Uniform {
+        fn act(&self, _: &CraftState, _: &[f32], _: usize, rng: &mut ChaCha8Rng) -> Action {
+            Action::ALL[rng.random_range(0..ACTIONS)]
+        }
+    }
+    let random = module_success(&Uniform, 12, 7);
+    let gold = Module::ALL.iter().position(|m| *m == Module::Get(crate::crafting::Kind::Gold)).unwrap();
+    assert!(random[gold].0 < 0.5, "random get_gold {}", random[gold].0);
+    // the same draws again (compared as text: a module never completed has NaN steps)
+    assert_eq!(format!("{random:?}"), format!("{:?}", module_success(&Uniform, 12, 7)), "seeded");
 }
