@@ -190,6 +190,7 @@ pub fn train(agent: CraftAgent, o: &CraftTrainOpts, out: &mut impl Write) -> Res
                 match cfg.net {
                     ModuleNet::Separate => "8 separate networks",
                     ModuleNet::Shared => "one shared network",
+                    ModuleNet::Heads => "one network with a head per module",
                 },
                 cfg.dqn.hidden,
                 cfg.schedule.total_steps,

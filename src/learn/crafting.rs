@@ -96,6 +96,19 @@ pub enum ModuleNet {
     /// one network conditioned on the module's one-hot (the default: see the module docs)
     #[default]
     Shared,
+    /// one network over the observation with one output head per module
+    Heads,
+}
+
+/// How the low level draws the module to follow next among those Ω offers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ModuleDraw {
+    /// uniformly
+    #[default]
+    Uniform,
+    /// by how often each fails ([`draw_failing`]), and the failing ones explore more
+    Failing,
 }
 
 /// The modules' Q-functions over [observation ‖ one-hot module] (module docs).
@@ -105,6 +118,8 @@ pub enum ModuleQ {
     Separate(Vec<Mlp>),
     /// one MLP over the observation and the one-hot
     Shared(Mlp),
+    /// one MLP over the observation with [`MODULES`] × [`ACTIONS`] outputs: the module picks its head
+    Heads(Mlp),
 }
 
 impl ModuleQ {
@@ -116,6 +131,7 @@ impl ModuleQ {
                 (0..MODULES).map(|m| Mlp::new(&(p / format!("m{m}")), OBS_WIDTH as i64, hidden, a)).collect(),
             ),
             ModuleNet::Shared => ModuleQ::Shared(Mlp::new(&(p / "shared"), INPUT as i64, hidden, a)),
+            ModuleNet::Heads => ModuleQ::Heads(Mlp::new(&(p / "heads"), OBS_WIDTH as i64, hidden, a * MODULES as i64)),
         }
     }
 }
@@ -124,6 +140,13 @@ impl QFunction for ModuleQ {
     fn forward(&self, x: &Tensor) -> Tensor {
         match self {
             ModuleQ::Shared(n) => n.forward(x),
+            ModuleQ::Heads(n) => {
+                let s = x.narrow(1, 0, OBS_WIDTH as i64);
+                let module = x.narrow(1, OBS_WIDTH as i64, MODULES as i64).argmax(1, false);
+                let a = ACTIONS as i64;
+                let heads = n.forward(&s).view([-1, MODULES as i64, a]);
+                heads.gather(1, &module.view([-1, 1, 1]).expand([-1, 1, a], false), false).squeeze_dim(1)
+            }
             ModuleQ::Separate(nets) => {
                 // each row goes through its own module's network only: the rows are
                 // grouped by module, run, and put back in their places
@@ -335,6 +358,8 @@ pub struct CraftRunConfig {
     /// low: probability that a training episode starts with a random inventory ([`exploring_start`]);
     /// 0: every episode starts empty-handed, as every task does. Probability.
     pub exploring_starts: f64,
+    /// low: how the next module is drawn among those Ω offers
+    pub module_draw: ModuleDraw,
     /// high: which modules may be picked: "all" (the paper) or "open" (those Ω offers, [`Module::applies`])
     pub mask: crate::env::high::InstructionMask,
     /// the double DQN (`hidden`: each network's widths)
@@ -386,6 +411,7 @@ impl CraftRunConfig {
             relabel_completed: 0.5,
             low_epsilon: 0.05,
             exploring_starts: 0.0,
+            module_draw: ModuleDraw::Uniform,
             mask: crate::env::high::InstructionMask::All,
             dqn,
             schedule,
@@ -543,6 +569,9 @@ pub struct CraftLowTrainer {
     pub buffer: ReplayBuffer,
     /// progress
     pub state: TaskRunState,
+    /// each module's running success rate when followed ([`SUCCESS_RATE`] per attempt), for
+    /// `module_draw = "failing"`
+    pub success: [f64; MODULES],
     env: CraftEnv,
 }
 
@@ -653,6 +682,37 @@ pub fn exploring_start(s: &mut CraftState, rng: &mut ChaCha8Rng) {
     }
 }
 
+/// The weight of a running success rate per attempt in [`CraftLowTrainer::success`].
+pub const SUCCESS_RATE: f64 = 0.02;
+
+/// The module to follow next, drawn among those Ω offers with weight
+/// 1.1 − its running success rate, so that a module that rarely completes
+/// is drawn up to 11 times as often as one that always does.
+///
+/// Why (with [`failing_epsilon`]): a module whose reward has never come has
+/// a greedy policy that is some other module's, and its few tries repeat
+/// that; drawing it more often, and acting more randomly in it, buys the
+/// first completions that relabeling then trains every module from.
+pub fn draw_failing(s: &CraftState, success: &[f64; MODULES], rng: &mut ChaCha8Rng) -> usize {
+    let open: Vec<usize> = (0..MODULES).filter(|&m| Module::ALL[m].applies(s)).collect();
+    let open = if open.is_empty() { (0..MODULES).collect() } else { open };
+    let w: Vec<f64> = open.iter().map(|&m| 1.1 - success[m].clamp(0.0, 1.0)).collect();
+    let mut x = rng.random::<f64>() * w.iter().sum::<f64>();
+    for (k, wk) in w.iter().enumerate() {
+        if x < *wk {
+            return open[k];
+        }
+        x -= wk;
+    }
+    open[open.len() - 1]
+}
+
+/// ε of a module with running success rate `success` under `module_draw =
+/// "failing"`: at least half its failure rate, and never below the schedule's `eps`.
+pub fn failing_epsilon(eps: f64, success: f64) -> f64 {
+    eps.max(0.5 * (1.0 - success.clamp(0.0, 1.0)))
+}
+
 /// A uniformly drawn set bit of `bits` (which is not 0).
 fn some_bit(bits: u32, rng: &mut ChaCha8Rng) -> usize {
     let k = rng.random_range(0..bits.count_ones());
@@ -686,7 +746,14 @@ impl CraftLowTrainer {
         let learner = module_learner(&cfg)?;
         let buffer = ReplayBuffer::new(cfg.schedule.buffer_capacity, OBS_WIDTH)?;
         let state = TaskRunState { episodes: 0, steps: 0, low_steps: 0, updates: 0, rows: 0, wall_s: 0.0 };
-        Ok(CraftLowTrainer { cfg, learner, buffer, state, env: CraftEnv::new(None, EPISODE_STEPS) })
+        Ok(CraftLowTrainer {
+            cfg,
+            learner,
+            buffer,
+            state,
+            success: [0.0; MODULES],
+            env: CraftEnv::new(None, EPISODE_STEPS),
+        })
     }
 
     /// Whether the step budget is spent.
@@ -713,10 +780,21 @@ impl CraftLowTrainer {
                 exploring_start(self.env.state_mut(), &mut rng);
                 obs = self.env.state().observation();
             }
-            let mut goal = draw_goal(self.env.state(), &mut rng);
+            let failing = self.cfg.module_draw == ModuleDraw::Failing;
+            let draw = |s: &CraftState, success: &[f64; MODULES], rng: &mut ChaCha8Rng| {
+                if failing {
+                    draw_failing(s, success, rng)
+                } else {
+                    draw_goal(s, rng)
+                }
+            };
+            let mut goal = draw(self.env.state(), &self.success, &mut rng);
             let mut on_goal = 0;
             loop {
-                let eps = self.cfg.dqn.epsilon(self.state.steps, sch.total_steps);
+                let mut eps = self.cfg.dqn.epsilon(self.state.steps, sch.total_steps);
+                if failing {
+                    eps = failing_epsilon(eps, self.success[goal]);
+                }
                 let a = self.learner.act(&module_input(&obs, goal), ACTIONS, None, eps, &mut rng);
                 let step = self.env.step(Action::ALL[a]);
                 let bits = step
@@ -731,8 +809,10 @@ impl CraftLowTrainer {
                 completions += u64::from(bits.count_ones());
                 on_goal += 1;
                 if bits >> goal & 1 == 1 || on_goal >= self.cfg.steps_per_module {
-                    goals += u64::from(bits >> goal & 1);
-                    goal = draw_goal(self.env.state(), &mut rng);
+                    let done = bits >> goal & 1;
+                    goals += u64::from(done);
+                    self.success[goal] += SUCCESS_RATE * (done as f64 - self.success[goal]);
+                    goal = draw(self.env.state(), &self.success, &mut rng);
                     on_goal = 0;
                 }
                 let batch = self.cfg.dqn.batch_size;
@@ -791,6 +871,9 @@ impl CraftLowTrainer {
         write_checkpoint(dir, |new| {
             self.learner.save(new)?;
             self.buffer.save(&new.join("replay.bin"))?;
+            let mp = new.join("modules.json");
+            std::fs::write(&mp, serde_json::to_string(&self.success.to_vec()).expect("rates serialize"))
+                .map_err(|error| TrainError::Io { path: mp.display().to_string(), error })?;
             let sp = new.join("state.json");
             std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
                 .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
@@ -808,6 +891,18 @@ impl CraftLowTrainer {
                 path: ck.display().to_string(),
                 reason: format!("replay rows of {} numbers, a crafting observation has {OBS_WIDTH}", buffer.width()),
             });
+        }
+        // the running success rates (absent from a checkpoint written before they were kept: zeros)
+        let mp = ck.join("modules.json");
+        if mp.exists() {
+            let text = std::fs::read_to_string(&mp)
+                .map_err(|error| TrainError::Io { path: mp.display().to_string(), error })?;
+            let rates: Vec<f64> = serde_json::from_str(&text)
+                .map_err(|e| TrainError::Checkpoint { path: mp.display().to_string(), reason: e.to_string() })?;
+            self.success = rates.try_into().map_err(|r: Vec<f64>| TrainError::Checkpoint {
+                path: mp.display().to_string(),
+                reason: format!("{} rates, there are {MODULES} modules", r.len()),
+            })?;
         }
         self.buffer = buffer;
         self.state = state;

@@ -17,7 +17,7 @@ fn tiny(agent: CraftAgent) -> CraftRunConfig {
 
 #[test]
 fn module_networks_have_the_right_shapes_and_keep_modules_apart() {
-    for net in [ModuleNet::Separate, ModuleNet::Shared] {
+    for net in [ModuleNet::Separate, ModuleNet::Shared, ModuleNet::Heads] {
         tch::manual_seed(3);
         let vs = nn::VarStore::new(DEVICE);
         let q = ModuleQ::new(&vs.root(), net, &[8]);
@@ -28,6 +28,15 @@ fn module_networks_have_the_right_shapes_and_keep_modules_apart() {
         let d = (out.get(0) - out.get(1)).abs().max().double_value(&[]);
         assert!(d > 1e-6, "{net:?}: two modules, the same values");
     }
+    // heads: module m's values are the m-th slice of the one network's outputs
+    let vs = nn::VarStore::new(DEVICE);
+    let q = ModuleQ::new(&vs.root(), ModuleNet::Heads, &[8]);
+    let obs: Vec<f32> = (0..OBS_WIDTH).map(|i| (i % 7) as f32 / 7.0).collect();
+    let x: Vec<f32> = (0..MODULES).flat_map(|m| module_input(&obs, m)).collect();
+    let out = q.forward(&Tensor::from_slice(&x).view([MODULES as i64, INPUT as i64]));
+    let ModuleQ::Heads(n) = &q else { unreachable!() };
+    let all = n.forward(&Tensor::from_slice(&obs).view([1, OBS_WIDTH as i64])).view([MODULES as i64, ACTIONS as i64]);
+    assert!(out.allclose(&all, 1e-6, 1e-6, false), "{out} vs {all}");
     // separate networks: a loss on module 2 moves only module 2's weights
     let vs = nn::VarStore::new(DEVICE);
     let q = ModuleQ::new(&vs.root(), ModuleNet::Separate, &[8]);
@@ -69,8 +78,16 @@ fn relabeling_gives_each_tuple_a_module_and_its_reward() {
 
 #[test]
 fn the_low_level_trains_checkpoints_and_resumes_bit_for_bit() {
+    for (draw, starts) in [(ModuleDraw::Uniform, 0.0), (ModuleDraw::Failing, 0.5)] {
+        let mut cfg = tiny(CraftAgent::Low);
+        cfg.module_draw = draw;
+        cfg.exploring_starts = starts;
+        trains_and_resumes(cfg);
+    }
+}
+
+fn trains_and_resumes(mut cfg: CraftRunConfig) {
     let dir = tempfile::tempdir().unwrap();
-    let mut cfg = tiny(CraftAgent::Low);
     cfg.schedule.total_steps = 800;
     let mut a = CraftLowTrainer::new(cfg.clone()).unwrap();
     let mut rows = vec![];
@@ -94,6 +111,29 @@ fn the_low_level_trains_checkpoints_and_resumes_bit_for_bit() {
         r.split(',').enumerate().filter(|(i, _)| *i != 11 && *i != 12).map(|(_, x)| x.to_string()).collect::<Vec<_>>()
     };
     assert_eq!(rest.iter().map(strip).collect::<Vec<_>>(), rows[2..].iter().map(strip).collect::<Vec<_>>());
+    assert_eq!(a.success, b.success, "the running success rates resume too");
+    assert!(a.success.iter().any(|&r| r > 0.0), "{:?}", a.success);
+}
+
+#[test]
+fn failing_modules_are_drawn_more_and_explore_more() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let s = CraftState::sample(crate::crafting::Treasure::Both, &mut rng);
+    // in a fresh scene only the three gets of raw materials apply
+    let open: Vec<usize> = (0..MODULES).filter(|&m| Module::ALL[m].applies(&s)).collect();
+    assert_eq!(open.len(), 3, "{open:?}");
+    let mut success = [1.0; MODULES];
+    success[open[0]] = 0.0;
+    let mut n = [0u32; MODULES];
+    for _ in 0..1200 {
+        n[draw_failing(&s, &success, &mut rng)] += 1;
+    }
+    // weights 1.1, 0.1 and 0.1: 1.1 / 1.3 of 1,200 draws ≈ 1,015
+    assert!((950..1080).contains(&n[open[0]]), "{n:?}");
+    assert_eq!(n.iter().sum::<u32>(), open.iter().map(|&m| n[m]).sum::<u32>(), "only open modules: {n:?}");
+    assert_eq!(failing_epsilon(0.1, 0.0), 0.5);
+    assert_eq!(failing_epsilon(0.1, 1.0), 0.1);
+    assert_eq!(failing_epsilon(0.9, 0.5), 0.9);
 }
 
 #[test]
