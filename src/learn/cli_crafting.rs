@@ -72,7 +72,7 @@ fn run_config(agent: CraftAgent, o: &CraftTrainOpts, resume: Option<&Path>) -> R
     if let Some(dir) = resume {
         let mut c = CraftRunConfig::load(&dir.join("config.toml")).map_err(report)?;
         if let Some(s) = o.steps {
-            c.schedule.total_steps = s;
+            extend(&mut c, s);
         }
         return Ok(c);
     }
@@ -107,6 +107,17 @@ fn run_config(agent: CraftAgent, o: &CraftTrainOpts, resume: Option<&Path>) -> R
     Ok(c)
 }
 
+/// A resumed run's new step budget `steps`. ε decays over a share of the
+/// budget, so the share is rescaled to keep the decay where it was in steps:
+/// a run extended after its ε reached its floor goes on at the floor, as it
+/// would have had it been given the longer budget at the start (and, as
+/// every step before is the same, the extended run is that longer run).
+fn extend(c: &mut CraftRunConfig, steps: u64) {
+    let old = c.schedule.total_steps.max(1) as f64;
+    c.dqn.eps_fraction = (c.dqn.eps_fraction * old / steps.max(1) as f64).min(1.0);
+    c.schedule.total_steps = steps;
+}
+
 /// Writes `learning_curve.png|svg`: `y` columns of `metrics.csv` against `x`, in percent.
 fn write_curve(dir: &Path, title: &str, x: &str, series: &[(&str, &str, bool)]) -> Result<(), TrainError> {
     use crate::viz::plot::{read_columns, Chart, Series};
@@ -139,7 +150,7 @@ pub fn train(agent: CraftAgent, o: &CraftTrainOpts, out: &mut impl Write) -> Res
     if resume.is_some() {
         writeln!(
             out,
-            "resuming {} (its frozen config.toml; flags other than --steps are ignored)",
+            "resuming {} (its config.toml; flags other than --steps are ignored)",
             o.out.as_ref().expect("resume has --out").display()
         )
         .into_diagnostic()?;
@@ -165,7 +176,8 @@ pub fn train(agent: CraftAgent, o: &CraftTrainOpts, out: &mut impl Write) -> Res
     }
     std::fs::create_dir_all(&dir).into_diagnostic().map_err(|e| e.wrap_err(format!("creating {}", dir.display())))?;
     let metrics = dir.join("metrics.csv");
-    if resume.is_none() {
+    // a new run's configuration, or a resumed one's new budget (so that resuming again continues it)
+    if resume.is_none() || o.steps.is_some() {
         let p = dir.join("config.toml");
         std::fs::write(&p, cfg.to_toml())
             .into_diagnostic()

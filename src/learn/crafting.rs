@@ -353,6 +353,9 @@ pub struct CraftRunConfig {
     pub steps_per_module: u32,
     /// low: probability of relabeling a tuple with a module its step completed. Probability.
     pub relabel_completed: f64,
+    /// low: share of each minibatch drawn by future relabeling ([`CraftLowTrainer::future_pick`]):
+    /// a module, then one of its completions, then one of the `steps_per_module` steps up to it. Probability.
+    pub relabel_future: f64,
     /// low: ε of the modules when the high level or the sketch evaluation runs them. Probability.
     pub low_epsilon: f64,
     /// low: probability that a training episode starts with a random inventory ([`exploring_start`]);
@@ -409,6 +412,7 @@ impl CraftRunConfig {
             net: ModuleNet::Shared,
             steps_per_module: 20,
             relabel_completed: 0.5,
+            relabel_future: 0.0,
             low_epsilon: 0.05,
             exploring_starts: 0.0,
             module_draw: ModuleDraw::Uniform,
@@ -492,6 +496,7 @@ impl CraftRunConfig {
         }
         for (name, p) in [
             ("relabel_completed", self.relabel_completed),
+            ("relabel_future", self.relabel_future),
             ("low_epsilon", self.low_epsilon),
             ("exploring_starts", self.exploring_starts),
         ] {
@@ -572,6 +577,9 @@ pub struct CraftLowTrainer {
     /// each module's running success rate when followed ([`SUCCESS_RATE`] per attempt), for
     /// `module_draw = "failing"`
     pub success: [f64; MODULES],
+    /// every held completion of each module: (its step's index among all steps pushed, the index of
+    /// its episode's first step), oldest first, for [`Self::future_pick`]
+    pub completions: [std::collections::VecDeque<(u64, u64)>; MODULES],
     env: CraftEnv,
 }
 
@@ -721,14 +729,22 @@ fn some_bit(bits: u32, rng: &mut ChaCha8Rng) -> usize {
 
 /// The relabeled, module-conditioned minibatch of stored steps (module docs).
 pub fn relabel(b: &Batch, p_completed: f64, rng: &mut ChaCha8Rng) -> Batch {
+    relabel_with(b, &vec![None; b.len()], p_completed, rng)
+}
+
+/// [`relabel`], but tuple `i` gets module `given[i]` where that is `Some`
+/// (a future relabel), its reward and terminal flag still whether its own
+/// step completed that module.
+pub fn relabel_with(b: &Batch, given: &[Option<usize>], p_completed: f64, rng: &mut ChaCha8Rng) -> Batch {
+    assert_eq!(given.len(), b.len(), "one module or None per tuple");
     let w = OBS_WIDTH;
     let mut out = Batch::with_capacity(b.len(), INPUT);
-    for i in 0..b.len() {
+    for (i, given) in given.iter().enumerate() {
         let bits = b.goals[i];
-        let m = if bits != 0 && rng.random::<f64>() < p_completed {
-            some_bit(bits, rng)
-        } else {
-            rng.random_range(0..MODULES)
+        let m = match *given {
+            Some(m) => m,
+            None if bits != 0 && rng.random::<f64>() < p_completed => some_bit(bits, rng),
+            None => rng.random_range(0..MODULES),
         };
         let done = bits >> m & 1 == 1;
         let s = module_input(&b.states[i * w..(i + 1) * w], m);
@@ -752,6 +768,7 @@ impl CraftLowTrainer {
             buffer,
             state,
             success: [0.0; MODULES],
+            completions: Default::default(),
             env: CraftEnv::new(None, EPISODE_STEPS),
         })
     }
@@ -759,6 +776,38 @@ impl CraftLowTrainer {
     /// Whether the step budget is spent.
     pub fn finished(&self) -> bool {
         self.state.steps >= self.cfg.schedule.total_steps
+    }
+
+    /// A future relabel: a module drawn uniformly among those with a
+    /// completion held, one of its completions drawn uniformly, and one of
+    /// the `steps_per_module` steps of that episode up to and including it
+    /// (none before the episode's start or the oldest step held). Returns
+    /// the step's ring slot and the module; `None` while nothing has been
+    /// completed.
+    ///
+    /// Why: relabeling a step only with what that very step completed
+    /// teaches a module its last action, and leaves the steps that led there
+    /// to bootstrapping from uniformly drawn modules; it also hands every
+    /// module positives in proportion to how often it completes, so the gold
+    /// (a few completions in a thousand episodes) is drowned by the wood
+    /// (a thousand). Here every module that has been completed at all is
+    /// relabeled equally often, along the steps that reached it: the
+    /// "future" relabeling of hindsight experience replay, the instructions
+    /// an episode went on to satisfy (paper §4.1).
+    pub fn future_pick(&self, rng: &mut ChaCha8Rng) -> Option<(usize, usize)> {
+        let held: Vec<usize> = (0..MODULES).filter(|&m| !self.completions[m].is_empty()).collect();
+        if held.is_empty() {
+            return None;
+        }
+        let m = held[rng.random_range(0..held.len())];
+        let list = &self.completions[m];
+        let (c, start) = list[rng.random_range(0..list.len())];
+        let oldest = self.buffer.total_pushed() - self.buffer.len() as u64;
+        let horizon = u64::from(self.cfg.steps_per_module.max(1)) - 1;
+        let first = start.max(oldest).max(c.saturating_sub(horizon));
+        let g = rng.random_range(first..=c);
+        // one transition per step, written in order around the ring: step g is in slot g mod capacity
+        Some(((g % self.buffer.capacity() as u64) as usize, m))
     }
 
     /// One metrics row of `log_every` episodes (and an evaluation when due).
@@ -775,6 +824,7 @@ impl CraftLowTrainer {
             let e = self.state.episodes;
             let mut rng = cycle_rng(self.cfg.seed, 1, e);
             let mut obs = self.env.reset(TaskSchedule::episode_seed(self.cfg.seed, e)).to_vec();
+            let start = self.buffer.total_pushed();
             // drawn only when asked for, so that a run without them keeps its random stream
             if self.cfg.exploring_starts > 0.0 && rng.random::<f64>() < self.cfg.exploring_starts {
                 exploring_start(self.env.state_mut(), &mut rng);
@@ -803,7 +853,17 @@ impl CraftLowTrainer {
                     .fold(0u32, |acc, m| acc | 1 << Module::ALL.iter().position(|x| x == m).expect("a module"));
                 let next = self.env.observation().to_vec();
                 let label = Label { goal: bits, reward: 0.0, terminated: false };
+                let g = self.buffer.total_pushed();
                 self.buffer.push_step(&obs, a as u32, &next, step.truncated, &[label])?;
+                let oldest = self.buffer.total_pushed() - self.buffer.len() as u64;
+                for (m, list) in self.completions.iter_mut().enumerate() {
+                    if bits >> m & 1 == 1 {
+                        list.push_back((g, start));
+                    }
+                    while list.front().is_some_and(|&(c, _)| c < oldest) {
+                        list.pop_front();
+                    }
+                }
                 self.state.steps += 1;
                 self.state.low_steps += 1;
                 completions += u64::from(bits.count_ones());
@@ -821,8 +881,18 @@ impl CraftLowTrainer {
                     && self.buffer.len() >= batch
                 {
                     let n = self.buffer.len();
-                    let slots: Vec<usize> = (0..batch).map(|_| rng.random_range(0..n)).collect();
-                    let b = relabel(&self.buffer.gather(&slots), self.cfg.relabel_completed, &mut rng);
+                    let mut slots = Vec::with_capacity(batch);
+                    let mut given = Vec::with_capacity(batch);
+                    for _ in 0..batch {
+                        // drawn only when asked for, so that a run without it keeps its random stream
+                        let future = (self.cfg.relabel_future > 0.0 && rng.random::<f64>() < self.cfg.relabel_future)
+                            .then(|| self.future_pick(&mut rng))
+                            .flatten();
+                        let (slot, m) = future.map_or_else(|| (rng.random_range(0..n), None), |(j, m)| (j, Some(m)));
+                        slots.push(slot);
+                        given.push(m);
+                    }
+                    let b = relabel_with(&self.buffer.gather(&slots), &given, self.cfg.relabel_completed, &mut rng);
                     let (u, _) = self.learner.update(&b, None, None);
                     losses.push(u.loss);
                     qs.push(u.q_mean);
@@ -874,6 +944,9 @@ impl CraftLowTrainer {
             let mp = new.join("modules.json");
             std::fs::write(&mp, serde_json::to_string(&self.success.to_vec()).expect("rates serialize"))
                 .map_err(|error| TrainError::Io { path: mp.display().to_string(), error })?;
+            let cp = new.join("completions.json");
+            std::fs::write(&cp, serde_json::to_string(&self.completions).expect("completions serialize"))
+                .map_err(|error| TrainError::Io { path: cp.display().to_string(), error })?;
             let sp = new.join("state.json");
             std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
                 .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
@@ -903,6 +976,14 @@ impl CraftLowTrainer {
                 path: mp.display().to_string(),
                 reason: format!("{} rates, there are {MODULES} modules", r.len()),
             })?;
+        }
+        // the completions held (absent from a checkpoint written before they were kept: none)
+        let cp = ck.join("completions.json");
+        if cp.exists() {
+            let text = std::fs::read_to_string(&cp)
+                .map_err(|error| TrainError::Io { path: cp.display().to_string(), error })?;
+            self.completions = serde_json::from_str(&text)
+                .map_err(|e| TrainError::Checkpoint { path: cp.display().to_string(), reason: e.to_string() })?;
         }
         self.buffer = buffer;
         self.state = state;

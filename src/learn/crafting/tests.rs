@@ -78,10 +78,11 @@ fn relabeling_gives_each_tuple_a_module_and_its_reward() {
 
 #[test]
 fn the_low_level_trains_checkpoints_and_resumes_bit_for_bit() {
-    for (draw, starts) in [(ModuleDraw::Uniform, 0.0), (ModuleDraw::Failing, 0.5)] {
+    for (draw, starts, future) in [(ModuleDraw::Uniform, 0.0, 0.0), (ModuleDraw::Failing, 0.5, 0.5)] {
         let mut cfg = tiny(CraftAgent::Low);
         cfg.module_draw = draw;
         cfg.exploring_starts = starts;
+        cfg.relabel_future = future;
         trains_and_resumes(cfg);
     }
 }
@@ -112,6 +113,7 @@ fn trains_and_resumes(mut cfg: CraftRunConfig) {
     };
     assert_eq!(rest.iter().map(strip).collect::<Vec<_>>(), rows[2..].iter().map(strip).collect::<Vec<_>>());
     assert_eq!(a.success, b.success, "the running success rates resume too");
+    assert_eq!(a.completions, b.completions, "and the completions held");
     assert!(a.success.iter().any(|&r| r > 0.0), "{:?}", a.success);
 }
 
@@ -300,4 +302,53 @@ fn each_module_is_measured_alone_from_where_its_sketches_need_it() {
     assert!(random[gold].0 < 0.5, "random get_gold {}", random[gold].0);
     // the same draws again (compared as text: a module never completed has NaN steps)
     assert_eq!(format!("{random:?}"), format!("{:?}", module_success(&Uniform, 12, 7)), "seeded");
+}
+
+#[test]
+fn future_relabels_pick_every_completed_module_alike_along_the_steps_that_reached_it() {
+    let mut cfg = tiny(CraftAgent::Low);
+    cfg.relabel_future = 1.0;
+    cfg.exploring_starts = 1.0;
+    cfg.schedule.total_steps = 3000;
+    // a ring smaller than the run, so that completions are evicted with their steps
+    cfg.schedule.buffer_capacity = 1000;
+    let mut t = CraftLowTrainer::new(cfg).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    assert_eq!(t.future_pick(&mut rng), None, "nothing completed yet");
+    while !t.finished() {
+        t.run_row().unwrap();
+    }
+    let oldest = t.buffer.total_pushed() - t.buffer.len() as u64;
+    let held: Vec<usize> = (0..MODULES).filter(|&m| !t.completions[m].is_empty()).collect();
+    assert!(held.len() >= 3, "{:?}", t.completions);
+    for list in &t.completions {
+        assert!(list.iter().all(|&(c, start)| c >= oldest && start <= c), "evicted with their steps");
+    }
+    let cap = t.buffer.capacity();
+    let mut n = [0u32; MODULES];
+    for _ in 0..800 {
+        let (slot, m) = t.future_pick(&mut rng).unwrap();
+        n[m] += 1;
+        // within steps_per_module steps the episode completes m, with no episode end before it
+        let reached = (0..t.cfg.steps_per_module as usize).find_map(|k| {
+            let b = t.buffer.gather(&[(slot + k) % cap]);
+            if b.goals[0] >> m & 1 == 1 {
+                Some(true)
+            } else if b.truncated[0] > 0.5 {
+                Some(false)
+            } else {
+                None
+            }
+        });
+        assert_eq!(reached, Some(true), "slot {slot}, {}", Module::ALL[m]);
+    }
+    let each = 800 / held.len() as u32;
+    for &m in &held {
+        assert!(n[m] > each / 2 && n[m] < each * 2, "{n:?}");
+    }
+    // a future relabel keeps its module; the reward is whether its own step completed it
+    let b = t.buffer.gather(&[0, 1]);
+    let r = relabel_with(&b, &[Some(3), Some(5)], 0.5, &mut rng);
+    assert_eq!(r.goals, vec![3, 5]);
+    assert_eq!(r.rewards[0], f32::from(u8::from(b.goals[0] >> 3 & 1 == 1)));
 }
