@@ -421,7 +421,14 @@ impl CraftRunConfig {
             schedule,
         };
         match agent {
-            CraftAgent::Low => base,
+            // ε reaches its floor after 90,000 steps, as in the 300,000-step runs these extend
+            CraftAgent::Low => CraftRunConfig {
+                exploring_starts: 0.5,
+                relabel_future: 0.5,
+                dqn: TaskDqnConfig { eps_fraction: 0.09, ..base.dqn.clone() },
+                schedule: TaskSchedule { total_steps: 1_000_000, ..base.schedule.clone() },
+                ..base
+            },
             CraftAgent::High => CraftRunConfig {
                 steps_per_module: 5,
                 low: "scripted".into(),

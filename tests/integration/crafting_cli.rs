@@ -82,10 +82,10 @@ fn the_crafting_learners_train_resume_and_evaluate_from_the_cli() {
     assert!(out.contains("resuming") && out.contains("nothing to do"), "{out}");
     let out = stdout(&hal(&["train", "low", "--world", "crafting", "--steps", "1000", "--out", l, "--quiet"]));
     assert!(out.contains("steps     1000"), "{out}");
-    // the extension is written down, ε's decay kept where it was in steps (30 % of 600 = 18 % of 1000)
+    // the extension is written down, ε's decay kept where it was in steps (9 % of 600 = 5.4 % of 1000)
     let cfg = hal::learn::crafting::CraftRunConfig::load(&low.join("config.toml")).unwrap();
     assert_eq!(cfg.schedule.total_steps, 1000);
-    assert!((cfg.dqn.eps_fraction - 0.18).abs() < 1e-9, "{}", cfg.dqn.eps_fraction);
+    assert!((cfg.dqn.eps_fraction - 0.054).abs() < 1e-9, "{}", cfg.dqn.eps_fraction);
     let out = stdout(&hal(&["eval", "low", "--world", "crafting", "--checkpoint", l, "--episodes", "2"]));
     assert!(out.contains("learnt modules") && out.contains("gem") && out.contains("mean"), "{out}");
     assert!(out.contains("each module alone") && out.contains("get_gold") && out.contains("make2"), "{out}");

@@ -267,6 +267,16 @@ fn configurations_parse_merge_and_refuse_bad_values() {
         }
     }
     assert!(n >= 4, "{n} crafting configs");
+    // the low level's measured variants differ from the defaults where they say
+    for (file, starts, future, draw) in [
+        ("crafting_low_plain.toml", 0.0, 0.0, ModuleDraw::Uniform),
+        ("crafting_low_explore.toml", 0.5, 0.0, ModuleDraw::Uniform),
+        ("crafting_low_failing.toml", 0.5, 0.0, ModuleDraw::Failing),
+    ] {
+        let c = CraftRunConfig::load(&dir.join(file)).unwrap();
+        assert_eq!((c.exploring_starts, c.relabel_future, c.module_draw), (starts, future, draw), "{file}");
+        assert_eq!((c.schedule.total_steps, c.dqn.eps_fraction), (300_000, 0.3), "{file}");
+    }
     let open = CraftRunConfig::load(&dir.join("crafting_high_open.toml")).unwrap();
     assert_eq!(open.mask, crate::env::high::InstructionMask::Open);
 }
