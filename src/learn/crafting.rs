@@ -34,6 +34,20 @@
 //!   are whether the step completed it. Every transition thus trains every
 //!   module — the relabeling with every module completed that the paper
 //!   describes — and the buffer holds a step once, not eight times.
+//!   With `relabel_future` = p (the default 1/2), a share p of each
+//!   minibatch is drawn the other way round ([`CraftLowTrainer::future_pick`]):
+//!   a module uniformly among those completed in the replay, one of its
+//!   completions, one of the `steps_per_module` steps that led to it, and the
+//!   tuple's reward is still whether its own step completed the module. This
+//!   is the future strategy of the paper's Algorithm 3 (the push world's
+//!   `[hir] future_k`, [`super::hir`]), with two differences, both
+//!   deliberate: the paper stores K = 4 relabels a step with the discounted
+//!   reward γ^Δ as the step's reward, where here
+//!   the reward stays the true one and bootstrapping carries the value back
+//!   (unbiased, as hindsight experience replay has it); and the draw is
+//!   balanced over modules, because the modules' completion rates differ by
+//!   a factor of thirty (wood against gold), and the rare ones learnt
+//!   nothing when positives came in proportion (docs/results/crafting.md).
 //! - **Evaluation**: the ten tasks' sketches executed with the learnt
 //!   modules (each module followed until it completes; success when the
 //!   task's item is held within the episode), beside the same with the
