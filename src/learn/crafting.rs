@@ -8,9 +8,12 @@
 //!   ([`ModuleNet::Shared`], the default: the module's one-hot appended to
 //!   the state, as HAL's low level is one policy conditioned on its
 //!   instruction), or one Q-network per module, as the paper trains them
-//!   here ([`ModuleNet::Separate`]). Both are [`QFunction`]s over the
-//!   observation followed by the module's one-hot ([`INPUT`] numbers), so
-//!   one double-DQN learner ([`DqnLearner`]) trains either. Why the shared
+//!   here ([`ModuleNet::Separate`]), or one network over the observation
+//!   with a head of action values per module ([`ModuleNet::Heads`]). All are
+//!   [`QFunction`]s over the observation followed by the module's one-hot
+//!   ([`INPUT`] numbers), so one double-DQN learner ([`DqnLearner`]) trains
+//!   any of them. Heads learnt worse than the shared network on the one seed
+//!   measured (docs/results/crafting.md). Why the shared
 //!   one is the default: on one CPU core an update at batch 64 costs about
 //!   10 ms shared and 65 ms separate (eight first layers of 1076 × 128, each
 //!   updated by Adam at every step), and the shared network's features of
@@ -814,7 +817,7 @@ impl CraftLowTrainer {
     /// (a thousand). Here every module that has been completed at all is
     /// relabeled equally often, along the steps that reached it: the
     /// "future" relabeling of hindsight experience replay, the instructions
-    /// an episode went on to satisfy (paper §4.1).
+    /// an episode went on to satisfy (the paper's hindsight instruction relabeling).
     pub fn future_pick(&self, rng: &mut ChaCha8Rng) -> Option<(usize, usize)> {
         let held: Vec<usize> = (0..MODULES).filter(|&m| !self.completions[m].is_empty()).collect();
         if held.is_empty() {
