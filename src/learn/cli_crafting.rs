@@ -10,7 +10,8 @@
 //!   checkpoint/        weights, Adam's moments, replay, state.json
 //! ```
 //! A run given `--out` that already holds a checkpoint is resumed from it,
-//! with its frozen configuration (`--steps` may extend it).
+//! with its configuration (`--steps` may extend it, keeping ε's decay where
+//! it was in steps, and writes the new budget into `config.toml`).
 
 use super::crafting::{
     append_low_metrics, evaluate_task, load_modules, module_success, random_success, sketch_success, task_trainer,
@@ -111,7 +112,8 @@ fn run_config(agent: CraftAgent, o: &CraftTrainOpts, resume: Option<&Path>) -> R
 /// budget, so the share is rescaled to keep the decay where it was in steps:
 /// a run extended after its ε reached its floor goes on at the floor, as it
 /// would have had it been given the longer budget at the start (and, as
-/// every step before is the same, the extended run is that longer run).
+/// every step before is the same, the extended run is that longer run, up
+/// to the rounding of the rescaled share).
 fn extend(c: &mut CraftRunConfig, steps: u64) {
     let old = c.schedule.total_steps.max(1) as f64;
     c.dqn.eps_fraction = (c.dqn.eps_fraction * old / steps.max(1) as f64).min(1.0);
