@@ -714,6 +714,14 @@ pub fn exploring_start(s: &mut CraftState, rng: &mut ChaCha8Rng) {
     }
 }
 
+/// What a low-level checkpoint keeps besides the learner, the replay and the
+/// run's progress (`checkpoint/modules.json`).
+#[derive(Serialize, Deserialize)]
+struct ModuleProgress {
+    success: [f64; MODULES],
+    completions: [std::collections::VecDeque<(u64, u64)>; MODULES],
+}
+
 /// The weight of a running success rate per attempt in [`CraftLowTrainer::success`].
 pub const SUCCESS_RATE: f64 = 0.02;
 
@@ -813,7 +821,7 @@ impl CraftLowTrainer {
     /// teaches a module its last action, and leaves the steps that led there
     /// to bootstrapping from uniformly drawn modules; it also hands every
     /// module positives in proportion to how often it completes, so the gold
-    /// (a few completions in a thousand episodes) is drowned by the wood
+    /// (a few dozen completions in a thousand episodes) is drowned by the wood
     /// (a thousand). Here every module that has been completed at all is
     /// relabeled equally often, along the steps that reached it: the
     /// "future" relabeling of hindsight experience replay, the instructions
@@ -966,11 +974,9 @@ impl CraftLowTrainer {
             self.learner.save(new)?;
             self.buffer.save(&new.join("replay.bin"))?;
             let mp = new.join("modules.json");
-            std::fs::write(&mp, serde_json::to_string(&self.success.to_vec()).expect("rates serialize"))
+            let progress = ModuleProgress { success: self.success, completions: self.completions.clone() };
+            std::fs::write(&mp, serde_json::to_string(&progress).expect("module progress serializes"))
                 .map_err(|error| TrainError::Io { path: mp.display().to_string(), error })?;
-            let cp = new.join("completions.json");
-            std::fs::write(&cp, serde_json::to_string(&self.completions).expect("completions serialize"))
-                .map_err(|error| TrainError::Io { path: cp.display().to_string(), error })?;
             let sp = new.join("state.json");
             std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
                 .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
@@ -989,26 +995,12 @@ impl CraftLowTrainer {
                 reason: format!("replay rows of {} numbers, a crafting observation has {OBS_WIDTH}", buffer.width()),
             });
         }
-        // the running success rates (absent from a checkpoint written before they were kept: zeros)
         let mp = ck.join("modules.json");
-        if mp.exists() {
-            let text = std::fs::read_to_string(&mp)
-                .map_err(|error| TrainError::Io { path: mp.display().to_string(), error })?;
-            let rates: Vec<f64> = serde_json::from_str(&text)
-                .map_err(|e| TrainError::Checkpoint { path: mp.display().to_string(), reason: e.to_string() })?;
-            self.success = rates.try_into().map_err(|r: Vec<f64>| TrainError::Checkpoint {
-                path: mp.display().to_string(),
-                reason: format!("{} rates, there are {MODULES} modules", r.len()),
-            })?;
-        }
-        // the completions held (absent from a checkpoint written before they were kept: none)
-        let cp = ck.join("completions.json");
-        if cp.exists() {
-            let text = std::fs::read_to_string(&cp)
-                .map_err(|error| TrainError::Io { path: cp.display().to_string(), error })?;
-            self.completions = serde_json::from_str(&text)
-                .map_err(|e| TrainError::Checkpoint { path: cp.display().to_string(), reason: e.to_string() })?;
-        }
+        let text =
+            std::fs::read_to_string(&mp).map_err(|error| TrainError::Io { path: mp.display().to_string(), error })?;
+        let progress: ModuleProgress = serde_json::from_str(&text)
+            .map_err(|e| TrainError::Checkpoint { path: mp.display().to_string(), reason: e.to_string() })?;
+        (self.success, self.completions) = (progress.success, progress.completions);
         self.buffer = buffer;
         self.state = state;
         Ok(())
