@@ -51,6 +51,9 @@
 //!   balanced over modules, because the modules' completion rates differ by
 //!   a factor of thirty (wood against gold), and the rare ones learnt
 //!   nothing when positives came in proportion (docs/results/crafting.md).
+//! - **Target**: the double-DQN target is clipped to [0, 1]
+//!   ([`RETURN_BOUNDS`]), the bounds of every return in this world, for the
+//!   modules, the high level and the flat baseline alike.
 //! - **Evaluation**: the ten tasks' sketches executed with the learnt
 //!   modules (each module followed until it completes; success when the
 //!   task's item is held within the episode), beside the same with the
@@ -554,11 +557,21 @@ fn merge(base: &mut toml::Value, over: toml::Value) {
     }
 }
 
+/// The bounds of every return in this world, to which the double-DQN target
+/// is clipped ([`DqnLearner::with_clip`]): a module's reward is a single 1 on
+/// the step that completes it, which ends the module's episode, and a task's
+/// a single 1 on the step that ends the episode with the item held, so no
+/// return exceeds 1. The generic clip of [0, r_max/(1 − γ)] = [0, 20] at
+/// γ 0.95 let the Q-values of a diverging run climb above 1 (to 1.19 mean;
+/// docs/results/crafting.md).
+pub const RETURN_BOUNDS: (f64, f64) = (0.0, 1.0);
+
 /// The modules' learner of a configuration.
 pub fn module_learner(cfg: &CraftRunConfig) -> Result<DqnLearner<ModuleQ>, TrainError> {
     tch::manual_seed(cfg.seed as i64);
     let (net, hidden) = (cfg.net, cfg.dqn.hidden.clone());
-    DqnLearner::new(cfg.dqn.clone(), (0.0, 1.0), |p| ModuleQ::new(&(p / "q"), net, &hidden))
+    DqnLearner::new(cfg.dqn.clone(), RETURN_BOUNDS, |p| ModuleQ::new(&(p / "q"), net, &hidden))?
+        .with_clip(RETURN_BOUNDS)
 }
 
 /// Loads the modules of a `hal train low --world crafting` run (its final checkpoint).
@@ -1257,7 +1270,8 @@ pub fn task_trainer(cfg: &CraftRunConfig) -> Result<TaskTrainer<AnyCraftEnv, Mlp
     let env = task_env(cfg)?;
     tch::manual_seed(cfg.seed as i64);
     let (w, n, hidden) = (OBS_WIDTH as i64, env.num_actions() as i64, cfg.dqn.hidden.clone());
-    let learner = DqnLearner::new(cfg.dqn.clone(), (0.0, 1.0), |p| Mlp::new(&(p / "q"), w, &hidden, n))?;
+    let learner = DqnLearner::new(cfg.dqn.clone(), RETURN_BOUNDS, |p| Mlp::new(&(p / "q"), w, &hidden, n))?
+        .with_clip(RETURN_BOUNDS)?;
     TaskTrainer::new(env, learner, cfg.schedule.clone(), &PerConfig::default(), cfg.seed)
 }
 

@@ -323,6 +323,18 @@ impl<Q: QFunction> DqnLearner<Q> {
         self.clip
     }
 
+    /// The same learner with its target clipped to `clip` = (lo, hi) instead
+    /// of the reward range times 1/(1 − γ): for tasks whose return has a
+    /// tighter bound, such as one reward of at most 1 on a terminal step,
+    /// where any target above 1 is an overestimate that only feeds on itself.
+    pub fn with_clip(mut self, clip: (f64, f64)) -> Result<DqnLearner<Q>, TrainError> {
+        if clip.0.is_nan() || clip.1.is_nan() || clip.0 >= clip.1 {
+            return Err(TrainError::Config(format!("the target clip [{}, {}] is empty", clip.0, clip.1)));
+        }
+        self.clip = clip;
+        Ok(self)
+    }
+
     /// Q-values `[B, A]` of states (flat `[B·width]`).
     pub fn q_values(&self, states: &[f32], batch: usize) -> Tensor {
         tch::no_grad(|| self.online.forward(&Tensor::from_slice(states).view([batch as i64, -1])))

@@ -16,6 +16,24 @@ fn tiny(agent: CraftAgent) -> CraftRunConfig {
 }
 
 #[test]
+fn the_modules_targets_are_clipped_to_what_a_binary_reward_allows() {
+    let cfg = tiny(CraftAgent::Low);
+    let learner = module_learner(&cfg).unwrap();
+    assert_eq!(learner.clip(), (0.0, 1.0));
+    // a non-terminal tuple whose next state the target network values at 20: the target is 1, not 0.95·20
+    let on = Tensor::from_slice(&[20.0f32, 0.0]).view([1, 2]);
+    let y = crate::learn::ddqn::double_dqn_target(
+        &Tensor::from_slice(&[0.0f32]),
+        &Tensor::from_slice(&[0.0f32]),
+        &on,
+        &on,
+        cfg.dqn.gamma,
+        learner.clip(),
+    );
+    assert_eq!(y.double_value(&[0]), 1.0);
+}
+
+#[test]
 fn module_networks_have_the_right_shapes_and_keep_modules_apart() {
     for net in [ModuleNet::Separate, ModuleNet::Shared, ModuleNet::Heads] {
         tch::manual_seed(3);
@@ -225,6 +243,7 @@ fn high_and_flat_runs_train_from_a_configuration() {
             t.run_row(|_| {}).unwrap();
         }
         assert!(t.learner.updates > 0, "{agent}");
+        assert_eq!(t.learner.clip(), RETURN_BOUNDS, "{agent}: a return in this world is at most 1");
         assert_eq!(t.env.num_actions(), if agent == CraftAgent::High { MODULES } else { ACTIONS });
     }
 }

@@ -56,6 +56,10 @@ fn the_target_clip_follows_the_task_rewards() {
     let l = learner(&env, 0);
     let (lo, hi) = l.clip();
     assert!((lo + 100.0).abs() < 1e-9 && hi == 0.0, "{lo} {hi}");
+    // a tighter bound replaces it; an empty one is refused
+    assert_eq!(learner(&env, 0).with_clip((-1.0, 0.0)).unwrap().clip(), (-1.0, 0.0));
+    let e = learner(&env, 0).with_clip((0.0, 0.0)).unwrap_err().to_string();
+    assert!(e.contains("target clip [0, 0] is empty"), "{e}");
 }
 
 #[test]
