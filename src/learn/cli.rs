@@ -33,6 +33,10 @@ pub struct TrainLowArgs {
     /// physics backend
     #[arg(long, value_enum)]
     pub backend: Option<BackendKind>,
+    /// what the agent observes: state (object rows) or image (64 × 64 frames, the 800 grid
+    /// actions; configs/low_image_cpu.toml holds CPU-scale values for it)
+    #[arg(long, value_enum)]
+    pub obs: Option<lenv::ObsKind>,
     /// instruction encoder: language, onehot:N, bow, autoencoder
     #[arg(long)]
     pub encoder: Option<EncoderKind>,
@@ -146,6 +150,7 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
                 &[
                     ("--preset", a.preset.is_some()),
                     ("--backend", a.backend.is_some()),
+                    ("--obs", a.obs.is_some()),
                     ("--encoder", a.encoder.is_some()),
                     ("--no-hir", a.no_hir),
                     ("--split", a.split.is_some()),
@@ -310,6 +315,9 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
         if let Some(b) = args.backend {
             c.backend = b;
         }
+        if let Some(o) = args.obs {
+            c.obs = o;
+        }
         if let Some(e) = args.encoder {
             c.encoder = e;
             if e == EncoderKind::Autoencoder && c.texts_per_meaning == 0 {
@@ -365,6 +373,7 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
     let mut agent = lenv::make_agent(&cfg, &setup, features, latents.as_ref()).map_err(report)?;
     agent.restrict_texts(texts);
     let mut trainer = Trainer::new(env, agent, cfg.hir.clone(), cfg.schedule.clone(), cfg.seed)
+        .and_then(|t| if cfg.obs == lenv::ObsKind::Image { t.with_pixel_replay(cfg.replay_bytes) } else { Ok(t) })
         .and_then(|t| t.with_prioritized(&cfg.replay))
         .map_err(report)?;
     if cfg.schedule.eval_episodes > 0 {
@@ -379,7 +388,7 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
     writeln!(
         out,
         "run {}: encoder {}, backend {:?}, split {:?} ({} training meanings, {} texts; {} test meanings, {} texts), \
-         paraphrase {:?}, anchor conditions {}, HIR {}, {} actions, net {}",
+         paraphrase {:?}, anchor conditions {}, HIR {}, {} observations, {} actions, net {}",
         dir.display(),
         cfg.encoder,
         cfg.backend,
@@ -396,10 +405,25 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
             (false, false) => "off",
         },
         if cfg.hir.enabled { "on" } else { "off" },
+        cfg.obs,
         trainer.env.num_actions(),
-        lenv::describe_net(&cfg.net)
+        match cfg.obs {
+            lenv::ObsKind::State => lenv::describe_net(&cfg.net),
+            lenv::ObsKind::Image => lenv::describe_conv(&cfg),
+        }
     )
     .into_diagnostic()?;
+    if let super::pixels::LowReplay::Pixels(p) = &trainer.buffer {
+        writeln!(
+            out,
+            "pixel replay: at most {} transitions, {} frames of {} bytes ({:.1} MiB when full)",
+            p.capacity(),
+            p.frame_capacity(),
+            super::convnet::FRAME_BYTES,
+            p.max_bytes() as f64 / (1 << 20) as f64
+        )
+        .into_diagnostic()?;
+    }
     let epc = cfg.schedule.episodes_per_cycle as u64;
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()

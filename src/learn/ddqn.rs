@@ -18,7 +18,7 @@
 
 use super::adam::Adam;
 use super::encoder::{Prepared, DEVICE};
-use super::qnet::QNet;
+use super::qnet::LowNet;
 use super::replay::Batch;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -170,9 +170,9 @@ pub struct Agent {
     /// target network weights
     pub target_vs: nn::VarStore,
     /// online network
-    pub online: QNet,
+    pub online: LowNet,
     /// target network
-    pub target: QNet,
+    pub target: LowNet,
     opt: Adam,
     cfg: DqnConfig,
     /// current exploration rate
@@ -193,11 +193,11 @@ impl std::fmt::Debug for Agent {
 impl Agent {
     /// An agent whose networks `build` makes (called twice, once per var
     /// store); the target starts as a copy of the online network.
-    pub fn new(cfg: DqnConfig, build: impl Fn(&nn::Path) -> QNet) -> Result<Agent, tch::TchError> {
+    pub fn new<N: Into<LowNet>>(cfg: DqnConfig, build: impl Fn(&nn::Path) -> N) -> Result<Agent, tch::TchError> {
         let online_vs = nn::VarStore::new(DEVICE);
-        let online = build(&online_vs.root());
+        let online = build(&online_vs.root()).into();
         let mut target_vs = nn::VarStore::new(DEVICE);
-        let target = build(&target_vs.root());
+        let target = build(&target_vs.root()).into();
         target_vs.copy(&online_vs)?;
         let opt = Adam::new(&online_vs, cfg.lr);
         let epsilon = cfg.eps_start;
@@ -211,10 +211,10 @@ impl Agent {
     /// changed); encoders with more than [`TARGET_CACHE_ROWS`] ids (e.g. all
     /// 70,400 paraphrases of clevr_standard) are run per batch instead.
     fn refresh_target_table(&mut self) {
-        let rows = self.target.encoder.rows();
+        let rows = self.target.encoder().rows();
         self.target_table = if rows <= TARGET_CACHE_ROWS {
             let ids = Tensor::arange(rows, (Kind::Int64, DEVICE));
-            tch::no_grad(|| self.target.encoder.forward(&Prepared(ids), false)).detach()
+            tch::no_grad(|| self.target.encoder().forward(&Prepared(ids), false)).detach()
         } else {
             Tensor::zeros([0], (Kind::Float, DEVICE))
         };
@@ -224,15 +224,15 @@ impl Agent {
         if self.target_table.numel() > 0 {
             self.target_table.index_select(0, &goals.0)
         } else {
-            self.target.encoder.forward(goals, false)
+            self.target.encoder().forward(goals, false)
         }
     }
 
     /// Restrict the paraphrases both networks draw (see
     /// [`super::encoder::InstructionEncoder::restrict_texts`]).
     pub fn restrict_texts(&mut self, allowed: &[bool]) {
-        self.online.encoder.restrict_texts(allowed);
-        self.target.encoder.restrict_texts(allowed);
+        self.online.encoder_mut().restrict_texts(allowed);
+        self.target.encoder_mut().restrict_texts(allowed);
     }
 
     /// The configuration.
@@ -243,14 +243,14 @@ impl Agent {
     /// Greedy actions for `states` (`[B, width]` flat) under `goals`, a
     /// paraphrase of each drawn from `rng`.
     pub fn greedy(&self, states: &[f32], goals: &[u32], rng: &mut ChaCha8Rng) -> Vec<usize> {
-        let g = self.online.encoder.prepare(goals, rng);
+        let g = self.online.encoder().prepare(goals, rng);
         self.greedy_prepared(states, &g)
     }
 
     /// Greedy actions for `states` under `goals` read through the given
     /// texts ([`super::encoder::InstructionEncoder::prepare_texts`]).
     pub fn greedy_texts(&self, states: &[f32], goals: &[u32], texts: &[u32]) -> Vec<usize> {
-        let g = self.online.encoder.prepare_texts(goals, texts);
+        let g = self.online.encoder().prepare_texts(goals, texts);
         self.greedy_prepared(states, &g)
     }
 
@@ -341,16 +341,16 @@ impl Agent {
         let a = Tensor::from_slice(&batch.actions.iter().map(|&a| a as i64).collect::<Vec<_>>()).view([b, 1]);
         let r = Tensor::from_slice(&batch.rewards);
         let done = Tensor::from_slice(&batch.terminated);
-        let goals: Prepared = self.online.encoder.prepare(&batch.goals, rng);
+        let goals: Prepared = self.online.encoder().prepare(&batch.goals, rng);
         // one online encoder pass serves Q(s, ·) (with gradient) and the argmax at s′
-        let g = self.online.encoder.forward(&goals, true);
+        let g = self.online.encoder().forward(&goals, true);
         let y = tch::no_grad(|| {
-            let qn_on = self.online.forward_embedded(&s2, &g.detach());
+            let qn_on = self.online.forward_embedded(&s2, &g.detach(), false);
             let g_tg = self.target_goals(&goals);
-            let qn_tg = self.target.forward_embedded(&s2, &g_tg);
+            let qn_tg = self.target.forward_embedded(&s2, &g_tg, false);
             double_dqn_target(&r, &done, &qn_on, &qn_tg, self.cfg.gamma, self.cfg.clip())
         });
-        let q = self.online.forward_embedded(&s, &g).gather(1, &a, false).squeeze_dim(1);
+        let q = self.online.forward_embedded(&s, &g, true).gather(1, &a, false).squeeze_dim(1);
         let loss = match weights {
             None => q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta),
             Some(w) => {
@@ -435,6 +435,7 @@ mod tests {
     use super::*;
     use crate::learn::encoder::{GoalTexts, GruEncoder};
     use crate::learn::qnet::NetConfig;
+    use crate::learn::qnet::QNet;
     use crate::learn::replay::{Label, ReplayBuffer};
     use rand::SeedableRng;
 

@@ -28,8 +28,17 @@
 //!   `one_hop` texts only), so older runs resume and evaluate as they were.
 //! - Unary relabeling needs goals that name objects; the instruction set of
 //!   the state setting has none, so `hir.unary = true` is refused here.
+//! - **Observations** (`obs`): `state`, the object rows and 8 pushes an
+//!   object; or `image`, the rendered 64 × 64 × 3 frame and the 800 grid
+//!   actions (paper App. D–E), learnt by the FiLM convolutional network of
+//!   [`super::convnet`] (`[conv]` widths) from a pixel replay of at most
+//!   `replay_bytes` ([`super::pixels`]). A frame travels as a row of 12,288
+//!   numbers, its bytes' values 0–255, so the acting loop, HIR and the
+//!   double-DQN update are the state setting's; only the network and the
+//!   buffer differ. The environment renders every step (58 µs a frame).
 
 use super::autoencoder::{self, AutoencoderConfig};
+use super::convnet::{ConvNetConfig, ConvQNet, FRAME, FRAME_BYTES};
 use super::ddqn::{Agent, DqnConfig};
 use super::encoder::{EncoderKind, GoalTexts};
 use super::hir::Relabel;
@@ -39,7 +48,7 @@ use super::train::{EnvStep, GoalEnv, Schedule, TrainError};
 use crate::env::{LowLevelConfig, LowLevelEnv};
 use crate::family::{Family, InstructionSet, Split, SplitKind};
 use crate::supervisor::Supervisor;
-use crate::world::{Setting, World, WorldConfig};
+use crate::world::{ActionSpace, Setting, World, WorldConfig};
 use hal_kinematic::{KinematicBackend, KinematicConfig};
 use hal_physics::Backend;
 use hal_rapier::RapierBackend;
@@ -74,6 +83,26 @@ impl BackendKind {
             BackendKind::KinematicFrictionless => Some(KinematicConfig { friction: 0.0, ..Default::default() }),
             BackendKind::Rapier => None,
         }
+    }
+}
+
+/// What the low level observes (`obs`; module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ObsKind {
+    /// the object rows, 8 pushes an object
+    #[default]
+    State,
+    /// the rendered 64 × 64 × 3 frame, the 800 grid actions
+    Image,
+}
+
+impl std::fmt::Display for ObsKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ObsKind::State => "state",
+            ObsKind::Image => "image",
+        })
     }
 }
 
@@ -134,6 +163,10 @@ pub struct LowConfig {
     pub texts_per_meaning: usize,
     /// libtorch intra-op threads (1 is fastest on a shared 2-core machine). Threads.
     pub threads: i32,
+    /// What the agent observes: `state` (object rows) or `image` (64 × 64 frames, 800 grid actions).
+    pub obs: ObsKind,
+    /// With `obs = "image"`: the most bytes the pixel replay's frames take (12,288 a frame). Bytes.
+    pub replay_bytes: usize,
     /// The environment (steps per episode, steps per goal, reward); `goal_pool` comes from `split`.
     pub env: LowLevelConfig,
     /// Cycles, episodes, updates, buffer, checkpoints, evaluation.
@@ -142,8 +175,10 @@ pub struct LowConfig {
     pub dqn: DqnConfig,
     /// Hindsight instruction relabeling.
     pub hir: Relabel,
-    /// Network widths.
+    /// Network widths (the instruction encoder's in either setting; the rest for `obs = "state"`).
     pub net: NetConfig,
+    /// The image network's widths (`obs = "image"`).
+    pub conv: ConvNetConfig,
     /// The non-compositional auto-encoder (encoder = `autoencoder`).
     pub autoencoder: AutoencoderConfig,
     /// Minibatch sampling: uniform (the paper) or prioritized.
@@ -164,11 +199,14 @@ impl Default for LowConfig {
             encoder: EncoderKind::Language,
             texts_per_meaning: 0,
             threads: 1,
+            obs: ObsKind::State,
+            replay_bytes: 1 << 30,
             env: LowLevelConfig::default(),
             schedule: Schedule::default(),
             dqn: DqnConfig::default(),
             hir: Relabel::default(),
             net: NetConfig::default(),
+            conv: ConvNetConfig::default(),
             autoencoder: AutoencoderConfig::default(),
             replay: PerConfig::default(),
         }
@@ -308,6 +346,26 @@ impl LowConfig {
         }
         if self.env.max_steps == 0 || self.env.steps_per_goal == 0 {
             return Err(c("env.max_steps and env.steps_per_goal must be at least 1".into()));
+        }
+        if self.obs == ObsKind::Image {
+            if let Some(i) = self.env.image.filter(|i| i.size != FRAME as usize) {
+                return Err(c(format!(
+                    "env.image.size = {}: the image network reads {FRAME} × {FRAME} frames",
+                    i.size
+                )));
+            }
+            if self.replay_bytes < 2 * FRAME_BYTES {
+                return Err(c(format!(
+                    "replay_bytes = {} holds fewer than two frames of {FRAME_BYTES} bytes",
+                    self.replay_bytes
+                )));
+            }
+            if self.replay.prioritized {
+                return Err(c("replay.prioritized = true needs state rows; obs = \"image\" keeps frames".into()));
+            }
+            if self.conv.channels.iter().chain(&self.conv.head).any(|&w| w < 1) || self.conv.goal_proj < 1 {
+                return Err(c("conv: every width must be at least 1".into()));
+            }
         }
         Ok(())
     }
@@ -450,6 +508,8 @@ impl Setup {
 pub struct LowGoalEnv<B: Backend> {
     /// the environment
     pub env: LowLevelEnv<B>,
+    /// states are the rendered frames (the environment must render them)
+    image: bool,
     learnable: Vec<bool>,
     /// per instruction, its index in [`GoalTexts::flat`] order (what encoders read)
     flat_of: Vec<usize>,
@@ -462,7 +522,25 @@ impl<B: Backend> LowGoalEnv<B> {
         let mut learnable = vec![false; n];
         pool.iter().for_each(|&m| learnable[m] = true);
         let flat_of = flat_text_indices(env.supervisor().instructions());
-        LowGoalEnv { env, learnable, flat_of }
+        LowGoalEnv { env, image: false, learnable, flat_of }
+    }
+
+    /// With `on`, states are the rendered frames as rows of 12,288 numbers
+    /// 0–255 (module docs).
+    ///
+    /// # Panics
+    /// With `on`, if the environment renders no image.
+    pub fn with_image_states(mut self, on: bool) -> LowGoalEnv<B> {
+        assert!(!on || self.env.config().image.is_some(), "image states need an environment that renders");
+        self.image = on;
+        self
+    }
+
+    fn state_of(&self, obs: crate::env::Observation) -> Vec<f32> {
+        match (self.image, &obs.image) {
+            (true, Some(img)) => img.to_rgb8().into_iter().map(f32::from).collect(),
+            _ => obs.state,
+        }
     }
 }
 
@@ -471,10 +549,15 @@ impl<B: Backend> GoalEnv for LowGoalEnv<B> {
         self.env.num_actions()
     }
     fn state_width(&self) -> usize {
-        self.env.observation().state.len()
+        if self.image {
+            FRAME_BYTES
+        } else {
+            self.env.observation().state.len()
+        }
     }
     fn reset(&mut self, seed: u64) -> Vec<f32> {
-        self.env.reset(seed).0.state
+        let obs = self.env.reset(seed).0;
+        self.state_of(obs)
     }
     fn goal(&self) -> u32 {
         self.env.goal().unwrap_or(0) as u32
@@ -485,7 +568,7 @@ impl<B: Backend> GoalEnv for LowGoalEnv<B> {
     fn step(&mut self, action: usize) -> Result<EnvStep, String> {
         let s = self.env.step(action).map_err(|e| e.to_string())?;
         Ok(EnvStep {
-            state: s.obs.state,
+            state: self.state_of(s.obs),
             reward: s.reward,
             terminated: s.terminated,
             truncated: s.truncated,
@@ -546,22 +629,25 @@ impl AnyEnv {
 /// the part's meanings.
 pub fn make_env(cfg: &LowConfig, setup: &Setup, part: Part) -> Result<AnyEnv, TrainError> {
     let (set, pool) = (&setup.set, setup.part(part).0);
-    let wc = WorldConfig { setting: cfg.setting, ..WorldConfig::default() };
+    let image = cfg.obs == ObsKind::Image;
+    let actions = if image { ActionSpace::Grid } else { ActionSpace::Objects };
+    let wc = WorldConfig { setting: cfg.setting, actions, ..WorldConfig::default() };
     let sup = || Supervisor::new(set.clone(), Default::default());
     let ec = LowLevelConfig {
         goal_pool: Some(pool.to_vec()),
         text_pool: Some(setup.part_instructions(part)),
+        image: if image { Some(cfg.env.image.unwrap_or_default()) } else { cfg.env.image },
         ..cfg.env.clone()
     };
     let werr = |e: crate::world::WorldError| TrainError::Config(format!("world: {e}"));
     Ok(match cfg.backend.kinematic_config() {
         Some(k) => {
             let w = World::new(KinematicBackend::new(k), wc).map_err(werr)?;
-            AnyEnv::Kinematic(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool)))
+            AnyEnv::Kinematic(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool).with_image_states(image)))
         }
         None => {
             let w = World::new(RapierBackend::default(), wc).map_err(werr)?;
-            AnyEnv::Rapier(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool)))
+            AnyEnv::Rapier(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool).with_image_states(image)))
         }
     })
 }
@@ -587,7 +673,15 @@ pub fn make_agent(
         }
         (_, l) => l,
     };
-    Ok(Agent::new(cfg.dqn.clone(), |p| super::build_qnet(p, features, &cfg.net, cfg.encoder, &setup.goals, latents))?)
+    Ok(match cfg.obs {
+        ObsKind::State => Agent::new(cfg.dqn.clone(), |p| {
+            super::build_qnet(p, features, &cfg.net, cfg.encoder, &setup.goals, latents)
+        })?,
+        ObsKind::Image => Agent::new(cfg.dqn.clone(), |p| {
+            let enc = super::build_encoder(p, &cfg.net, cfg.encoder, &setup.goals, latents);
+            ConvQNet::new(&(p / "q"), &cfg.conv, enc)
+        })?,
+    })
 }
 
 /// Trains the auto-encoder on every text of the set (for encoder = `autoencoder`).
@@ -602,6 +696,15 @@ pub fn train_autoencoder(
 /// Builds an agent for evaluation and narrows it to the part's texts.
 pub fn restrict(agent: &mut Agent, setup: &Setup, part: Part) {
     agent.restrict_texts(setup.part(part).1);
+}
+
+/// The image network's widths and its encoder's (for reports).
+pub fn describe_conv(cfg: &LowConfig) -> String {
+    let c = &cfg.conv;
+    format!(
+        "conv {:?}, goal projection {}, head {:?}, gru {}, word {}",
+        c.channels, c.goal_proj, c.head, cfg.net.gru_hidden, cfg.net.word_embed
+    )
 }
 
 /// The network widths in use (for reports).

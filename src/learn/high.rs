@@ -272,8 +272,8 @@ impl LearnedLow {
         let meanings: Vec<u32> = (0..setup.set.meanings().len() as u32).collect();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let table = tch::no_grad(|| {
-            let p = agent.online.encoder.prepare(&meanings, &mut rng);
-            agent.online.encoder.forward(&p, false)
+            let p = agent.online.encoder().prepare(&meanings, &mut rng);
+            agent.online.encoder().forward(&p, false)
         });
         let label = format!("{} ({:?}, encoder {})", dir.display(), cfg.backend, cfg.encoder);
         Ok((LearnedLow { agent, table, epsilon, rng: ChaCha8Rng::seed_from_u64(seed ^ 0x10E), label }, cfg, setup))
@@ -284,7 +284,7 @@ impl LearnedLow {
         tch::no_grad(|| {
             let s = Tensor::from_slice(state).view([1, -1]);
             let g = self.table.get(m as i64).unsqueeze(0);
-            self.agent.online.forward_embedded(&s, &g).argmax(1, false).int64_value(&[0]) as usize
+            self.agent.online.forward_embedded(&s, &g, false).argmax(1, false).int64_value(&[0]) as usize
         })
     }
 }
@@ -498,8 +498,8 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
         let meanings: Vec<u32> = (0..setup.set.meanings().len() as u32).collect();
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let table = tch::no_grad(|| {
-            let p = agent.online.encoder.prepare(&meanings, &mut rng);
-            agent.online.encoder.forward(&p, false)
+            let p = agent.online.encoder().prepare(&meanings, &mut rng);
+            agent.online.encoder().forward(&p, false)
         });
         Ok(LearnedLow { agent, table, epsilon: 0.0, rng, label: "untrained".into() })
     };

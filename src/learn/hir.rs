@@ -41,7 +41,7 @@
 //! assert_eq!((labels[1].goal, labels[1].reward), (4, 0.9));
 //! ```
 
-use super::replay::{Label, ReplayBuffer, ReplayError};
+use super::replay::{Label, ReplayError, StepStore};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -128,7 +128,7 @@ pub fn relabel(episode: &[EpisodeStep], t: usize, cfg: &Relabel, gamma: f32, rng
 /// Store a finished episode in `buffer` with HIR (Algorithm 1, lines 18–27).
 /// Returns the number of transitions added.
 pub fn store_episode(
-    buffer: &mut ReplayBuffer,
+    buffer: &mut impl StepStore,
     episode: &[EpisodeStep],
     cfg: &Relabel,
     gamma: f32,
@@ -146,6 +146,7 @@ pub fn store_episode(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::replay::ReplayBuffer;
     use rand::SeedableRng;
 
     fn step(t: usize, goal: u32, reward: f32, achieved: Vec<u32>, unary: Vec<u32>) -> EpisodeStep {

@@ -74,8 +74,22 @@ pub fn build_qnet(
     goals: &GoalTexts,
     latents: Option<&tch::Tensor>,
 ) -> QNet {
+    QNet::new(&(p / "q"), features, net, build_encoder(p, net, kind, goals, latents))
+}
+
+/// Builds the instruction encoder `kind` under `p / "encoder"` (see [`build_qnet`]).
+///
+/// # Panics
+/// As [`build_qnet`].
+pub fn build_encoder(
+    p: &tch::nn::Path,
+    net: &NetConfig,
+    kind: EncoderKind,
+    goals: &GoalTexts,
+    latents: Option<&tch::Tensor>,
+) -> Box<dyn InstructionEncoder> {
     let e = p / "encoder";
-    let enc: Box<dyn InstructionEncoder> = match kind {
+    match kind {
         EncoderKind::Language => Box::new(
             GruEncoder::new(&e, goals, net.word_embed, net.gru_hidden).with_dropout(net.word_dropout, net.gru_dropout),
         ),
@@ -86,6 +100,5 @@ pub fn build_qnet(
         EncoderKind::Autoencoder => {
             Box::new(LatentEncoder::new(&e, goals, latents.expect("autoencoder latents given by the caller")))
         }
-    };
-    QNet::new(&(p / "q"), features, net, enc)
+    }
 }

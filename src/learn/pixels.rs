@@ -47,7 +47,7 @@
 //! ```
 
 use super::convnet::FRAME_BYTES;
-use super::replay::{save_atomic, uniform_picks, Batch, Label, ReplayError};
+use super::replay::{save_atomic, uniform_picks, Batch, Label, ReplayBuffer, ReplayError, StepStore};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 use std::io::{Read, Write};
@@ -356,6 +356,105 @@ impl PixelReplay {
         buf.first_transition = first_transition;
         buf.pushed = pushed;
         Ok(buf)
+    }
+}
+
+/// The low level's replay over either observation: state rows
+/// ([`ReplayBuffer`]) or frames ([`PixelReplay`]). A frame enters and leaves
+/// as a row of 12,288 numbers, its bytes' values 0–255 (what
+/// [`super::qnet::LowNet::Image`] reads), and is held as bytes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LowReplay {
+    /// state rows of `f32`
+    Rows(ReplayBuffer),
+    /// frames of bytes
+    Pixels(PixelReplay),
+}
+
+/// A frame row (values 0–255) as bytes.
+pub fn frame_bytes(row: &[f32]) -> Vec<u8> {
+    row.iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect()
+}
+
+fn frame_row(bytes: &[u8]) -> Vec<f32> {
+    bytes.iter().map(|&b| f32::from(b)).collect()
+}
+
+impl LowReplay {
+    /// Transitions held.
+    pub fn len(&self) -> usize {
+        match self {
+            LowReplay::Rows(b) => b.len(),
+            LowReplay::Pixels(b) => b.len(),
+        }
+    }
+    /// Whether no transition is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Capacity in transitions.
+    pub fn capacity(&self) -> usize {
+        match self {
+            LowReplay::Rows(b) => b.capacity(),
+            LowReplay::Pixels(b) => b.capacity(),
+        }
+    }
+    /// Transitions pushed since creation (including evicted ones).
+    pub fn total_pushed(&self) -> u64 {
+        match self {
+            LowReplay::Rows(b) => b.total_pushed(),
+            LowReplay::Pixels(b) => b.total_pushed(),
+        }
+    }
+    /// The row buffer, for what only it supports (prioritized replay).
+    pub fn rows(&self) -> Option<&ReplayBuffer> {
+        match self {
+            LowReplay::Rows(b) => Some(b),
+            LowReplay::Pixels(_) => None,
+        }
+    }
+    /// A minibatch of `size` transitions drawn uniformly with replacement, frames as rows.
+    pub fn sample(&self, size: usize, rng: &mut ChaCha8Rng) -> Result<Batch, ReplayError> {
+        match self {
+            LowReplay::Rows(b) => b.sample(size, rng),
+            LowReplay::Pixels(b) => {
+                let p = b.sample(size, rng)?;
+                Ok(Batch {
+                    states: frame_row(&p.states),
+                    next_states: frame_row(&p.next_states),
+                    actions: p.actions,
+                    goals: p.goals,
+                    rewards: p.rewards,
+                    terminated: p.terminated,
+                    truncated: p.truncated,
+                })
+            }
+        }
+    }
+    /// Writes the buffer to `path` (either format, atomically).
+    pub fn save(&self, path: &Path) -> Result<(), ReplayError> {
+        match self {
+            LowReplay::Rows(b) => b.save(path),
+            LowReplay::Pixels(b) => b.save(path),
+        }
+    }
+}
+
+impl StepStore for LowReplay {
+    fn push_step(
+        &mut self,
+        state: &[f32],
+        action: u32,
+        next_state: &[f32],
+        truncated: bool,
+        labels: &[Label],
+    ) -> Result<usize, ReplayError> {
+        match self {
+            LowReplay::Rows(b) => b.push_step(state, action, next_state, truncated, labels),
+            LowReplay::Pixels(b) => {
+                b.push_step(&frame_bytes(state), action, &frame_bytes(next_state), truncated, labels)
+            }
+        }
     }
 }
 

@@ -140,6 +140,68 @@ impl QNet {
     }
 }
 
+/// The low level's Q-network over either observation: object rows
+/// ([`QNet`], 8 actions an object) or 64 × 64 × 3 frames
+/// ([`ConvQNet`](super::convnet::ConvQNet), the 800 grid actions). One
+/// double-DQN learner ([`super::ddqn::Agent`]) trains either; a frame
+/// travels as a row of 12,288 numbers, its bytes' values 0–255, so that
+/// the replay, the relabeling and the acting loop are the state setting's.
+#[derive(Debug)]
+pub enum LowNet {
+    /// over object rows
+    Objects(QNet),
+    /// over frames
+    Image(Box<super::convnet::ConvQNet>),
+}
+
+impl From<QNet> for LowNet {
+    fn from(q: QNet) -> LowNet {
+        LowNet::Objects(q)
+    }
+}
+
+impl From<super::convnet::ConvQNet> for LowNet {
+    fn from(q: super::convnet::ConvQNet) -> LowNet {
+        LowNet::Image(Box::new(q))
+    }
+}
+
+impl LowNet {
+    /// The instruction encoder.
+    pub fn encoder(&self) -> &dyn InstructionEncoder {
+        match self {
+            LowNet::Objects(q) => q.encoder.as_ref(),
+            LowNet::Image(q) => q.encoder.as_ref(),
+        }
+    }
+
+    /// The instruction encoder, mutably.
+    pub fn encoder_mut(&mut self) -> &mut dyn InstructionEncoder {
+        match self {
+            LowNet::Objects(q) => q.encoder.as_mut(),
+            LowNet::Image(q) => q.encoder.as_mut(),
+        }
+    }
+
+    /// Q-values `[B, A]` of states `[B, width]` under the prepared goals;
+    /// `train` switches dropout and batch norm to training.
+    pub fn forward(&self, states: &Tensor, goals: &Prepared, train: bool) -> Tensor {
+        let g = self.encoder().forward(goals, train);
+        self.forward_embedded(states, &g, train)
+    }
+
+    /// [`Self::forward`] with a precomputed goal embedding `[B, dim]`.
+    pub fn forward_embedded(&self, states: &Tensor, g: &Tensor, train: bool) -> Tensor {
+        match self {
+            LowNet::Objects(q) => q.forward_embedded(states, g),
+            LowNet::Image(q) => {
+                use super::convnet::{CHANNELS, FRAME};
+                q.forward_embedded(&states.view([-1, FRAME, FRAME, CHANNELS]), g, train)
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

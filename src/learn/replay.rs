@@ -184,6 +184,32 @@ impl<S> Batch<S> {
     }
 }
 
+/// Where an episode's steps are stored with their labels ([`super::hir::store_episode`]).
+pub trait StepStore {
+    /// Store one environment step with its labels; returns the number of transitions added.
+    fn push_step(
+        &mut self,
+        state: &[f32],
+        action: u32,
+        next_state: &[f32],
+        truncated: bool,
+        labels: &[Label],
+    ) -> Result<usize, ReplayError>;
+}
+
+impl StepStore for ReplayBuffer {
+    fn push_step(
+        &mut self,
+        state: &[f32],
+        action: u32,
+        next_state: &[f32],
+        truncated: bool,
+        labels: &[Label],
+    ) -> Result<usize, ReplayError> {
+        ReplayBuffer::push_step(self, state, action, next_state, truncated, labels)
+    }
+}
+
 /// One stored tuple, read back whole (for tests and inspection).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Transition {

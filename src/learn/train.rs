@@ -26,6 +26,7 @@
 use super::ddqn::{Agent, DqnConfig, UpdateStats};
 use super::hir::{store_episode, EpisodeStep, Relabel};
 use super::per::{PerConfig, Priorities};
+use super::pixels::{LowReplay, PixelReplay};
 use super::qnet::NetConfig;
 use super::replay::{ReplayBuffer, ReplayError};
 use rand::{Rng, SeedableRng};
@@ -365,8 +366,8 @@ pub struct Trainer<E: GoalEnv> {
     pub env: E,
     /// the learner
     pub agent: Agent,
-    /// the replay buffer
-    pub buffer: ReplayBuffer,
+    /// the replay buffer (state rows, or frames: [`Self::with_pixel_replay`])
+    pub buffer: LowReplay,
     /// HIR options
     pub relabel: Relabel,
     /// schedule
@@ -400,7 +401,7 @@ impl<E: GoalEnv> Trainer<E> {
     ) -> Result<Trainer<E>, TrainError> {
         schedule.validate().map_err(TrainError::Config)?;
         agent.config().validate().map_err(TrainError::Config)?;
-        let buffer = ReplayBuffer::new(schedule.buffer_capacity, env.state_width())?;
+        let buffer = LowReplay::Rows(ReplayBuffer::new(schedule.buffer_capacity, env.state_width())?);
         let state = RunState { next_cycle: 0, epsilon: agent.epsilon, updates: 0, env_steps: 0, wall_s: 0.0 };
         Ok(Trainer {
             env,
@@ -416,9 +417,23 @@ impl<E: GoalEnv> Trainer<E> {
         })
     }
 
+    /// Holds frames as bytes ([`PixelReplay`], at most `max_bytes` of
+    /// them) instead of rows of numbers: for an environment whose states are
+    /// 64 × 64 × 3 frames. Call before training; prioritized replay needs rows.
+    pub fn with_pixel_replay(mut self, max_bytes: usize) -> Result<Trainer<E>, TrainError> {
+        if self.priorities.is_some() {
+            return Err(TrainError::Config("prioritized replay needs state rows, not the pixel replay".into()));
+        }
+        self.buffer = LowReplay::Pixels(PixelReplay::new(self.schedule.buffer_capacity, max_bytes)?);
+        Ok(self)
+    }
+
     /// Samples minibatches by priority ([`super::per`]) when `cfg.prioritized`.
     pub fn with_prioritized(mut self, cfg: &PerConfig) -> Result<Trainer<E>, TrainError> {
         cfg.validate().map_err(TrainError::Config)?;
+        if cfg.prioritized && self.buffer.rows().is_none() {
+            return Err(TrainError::Config("replay.prioritized = true needs state rows, not the pixel replay".into()));
+        }
         self.priorities = cfg.prioritized.then(|| (cfg.clone(), Priorities::new(self.buffer.capacity(), cfg)));
         Ok(self)
     }
@@ -438,7 +453,7 @@ impl<E: GoalEnv> Trainer<E> {
         }
         let lr = self.agent.config().lr_at(c);
         self.agent.set_lr(lr);
-        if self.agent.online.encoder.stochastic() {
+        if self.agent.online.encoder().stochastic() {
             // libtorch's generator draws the dropout masks: seeded per cycle,
             // so that a resumed run continues bit for bit with dropout too
             tch::manual_seed((self.seed ^ (c as u64).wrapping_mul(0x2545_F491_4F6C_DD1D)) as i64);
@@ -456,7 +471,8 @@ impl<E: GoalEnv> Trainer<E> {
             let (episode, reached) = collect_episode(&mut self.env, &self.agent, epsilon, env_seed, &mut rng)?;
             let n = store_episode(&mut self.buffer, &episode, &self.relabel, gamma, &mut rng)?;
             if let Some((_, pr)) = &mut self.priorities {
-                pr.on_push(&self.buffer.last_slots(n.min(self.buffer.len())));
+                let rows = self.buffer.rows().expect("prioritized replay holds rows");
+                pr.on_push(&rows.last_slots(n.min(rows.len())));
             }
             stored += n as u64;
             t_env += t0.elapsed().as_secs_f64();
@@ -473,8 +489,9 @@ impl<E: GoalEnv> Trainer<E> {
                         Some((cfg, pr)) => {
                             let w = self.schedule.warmup_cycles;
                             let progress = (c - w) as f64 / (self.schedule.cycles.saturating_sub(w + 1)).max(1) as f64;
-                            let (slots, weights) = pr.sample(&self.buffer, batch, cfg.beta(progress), &mut rng)?;
-                            let b = self.buffer.gather(&slots);
+                            let rows = self.buffer.rows().expect("prioritized replay holds rows");
+                            let (slots, weights) = pr.sample(rows, batch, cfg.beta(progress), &mut rng)?;
+                            let b = rows.gather(&slots);
                             let (st, td) = self.agent.update_weighted(&b, Some(&weights), &mut rng);
                             pr.update(&slots, &td);
                             stats.push(st);
@@ -553,17 +570,24 @@ impl<E: GoalEnv> Trainer<E> {
         let state: RunState = serde_json::from_str(&text)
             .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
         self.agent.load(&ck)?;
-        let buffer = ReplayBuffer::load(&ck.join("replay.bin"))?;
-        if buffer.width() != self.env.state_width() {
-            return Err(TrainError::Checkpoint {
-                path: ck.display().to_string(),
-                reason: format!(
-                    "replay rows of {} numbers, the environment has {}",
-                    buffer.width(),
-                    self.env.state_width()
-                ),
-            });
-        }
+        let rp = ck.join("replay.bin");
+        let buffer = match &self.buffer {
+            LowReplay::Rows(_) => {
+                let buffer = ReplayBuffer::load(&rp)?;
+                if buffer.width() != self.env.state_width() {
+                    return Err(TrainError::Checkpoint {
+                        path: ck.display().to_string(),
+                        reason: format!(
+                            "replay rows of {} numbers, the environment has {}",
+                            buffer.width(),
+                            self.env.state_width()
+                        ),
+                    });
+                }
+                LowReplay::Rows(buffer)
+            }
+            LowReplay::Pixels(_) => LowReplay::Pixels(PixelReplay::load(&rp)?),
+        };
         if let Some((_, pr)) = &mut self.priorities {
             let p = ck.join("priorities.bin");
             if !p.exists() {

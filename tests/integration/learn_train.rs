@@ -75,3 +75,62 @@ fn smoke_training_fills_the_buffer_and_the_loss_falls() {
     assert_eq!(r.buffer, t.buffer);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The image setting: frames of the renderer, the 800 grid actions, the
+/// FiLM convolutional network, and frames held as bytes in the pixel replay.
+fn image_config() -> LowConfig {
+    let mut c = config();
+    c.obs = hal::learn::env::ObsKind::Image;
+    c.conv = hal::learn::convnet::ConvNetConfig { channels: [4, 4, 4], goal_proj: 4, head: vec![8] };
+    c.net.gru_hidden = 8;
+    c.net.word_embed = 4;
+    c.encoder = "language".parse().unwrap();
+    c.dqn.batch_size = 8;
+    c.env.max_steps = 6;
+    c.env.movement_bonus = 0.25;
+    c.replay_bytes = 400 * hal::learn::convnet::FRAME_BYTES;
+    c.schedule.cycles = 4;
+    c.schedule.updates_per_episode = 3;
+    c
+}
+
+fn image_trainer(cfg: &LowConfig) -> Trainer<hal::learn::env::AnyEnv> {
+    cfg.validate().unwrap();
+    trainer(cfg).with_pixel_replay(cfg.replay_bytes).unwrap()
+}
+
+#[test]
+fn the_image_low_level_trains_on_frames_and_resumes_bit_for_bit() {
+    use hal::learn::pixels::LowReplay;
+    let cfg = image_config();
+    let mut t = image_trainer(&cfg);
+    assert_eq!((t.env.num_actions(), t.env.state_width()), (800, 64 * 64 * 3));
+    let warm = t.run_cycle(|_| {}).unwrap();
+    assert_eq!((warm.env_steps, warm.updates), (12, 0));
+    let LowReplay::Pixels(p) = &t.buffer else { panic!("frames are held as bytes") };
+    // within an episode each step adds one frame, not two
+    assert_eq!((p.steps(), p.frames()), (12, 14));
+    let learnt = t.run_cycle(|_| {}).unwrap();
+    assert_eq!(learnt.updates, 6);
+    assert!(learnt.loss.is_finite() && learnt.q_mean.is_finite(), "{learnt:?}");
+
+    let dir = std::env::temp_dir().join(format!("hal-learn-image-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    t.save_checkpoint(&dir).unwrap();
+    let mut r = image_trainer(&cfg);
+    r.load_checkpoint(&dir).unwrap();
+    assert_eq!((&r.state, &r.buffer), (&t.state, &t.buffer));
+    let (a, b) = (t.run_cycle(|_| {}).unwrap(), r.run_cycle(|_| {}).unwrap());
+    assert_eq!((a.loss, a.q_mean, a.goals_per_episode), (b.loss, b.q_mean, b.goals_per_episode));
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // a frame is what the renderer drew, as bytes
+    let mut env = hal::learn::env::make_env(&cfg, &Setup::new(&cfg).unwrap(), Part::Train).unwrap();
+    let s = env.reset(3);
+    assert!(s.iter().all(|&v| v.fract() == 0.0 && (0.0..=255.0).contains(&v)));
+    assert!(s.iter().any(|&v| v != s[0]), "a blank frame");
+    // prioritized replay needs rows
+    let per = LowConfig { replay: hal::learn::per::PerConfig { prioritized: true, ..Default::default() }, ..cfg };
+    assert!(per.validate().unwrap_err().to_string().contains("replay.prioritized"));
+}
