@@ -135,6 +135,13 @@ pub enum TrainCommand {
         /// encoder
         #[arg(long, default_value = "language")]
         encoder: EncoderKind,
+        /// the setting: state (object rows) or image (frames: rendering, an environment step,
+        /// and updates of the CPU-scale and the reference's image networks)
+        #[arg(long, value_enum, default_value = "state")]
+        obs: lenv::ObsKind,
+        /// image: seconds of measuring per figure
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
     },
 }
 
@@ -179,7 +186,13 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
         TrainCommand::High(args) => super::cli_task::train_task(super::high::AgentKind::High, &args, out),
         TrainCommand::Flat(args) => super::cli_task::train_task(super::high::AgentKind::Flat, &args, out),
         TrainCommand::Generator(args) => super::generator::train_cli(&args, out),
-        TrainCommand::Bench { batch, updates, rounds, threads, encoder } => {
+        TrainCommand::Bench { batch, obs: lenv::ObsKind::Image, threads, seconds, .. } => {
+            if threads > 0 {
+                tch::set_num_threads(threads);
+            }
+            bench_image(batch, seconds, out)
+        }
+        TrainCommand::Bench { batch, updates, rounds, threads, encoder, .. } => {
             if threads > 0 {
                 tch::set_num_threads(threads);
             }
@@ -208,6 +221,38 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// `hal train bench --obs image`.
+fn bench_image(batch: usize, seconds: f64, out: &mut impl Write) -> Result<()> {
+    use super::convnet::ConvNetConfig;
+    let cfg = LowConfig::default();
+    let setup = Setup::new(&cfg).map_err(report)?;
+    let net = NetConfig::default().with_reference_gru();
+    let widths = [
+        ("CPU scale: conv 16-32-32, head 64-32", ConvNetConfig::cpu()),
+        ("reference: conv 48-128-64, head 100-32", ConvNetConfig::default()),
+    ];
+    let r = bench::measure_image(&widths, &net, &setup.goals, batch, seconds).map_err(report)?;
+    let line = |t: &crate::bench::Timing| {
+        let cpu = t.cpu.map_or("—".into(), |c| format!("{:.1}", 1.0 / c.as_secs_f64()));
+        format!("{:>12.1} {:>12}", 1.0 / t.wall.as_secs_f64(), cpu)
+    };
+    writeln!(
+        out,
+        "the image setting, {} libtorch threads; per second by wall clock and by the thread's CPU time",
+        tch::get_num_threads()
+    )
+    .into_diagnostic()?;
+    writeln!(out, "{:<48} {:>12} {:>12}", "", "wall", "CPU").into_diagnostic()?;
+    writeln!(out, "{:<48} {}", "rendered frames (64 × 64, five spheres)", line(&r.render)).into_diagnostic()?;
+    writeln!(out, "{:<48} {}", "environment steps with a frame (kinematic)", line(&r.env_step)).into_diagnostic()?;
+    for (label, params, update, act) in &r.networks {
+        writeln!(out, "{label} ({params} parameters)").into_diagnostic()?;
+        writeln!(out, "{:<48} {}", format!("  updates at batch {batch}"), line(update)).into_diagnostic()?;
+        writeln!(out, "{:<48} {}", "  greedy actions at batch 1", line(act)).into_diagnostic()?;
+    }
+    Ok(())
 }
 
 fn train_crafting_task(

@@ -26,6 +26,17 @@
 //!    Q-value. The output's order is the world's grid order,
 //!    `100·d + 10·i + j` (`world::ActionSpace::Grid`).
 //!
+//!    The MLP's first layer is linear in a concatenation, so it is computed
+//!    as the sum of its parts, W·[d ‖ i ‖ j ‖ g] + b = W_d·d + W_i·i +
+//!    W_j·j + (W_g·g + b), each product taken once per factor row (28 rows
+//!    and the goal, not 800 concatenations), then broadcast over the 800
+//!    triples.
+//!    The function and the parameters are the reference's; the first
+//!    layer's cost falls from 800 products of 256 numbers to 29, which made
+//!    an update at batch 128 about ten times faster on a CPU core
+//!    (`hal train bench --obs image`). A test checks it against the
+//!    concatenation.
+//!
 //! The widths are configuration ([`ConvNetConfig`]): the reference's are the
 //! default, and [`ConvNetConfig::cpu`] narrows the channels for CPU
 //! training. The instruction encoder is any [`InstructionEncoder`]; the
@@ -128,7 +139,11 @@ pub struct ConvQNet {
     convs: [FilmConv; 3],
     mix: Tensor,
     goal: nn::Linear,
-    head: nn::Sequential,
+    /// the per-action MLP's first layer (over [d ‖ i ‖ j ‖ goal]), and whether a ReLU follows it
+    first: nn::Linear,
+    first_relu: bool,
+    /// the rest of the per-action MLP
+    rest: nn::Sequential,
 }
 
 impl ConvQNet {
@@ -145,14 +160,21 @@ impl ConvQNet {
         let rows: i64 = FACTORS.iter().sum();
         let mix = p.var("mix", &[rows, positions], nn::init::DEFAULT_KAIMING_UNIFORM);
         let goal = nn::linear(p / "goal", g, cfg.goal_proj, Default::default());
-        let mut head = nn::seq();
-        let mut d = 3 * c3 + cfg.goal_proj;
-        for (i, &w) in cfg.head.iter().enumerate() {
-            head = head.add(nn::linear(p / "head" / format!("l{i}"), d, w, Default::default())).add_fn(|x| x.relu());
-            d = w;
+        let input = 3 * c3 + cfg.goal_proj;
+        let (first, first_relu, mut rest, mut d) = match cfg.head.first() {
+            Some(&w) => (nn::linear(p / "head" / "l0", input, w, Default::default()), true, nn::seq(), w),
+            None => (nn::linear(p / "head" / "out", input, 1, Default::default()), false, nn::seq(), 1),
+        };
+        if let Some((_, widths)) = cfg.head.split_first() {
+            for (i, &w) in widths.iter().enumerate() {
+                rest = rest
+                    .add(nn::linear(p / "head" / format!("l{}", i + 1), d, w, Default::default()))
+                    .add_fn(|x| x.relu());
+                d = w;
+            }
+            rest = rest.add(nn::linear(p / "head" / "out", d, 1, Default::default()));
         }
-        head = head.add(nn::linear(p / "head" / "out", d, 1, Default::default()));
-        ConvQNet { encoder, convs, mix, goal, head }
+        ConvQNet { encoder, convs, mix, goal, first, first_relu, rest }
     }
 
     /// Q-values `[B, 800]` of frames `[B, 64, 64, 3]` (bytes, `Kind::Uint8`)
@@ -167,6 +189,31 @@ impl ConvQNet {
 
     /// [`Self::forward`] with a precomputed goal embedding `[B, dim]`.
     pub fn forward_embedded(&self, frames: &Tensor, g: &Tensor, train: bool) -> Tensor {
+        let (rows, goal) = self.factors(frames, g, train);
+        let b = rows.size()[0];
+        let c = rows.size()[2];
+        let [nd, ni, nj] = FACTORS;
+        // the first layer, part by part (module docs)
+        let w = &self.first.ws;
+        let h = w.size()[0];
+        let part = |from: i64, n: i64, width: i64| rows.narrow(1, from, n).matmul(&w.narrow(1, width, c).tr());
+        let d = part(0, nd, 0).view([b, nd, 1, 1, h]);
+        let i = part(nd, ni, c).view([b, 1, ni, 1, h]);
+        let j = part(nd + ni, nj, 2 * c).view([b, 1, 1, nj, h]);
+        let gw = goal.size()[1];
+        let mut gpart = goal.matmul(&w.narrow(1, 3 * c, gw).tr());
+        if let Some(bias) = &self.first.bs {
+            gpart += bias;
+        }
+        let mut x = d + i + j + gpart.view([b, 1, 1, 1, h]);
+        if self.first_relu {
+            x = x.relu();
+        }
+        self.rest.forward(&x.view([b, GRID_ACTIONS, h])).view([b, GRID_ACTIONS])
+    }
+
+    /// The 28 factor rows `[B, 28, C]` of the frames and the goal's projection `[B, goal_proj]`.
+    fn factors(&self, frames: &Tensor, g: &Tensor, train: bool) -> (Tensor, Tensor) {
         let b = frames.size()[0];
         let mut x = frames.to_kind(Kind::Float).permute([0, 3, 1, 2]) / 255.0;
         for conv in &self.convs {
@@ -175,16 +222,7 @@ impl ConvQNet {
         let c = x.size()[1];
         // channels last, positions × features: [B, 256, C]
         let x = x.permute([0, 2, 3, 1]).reshape([b, -1, c]);
-        let rows = self.mix.matmul(&x); // [B, 28, C]
-        let [nd, ni, nj] = FACTORS;
-        let d = rows.narrow(1, 0, nd).view([b, nd, 1, 1, c]).expand([b, nd, ni, nj, c], false);
-        let i = rows.narrow(1, nd, ni).view([b, 1, ni, 1, c]).expand([b, nd, ni, nj, c], false);
-        let j = rows.narrow(1, nd + ni, nj).view([b, 1, 1, nj, c]).expand([b, nd, ni, nj, c], false);
-        let goal = self.goal.forward(g);
-        let gw = goal.size()[1];
-        let goal = goal.view([b, 1, 1, 1, gw]).expand([b, nd, ni, nj, gw], false);
-        let per = Tensor::cat(&[d, i, j, goal], 4).view([b, GRID_ACTIONS, 3 * c + gw]);
-        self.head.forward(&per).view([b, GRID_ACTIONS])
+        (self.mix.matmul(&x), self.goal.forward(g))
     }
 }
 
@@ -259,6 +297,31 @@ mod tests {
         let vars = vs.variables();
         assert!(vars.keys().any(|k| k.ends_with("c1.bn.running_mean")));
         assert!(!vars.keys().any(|k| k.contains(".bn.weight") || k.contains(".bn.bias")));
+    }
+
+    #[test]
+    fn the_first_layer_part_by_part_is_the_layer_on_the_concatenation() {
+        let vs = nn::VarStore::new(DEVICE);
+        let q = cpu_net(&vs);
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let goals = q.encoder.prepare(&[0, 1, 1], &mut rng);
+        let f = frames(3, 4);
+        let g = q.encoder.forward(&goals, false);
+        let fast = q.forward_embedded(&f, &g, false);
+        // the reference's way: every (d, i, j) triple concatenated with the goal, then the MLP
+        let (rows, goal) = q.factors(&f, &g, false);
+        let (b, c) = (3, rows.size()[2]);
+        let [nd, ni, nj] = FACTORS;
+        let d = rows.narrow(1, 0, nd).view([b, nd, 1, 1, c]).expand([b, nd, ni, nj, c], false);
+        let i = rows.narrow(1, nd, ni).view([b, 1, ni, 1, c]).expand([b, nd, ni, nj, c], false);
+        let j = rows.narrow(1, nd + ni, nj).view([b, 1, 1, nj, c]).expand([b, nd, ni, nj, c], false);
+        let gw = goal.size()[1];
+        let goal = goal.view([b, 1, 1, 1, gw]).expand([b, nd, ni, nj, gw], false);
+        let per = Tensor::cat(&[d, i, j, goal], 4).view([b, GRID_ACTIONS, 3 * c + gw]);
+        let slow = q.rest.forward(&q.first.forward(&per).relu()).view([b, GRID_ACTIONS]);
+        let diff = (&fast - &slow).abs().max().double_value(&[]);
+        let scale = slow.abs().max().double_value(&[]);
+        assert!(diff <= 1e-5 * scale.max(1.0), "{diff} against values up to {scale}");
     }
 
     #[test]

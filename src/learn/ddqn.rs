@@ -576,8 +576,8 @@ mod tests {
         let mut ag = agent(4);
         ag.polyak_update(0.0); // target := online, refreshes the cache
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let p = ag.target.encoder.prepare(&[1, 0, 1], &mut rng);
-        let direct = ag.target.encoder.forward(&p, false);
+        let p = ag.target.encoder().prepare(&[1, 0, 1], &mut rng);
+        let direct = ag.target.encoder().forward(&p, false);
         let cached = ag.target_goals(&p);
         assert!(ag.target_table.numel() > 0);
         assert!((direct - cached).abs().max().double_value(&[]) < 1e-6);

@@ -780,6 +780,30 @@ mod tests {
     }
 
     #[test]
+    fn the_image_configs_have_the_references_values_and_say_what_the_cpu_one_reduces() {
+        let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs"));
+        let r = LowConfig::load(&dir.join("low_image.toml")).unwrap();
+        r.validate().unwrap();
+        assert_eq!((r.obs, r.conv.clone()), (ObsKind::Image, ConvNetConfig::default()));
+        assert_eq!((r.dqn.lr, r.dqn.gamma, r.dqn.polyak, r.dqn.batch_size), (1e-3, 0.9, 0.95, 128));
+        assert_eq!((r.schedule.episodes_per_cycle, r.schedule.updates_per_episode), (50, 100));
+        assert_eq!((r.hir.immediate_k, r.hir.future_k, r.env.movement_bonus), (3, 4, 0.25));
+        assert_eq!((r.net.word_embed, r.net.gru_hidden), (8, 32));
+        let c = LowConfig::load(&dir.join("low_image_cpu.toml")).unwrap();
+        c.validate().unwrap();
+        assert_eq!((c.obs, c.conv.clone()), (ObsKind::Image, ConvNetConfig::cpu()));
+        // the same learning values and HIR
+        assert_eq!((c.dqn.lr, c.dqn.gamma, c.dqn.polyak), (r.dqn.lr, r.dqn.gamma, r.dqn.polyak));
+        assert_eq!((c.hir.clone(), c.env.clone(), c.net.clone()), (r.hir.clone(), r.env.clone(), r.net.clone()));
+        // a frame size the network cannot read is refused
+        let mut bad = c.clone();
+        bad.env.image = Some(crate::env::ImageConfig { size: 32, ..Default::default() });
+        assert!(bad.validate().unwrap_err().to_string().contains("env.image.size = 32"));
+        let tiny = LowConfig { replay_bytes: 100, ..c };
+        assert!(tiny.validate().unwrap_err().to_string().contains("replay_bytes = 100"));
+    }
+
+    #[test]
     fn the_paper_config_has_the_papers_values() {
         let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs"));
         let p = LowConfig::load(&dir.join("low_paper.toml")).unwrap();

@@ -11,6 +11,9 @@
 //! 1. the tuple with its own goal and reward (always);
 //! 2. one tuple per g′ ∈ V_t with reward 1 (Algorithm 1, lines 20–22; a g′
 //!    equal to the original goal is stored again, as the algorithm reads);
+//!    with `immediate_k` = k > 0, at most k of them, drawn without
+//!    replacement when V_t holds more (the reference's image configuration
+//!    keeps 3);
 //! 3. the future strategy 𝒮(τ, t, K) (Algorithm 3): K times, a future step
 //!    `f` is drawn uniformly among the later steps t+1 … T−1 whose achieved
 //!    set is non-empty, g′ uniformly from V_f, reward γ^(f − t).
@@ -77,6 +80,8 @@ pub struct Relabel {
     pub enabled: bool,
     /// K of the future strategy (Algorithm 3): future relabels per step; 0 turns it off. Count.
     pub future_k: usize,
+    /// At most this many relabels a step from its own V_t, drawn without replacement (0: all of V_t). Count.
+    pub immediate_k: usize,
     /// Unary relabeling (Appendix F): a reward-1 tuple per moved object's name.
     pub unary: bool,
     /// Mark every rewarded tuple (r > 0) terminal: reaching the instruction ends
@@ -88,7 +93,7 @@ pub struct Relabel {
 
 impl Default for Relabel {
     fn default() -> Relabel {
-        Relabel { enabled: true, future_k: 4, unary: false, success_terminal: false }
+        Relabel { enabled: true, future_k: 4, immediate_k: 0, unary: false, success_terminal: false }
     }
 }
 
@@ -107,7 +112,12 @@ pub fn relabel(episode: &[EpisodeStep], t: usize, cfg: &Relabel, gamma: f32, rng
     if !cfg.enabled {
         return out;
     }
-    out.extend(s.achieved.iter().map(|&goal| Label { goal, reward: 1.0, terminated }));
+    if cfg.immediate_k == 0 || s.achieved.len() <= cfg.immediate_k {
+        out.extend(s.achieved.iter().map(|&goal| Label { goal, reward: 1.0, terminated }));
+    } else {
+        let picks = rand::seq::index::sample(rng, s.achieved.len(), cfg.immediate_k);
+        out.extend(picks.iter().map(|i| Label { goal: s.achieved[i], reward: 1.0, terminated }));
+    }
     if cfg.future_k > 0 {
         let futures: Vec<usize> = (t + 1..episode.len()).filter(|&f| !episode[f].achieved.is_empty()).collect();
         if !futures.is_empty() {
@@ -180,9 +190,31 @@ mod tests {
     }
 
     #[test]
+    fn at_most_immediate_k_relabels_from_a_steps_own_achieved_set() {
+        let ep = vec![step(0, 3, 0.0, vec![10, 11, 12, 13, 14], vec![])];
+        let cfg = Relabel { future_k: 0, immediate_k: 3, ..Relabel::default() };
+        let mut seen = std::collections::BTreeSet::new();
+        for seed in 0..50 {
+            let labels = relabel(&ep, 0, &cfg, 0.9, &mut ChaCha8Rng::seed_from_u64(seed));
+            let goals: Vec<u32> = labels[1..].iter().map(|l| l.goal).collect();
+            assert_eq!(goals.len(), 3, "{goals:?}");
+            let distinct: std::collections::BTreeSet<_> = goals.iter().collect();
+            assert_eq!(distinct.len(), 3, "drawn without replacement: {goals:?}");
+            assert!(goals.iter().all(|g| (10..15).contains(g)));
+            seen.extend(goals);
+        }
+        assert_eq!(seen.len(), 5, "every member of V_t is drawn sometimes");
+        // no more than V_t holds, and 0 keeps all
+        let all = Relabel { immediate_k: 0, ..cfg.clone() };
+        assert_eq!(relabel(&ep, 0, &all, 0.9, &mut ChaCha8Rng::seed_from_u64(0)).len(), 6);
+        let many = Relabel { immediate_k: 9, ..cfg };
+        assert_eq!(relabel(&ep, 0, &many, 0.9, &mut ChaCha8Rng::seed_from_u64(0)).len(), 6);
+    }
+
+    #[test]
     fn no_hir_stores_only_the_original() {
         let ep = episode();
-        let cfg = Relabel { enabled: false, future_k: 4, unary: true, success_terminal: false };
+        let cfg = Relabel { enabled: false, future_k: 4, unary: true, success_terminal: false, immediate_k: 0 };
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         for (t, s) in ep.iter().enumerate() {
             assert_eq!(relabel(&ep, t, &cfg, 0.9, &mut rng), vec![l(s.goal, s.reward)]);
@@ -192,7 +224,7 @@ mod tests {
     #[test]
     fn achieved_set_relabels_with_reward_one() {
         let ep = episode();
-        let cfg = Relabel { enabled: true, future_k: 0, unary: false, success_terminal: false };
+        let cfg = Relabel { enabled: true, future_k: 0, unary: false, success_terminal: false, immediate_k: 0 };
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         assert_eq!(relabel(&ep, 1, &cfg, 0.9, &mut rng), vec![l(3, 1.0), l(7, 1.0), l(3, 1.0)]);
         assert_eq!(relabel(&ep, 2, &cfg, 0.9, &mut rng), vec![l(8, 0.0)]);
@@ -202,7 +234,7 @@ mod tests {
     #[test]
     fn future_strategy_draws_only_later_non_empty_steps() {
         let ep = episode();
-        let cfg = Relabel { enabled: true, future_k: 4, unary: false, success_terminal: false };
+        let cfg = Relabel { enabled: true, future_k: 4, unary: false, success_terminal: false, immediate_k: 0 };
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let g = 0.9f32;
         // t = 2: the only later step with a non-empty set is 3 → four copies of (5, γ^1)
@@ -244,7 +276,7 @@ mod tests {
     #[test]
     fn unary_relabeling_comes_last() {
         let ep = episode();
-        let cfg = Relabel { enabled: true, future_k: 0, unary: true, success_terminal: false };
+        let cfg = Relabel { enabled: true, future_k: 0, unary: true, success_terminal: false, immediate_k: 0 };
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         assert_eq!(relabel(&ep, 3, &cfg, 0.9, &mut rng), vec![l(8, 0.0), l(5, 1.0), l(22, 1.0), l(23, 1.0)]);
     }
