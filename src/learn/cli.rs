@@ -654,7 +654,12 @@ fn evaluate_recorded<B: hal_physics::Backend>(
         env,
         |env, _| {
             let goal = env.goal().unwrap_or(0) as u32;
-            let state = &env.observation().state;
+            // an image run reads the frame, as training does (super::env, module docs)
+            let frame: Option<Vec<f32>> = match (&agent.online, &env.observation().image) {
+                (super::qnet::LowNet::Image(_), Some(img)) => Some(lenv::frame_state(img)),
+                _ => None,
+            };
+            let state = frame.as_deref().unwrap_or(&env.observation().state);
             Some(match env.goal_instruction() {
                 Some(i) => agent.act_texts(state, &[goal], &[setup.flat_of[i] as u32], n, args.epsilon, &mut rng)[0],
                 None => agent.act_with(state, &[goal], n, args.epsilon, &mut rng)[0],

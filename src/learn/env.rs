@@ -538,7 +538,7 @@ impl<B: Backend> LowGoalEnv<B> {
 
     fn state_of(&self, obs: crate::env::Observation) -> Vec<f32> {
         match (self.image, &obs.image) {
-            (true, Some(img)) => img.to_rgb8().into_iter().map(f32::from).collect(),
+            (true, Some(img)) => frame_state(img),
             _ => obs.state,
         }
     }
@@ -577,6 +577,12 @@ impl<B: Backend> GoalEnv for LowGoalEnv<B> {
             goals_reached: s.info.goals_reached,
         })
     }
+}
+
+/// A rendered frame as the image network's state: a row of 12,288 numbers,
+/// its bytes' values 0–255 (module docs).
+pub fn frame_state(img: &crate::render::Image) -> Vec<f32> {
+    img.to_rgb8().into_iter().map(f32::from).collect()
 }
 
 /// The environment on either backend.

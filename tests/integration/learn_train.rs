@@ -134,3 +134,39 @@ fn the_image_low_level_trains_on_frames_and_resumes_bit_for_bit() {
     let per = LowConfig { replay: hal::learn::per::PerConfig { prioritized: true, ..Default::default() }, ..cfg };
     assert!(per.validate().unwrap_err().to_string().contains("replay.prioritized"));
 }
+
+/// `hal train low --obs image` from the command line: it trains, says what
+/// its pixel replay holds, resumes, and `hal eval low` evaluates it (and
+/// records it, where rerun is built in).
+#[test]
+fn the_image_low_level_trains_resumes_and_evaluates_from_the_cli() {
+    use crate::common::{hal, stdout};
+    let dir = crate::common::tmp("learn-train", "image-cli");
+    let run = dir.join("run");
+    let config = dir.join("tiny.toml");
+    let tiny = "obs = \"image\"\nreplay_bytes = 4915200\n[env]\nmax_steps = 5\nmovement_bonus = 0.25\n\
+                [schedule]\ncycles = 2\nepisodes_per_cycle = 2\nupdates_per_episode = 2\nwarmup_cycles = 1\n\
+                checkpoint_every = 1\neval_episodes = 0\n[dqn]\nbatch_size = 4\n\
+                [net]\nword_embed = 4\ngru_hidden = 8\n[conv]\nchannels = [4, 4, 4]\ngoal_proj = 4\nhead = [8]\n";
+    std::fs::write(&config, tiny).unwrap();
+    let (c, r) = (config.to_str().unwrap(), run.to_str().unwrap());
+    let out = stdout(&hal(&["train", "low", "--config", c, "--out", r, "--quiet"]));
+    assert!(out.contains("image observations, 800 actions"), "{out}");
+    assert!(out.contains("pixel replay: at most 2000000 transitions, 400 frames of 12288 bytes"), "{out}");
+    let out = stdout(&hal(&["train", "low", "--out", r, "--cycles", "3", "--quiet"]));
+    assert!(out.contains("resuming") && out.contains("cycle    2"), "{out}");
+    let out = stdout(&hal(&["eval", "low", "--checkpoint", r, "--episodes", "2", "--epsilon", "0"]));
+    assert!(out.contains("goals per episode:") && out.contains("over 2 episodes"), "{out}");
+    #[cfg(feature = "rerun")]
+    {
+        let rrd = dir.join("eval.rrd");
+        let out =
+            stdout(&hal(&["eval", "low", "--checkpoint", r, "--episodes", "1", "--rerun", rrd.to_str().unwrap()]));
+        assert!(out.contains("recorded 1 episodes"), "{out}");
+        assert!(std::fs::metadata(&rrd).unwrap().len() > 12_288, "the frames are in the recording");
+    }
+    // a bad observation kind is named
+    let o = hal(&["train", "low", "--obs", "pixels", "--out", dir.join("bad").to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("pixels"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
