@@ -908,17 +908,7 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         let (ck, state) = read_checkpoint_state(dir)?;
         self.learner.load(&ck)?;
         self.learner.updates = state.updates;
-        let buffer = ReplayBuffer::load(&ck.join("replay.bin"))?;
-        if buffer.width() != self.env.state_width() {
-            return Err(TrainError::Checkpoint {
-                path: ck.display().to_string(),
-                reason: format!(
-                    "replay rows of {} numbers, the environment has {}",
-                    buffer.width(),
-                    self.env.state_width()
-                ),
-            });
-        }
+        let buffer = super::train::load_replay(&ck, self.env.state_width())?;
         if let Some((_, pr)) = &mut self.priorities {
             *pr = Priorities::load(&ck.join("priorities.bin"))?;
         }

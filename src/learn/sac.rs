@@ -1044,17 +1044,7 @@ impl<E: LatentTaskEnv> SacTrainer<E> {
             std::fs::read_to_string(&sp).map_err(|error| TrainError::Io { path: sp.display().to_string(), error })?;
         let state: TaskRunState = serde_json::from_str(&text)
             .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
-        let buffer = ReplayBuffer::load(&ck.join("replay.bin"))?;
-        if buffer.width() != self.env.state_width() {
-            return Err(TrainError::Checkpoint {
-                path: ck.display().to_string(),
-                reason: format!(
-                    "replay rows of {} numbers, the environment has {}",
-                    buffer.width(),
-                    self.env.state_width()
-                ),
-            });
-        }
+        let buffer = super::train::load_replay(&ck, self.env.state_width())?;
         self.actions = ActionRing::load(&ck.join("actions.bin"), self.schedule.buffer_capacity, self.env.action_dim())?;
         self.agent.updates = state.updates;
         self.buffer = buffer;

@@ -570,23 +570,9 @@ impl<E: GoalEnv> Trainer<E> {
         let state: RunState = serde_json::from_str(&text)
             .map_err(|e| TrainError::Checkpoint { path: sp.display().to_string(), reason: e.to_string() })?;
         self.agent.load(&ck)?;
-        let rp = ck.join("replay.bin");
         let buffer = match &self.buffer {
-            LowReplay::Rows(_) => {
-                let buffer = ReplayBuffer::load(&rp)?;
-                if buffer.width() != self.env.state_width() {
-                    return Err(TrainError::Checkpoint {
-                        path: ck.display().to_string(),
-                        reason: format!(
-                            "replay rows of {} numbers, the environment has {}",
-                            buffer.width(),
-                            self.env.state_width()
-                        ),
-                    });
-                }
-                LowReplay::Rows(buffer)
-            }
-            LowReplay::Pixels(_) => LowReplay::Pixels(PixelReplay::load(&rp)?),
+            LowReplay::Rows(_) => LowReplay::Rows(load_replay(&ck, self.env.state_width())?),
+            LowReplay::Pixels(_) => LowReplay::Pixels(PixelReplay::load(&ck.join("replay.bin"))?),
         };
         if let Some((_, pr)) = &mut self.priorities {
             let p = ck.join("priorities.bin");
@@ -604,6 +590,19 @@ impl<E: GoalEnv> Trainer<E> {
         self.state = state;
         Ok(())
     }
+}
+
+/// The replay buffer of the checkpoint directory `ck` (`replay.bin`), whose
+/// rows must be `width` numbers wide (the environment's state).
+pub fn load_replay(ck: &Path, width: usize) -> Result<ReplayBuffer, TrainError> {
+    let buffer = ReplayBuffer::load(&ck.join("replay.bin"))?;
+    if buffer.width() != width {
+        return Err(TrainError::Checkpoint {
+            path: ck.display().to_string(),
+            reason: format!("replay rows of {} numbers, the environment has {width}", buffer.width()),
+        });
+    }
+    Ok(buffer)
 }
 
 /// Writes a run's checkpoint atomically: `write` fills `dir/checkpoint.new/`,
