@@ -77,9 +77,9 @@ pub struct PlotArgs {
     /// band of ± their standard deviation (seeds of one agent, as Fig. 5 draws them)
     #[arg(long)]
     pub mean: bool,
-    /// chart title
-    #[arg(long, default_value = "goals per episode")]
-    pub title: String,
+    /// chart title (default: the metric's name)
+    #[arg(long)]
+    pub title: Option<String>,
     /// width in pixels
     #[arg(long, default_value_t = 800)]
     pub width: u32,
@@ -215,7 +215,15 @@ pub fn run(args: &PlotArgs, out: &mut impl Write) -> Result<()> {
         (Metric::Return, Column::Train) => "return per episode (training, ε-greedy)",
         (Metric::Return, Column::Eval) => "return per episode (evaluation)",
     };
-    let chart = Chart { title: args.title.clone(), x_label: x_label.into(), y_label: y_label.into(), series };
+    let title = args.title.clone().unwrap_or_else(|| {
+        match args.metric {
+            Metric::Goals => "goals per episode",
+            Metric::Success => "success rate",
+            Metric::Return => "return per episode",
+        }
+        .to_string()
+    });
+    let chart = Chart { title, x_label: x_label.into(), y_label: y_label.into(), series };
     chart.write(&args.out, args.width, args.height).map_err(|e| miette!("{e}"))?;
     let n = args.runs.len();
     writeln!(out, "wrote {} ({n} run{})", args.out.display(), if n == 1 { "" } else { "s" }).into_diagnostic()

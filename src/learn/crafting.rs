@@ -376,7 +376,7 @@ pub struct CraftRunConfig {
     /// low: share of each minibatch drawn by future relabeling ([`CraftLowTrainer::future_pick`]):
     /// a module, then one of its completions, then one of the `steps_per_module` steps up to it. Probability.
     pub relabel_future: f64,
-    /// low: ε of the modules when the high level or the sketch evaluation runs them. Probability.
+    /// ε of the frozen modules: in the low level's sketch evaluation (0.05), under the high level (0.25). Probability.
     pub low_epsilon: f64,
     /// low: probability that a training episode starts with a random inventory ([`exploring_start`]);
     /// 0: every episode starts empty-handed, as every task does. Probability.
@@ -449,9 +449,12 @@ impl CraftRunConfig {
                 schedule: TaskSchedule { total_steps: 1_000_000, ..base.schedule.clone() },
                 ..base
             },
+            // the modules at ε 0.25 under the high level: it breaks a greedy module's loops
+            // (along the sketches, 88 % at ε 0.05 and 94 % at 0.25; docs/results/crafting.md)
             CraftAgent::High => CraftRunConfig {
                 steps_per_module: 5,
                 low: "scripted".into(),
+                low_epsilon: 0.25,
                 schedule: TaskSchedule {
                     total_steps: 40_000,
                     learning_starts: 50,
