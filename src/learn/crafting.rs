@@ -73,7 +73,9 @@
 //! [`ModuleActor`] (the learnt modules, or the scripted ones); its reward is
 //! the task's. With `mask = "open"` it offers only the modules Ω offers
 //! ([`Module::applies`]), as the push world's high level can be restricted
-//! to its open instructions. [`CraftFlatEnv`] is the same task over the five primitive
+//! to its open instructions. With `stop_early` a module hands back to the
+//! high level on the step that completes it (the push world's
+//! `[high] stop_early`; the paper's T′ is fixed, the default here). [`CraftFlatEnv`] is the same task over the five primitive
 //! actions. Both train with the push world's task learner
 //! ([`TaskTrainer`]): the same loop, replay, checkpoints and metrics.
 //!
@@ -385,6 +387,10 @@ pub struct CraftRunConfig {
     pub module_draw: ModuleDraw,
     /// high: which modules may be picked: "all" (the paper) or "open" (those Ω offers, [`Module::applies`])
     pub mask: crate::env::high::InstructionMask,
+    /// high: a chosen module stops on the step that completes it, before its T′ steps are up
+    /// (false: it runs T′ steps whatever happens, the paper's fixed T′). The push world's
+    /// `[high] stop_early`.
+    pub stop_early: bool,
     /// the double DQN (`hidden`: each network's widths)
     pub dqn: TaskDqnConfig,
     /// steps, replay, rows, checkpoints, evaluations (`total_steps`: primitive steps for low and flat,
@@ -437,6 +443,7 @@ impl CraftRunConfig {
             exploring_starts: 0.0,
             module_draw: ModuleDraw::Uniform,
             mask: crate::env::high::InstructionMask::All,
+            stop_early: false,
             dqn,
             schedule,
         };
@@ -1065,6 +1072,8 @@ pub struct CraftHighEnv<L: ModuleActor> {
     env: CraftEnv,
     low: L,
     steps_per_module: u32,
+    /// stop a module on the step that completes it
+    stop_early: bool,
     rng: ChaCha8Rng,
     /// with the open mask: which modules Ω offers now
     open: Option<Vec<bool>>,
@@ -1077,9 +1086,19 @@ impl<L: ModuleActor> CraftHighEnv<L> {
             env: CraftEnv::new(Some(task), EPISODE_STEPS),
             low,
             steps_per_module,
+            stop_early: false,
             rng: cycle_rng(0, 5, 0),
             open: None,
         }
+    }
+    /// With `stop`, a chosen module hands back to the high level on the step
+    /// that completes it ([`Module::completed_by`]) rather than running its
+    /// T′ steps whatever happens. A module that completes and runs on is
+    /// outside what it was trained for (its training episodes draw the next
+    /// module on completion), and it spends steps of the episode's 100.
+    pub fn with_stop_early(mut self, stop: bool) -> CraftHighEnv<L> {
+        self.stop_early = stop;
+        self
     }
     /// Offers only the modules Ω offers at each step ([`Module::applies`];
     /// all of them where none applies).
@@ -1124,6 +1143,9 @@ impl<L: ModuleActor> CraftHighEnv<L> {
             if s.terminated || s.truncated {
                 self.refresh_mask();
                 return task_step(&self.env, reward, s.terminated, s.truncated, n, Some(held));
+            }
+            if held && self.stop_early {
+                break;
             }
         }
         self.refresh_mask();
@@ -1259,7 +1281,8 @@ pub fn task_env(cfg: &CraftRunConfig) -> Result<AnyCraftEnv, TrainError> {
     let task = cfg.task()?;
     Ok(match cfg.agent {
         CraftAgent::High => {
-            let env = CraftHighEnv::new(task, modules(&cfg.low, cfg.low_epsilon)?, cfg.steps_per_module);
+            let env = CraftHighEnv::new(task, modules(&cfg.low, cfg.low_epsilon)?, cfg.steps_per_module)
+                .with_stop_early(cfg.stop_early);
             let open = cfg.mask == crate::env::high::InstructionMask::Open;
             AnyCraftEnv::High(Box::new(if open { env.with_open_mask() } else { env }))
         }

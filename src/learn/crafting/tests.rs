@@ -233,6 +233,30 @@ fn the_high_level_over_scripted_modules_follows_a_sketch_to_success() {
 }
 
 #[test]
+fn with_stop_early_a_module_hands_back_on_the_step_that_completes_it() {
+    // get_wood with the scripted modules: a scene where wood is a few steps away,
+    // so the module completes before its T′ = 20 steps are up
+    let task = CraftTask::named("plank").unwrap();
+    let wood = Module::ALL.iter().position(|m| m.name() == "get_wood").unwrap();
+    let mut lengths = vec![];
+    for stop in [false, true] {
+        let mut env = CraftHighEnv::new(task, ScriptedModules, 20).with_stop_early(stop);
+        env.reset(3).unwrap();
+        let s = env.step(wood).unwrap();
+        assert_eq!(s.instruction_holds, Some(true), "stop_early = {stop}: the scripted get_wood collects wood");
+        assert!(!s.terminated && !s.truncated);
+        lengths.push(s.low_steps);
+    }
+    assert_eq!(lengths[0], 20, "without stop_early the module runs its T′ steps");
+    assert!(lengths[1] < 20, "with stop_early it stops on completion: {lengths:?}");
+    // stopped on the very step that collected: the wood count is exactly one
+    let mut env = CraftHighEnv::new(task, ScriptedModules, 20).with_stop_early(true);
+    env.reset(3).unwrap();
+    env.step(wood).unwrap();
+    assert_eq!(env.env().state().held(crate::crafting::Kind::Wood), 1);
+}
+
+#[test]
 fn high_and_flat_runs_train_from_a_configuration() {
     for agent in [CraftAgent::High, CraftAgent::Flat] {
         let mut cfg = tiny(agent);
@@ -298,6 +322,9 @@ fn configurations_parse_merge_and_refuse_bad_values() {
     }
     let open = CraftRunConfig::load(&dir.join("crafting_high_open.toml")).unwrap();
     assert_eq!(open.mask, crate::env::high::InstructionMask::Open);
+    assert!(!open.stop_early, "the paper's fixed T′");
+    let stop = CraftRunConfig::load(&dir.join("crafting_high_open_stop.toml")).unwrap();
+    assert_eq!(stop, CraftRunConfig { name: stop.name.clone(), stop_early: true, ..open }, "only stop_early differs");
 }
 
 #[test]
