@@ -304,6 +304,7 @@ fn eval_crafting_task(
         random: a.random,
         task: a.task,
         open: a.open,
+        failures: a.failures,
     };
     cc::eval(agent, &o, out)
 }
@@ -561,6 +562,7 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
                 random: false,
                 task: None,
                 open: false,
+                failures: 0,
             };
             return cc::eval(CraftAgent::Low, &o, out);
         }

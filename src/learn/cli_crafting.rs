@@ -15,7 +15,7 @@
 
 use super::crafting::{
     append_low_metrics, evaluate_task, load_modules, module_success, random_success, sketch_success, task_trainer,
-    CraftAgent, CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
+    trace_task, CraftAgent, CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
 };
 use super::high::run_dir;
 use super::offpolicy::{append_task_metrics, truncate_task_metrics};
@@ -334,6 +334,8 @@ pub struct CraftEvalOpts {
     pub task: Option<String>,
     /// with --random, high: draw among the modules Ω offers
     pub open: bool,
+    /// high, flat: print up to this many failed episodes step by step
+    pub failures: u64,
 }
 
 /// Runs `hal eval <agent> --world crafting`.
@@ -423,5 +425,29 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
         100.0 * rs,
         o.episodes
     )
-    .into_diagnostic()
+    .into_diagnostic()?;
+    if o.failures > 0 {
+        let traces = trace_task(&mut t, o.episodes, o.epsilon, o.seed).map_err(report)?;
+        let failed: Vec<_> = traces.iter().filter(|e| !e.success).collect();
+        writeln!(
+            out,
+            "\n{} of {} episodes failed; the first {}:",
+            failed.len(),
+            traces.len(),
+            failed.len().min(o.failures as usize)
+        )
+        .into_diagnostic()?;
+        for e in failed.iter().take(o.failures as usize) {
+            writeln!(
+                out,
+                "seed {} ({} steps): {}\n    held at the end: {}",
+                e.seed,
+                e.low_steps(),
+                e.steps_line(agent == CraftAgent::High),
+                e.held_line()
+            )
+            .into_diagnostic()?;
+        }
+    }
+    Ok(())
 }

@@ -101,6 +101,10 @@ pub struct EvalTaskArgs {
     /// physics backend (default: the run's, or rapier)
     #[arg(long, value_enum)]
     pub backend: Option<BackendKind>,
+    /// crafting: print up to N of the failed episodes, step by step (the modules or actions
+    /// chosen, whether each module completed, what was held at the end)
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub failures: u64,
 }
 
 fn report(e: TrainError) -> miette::Report {
@@ -425,6 +429,13 @@ fn load_run(p: &Path) -> Result<(TaskRunConfig, PathBuf)> {
 pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) -> Result<()> {
     if !(0.0..=1.0).contains(&args.epsilon) {
         return Err(miette!("--epsilon {} must be in [0, 1]", args.epsilon));
+    }
+    for (flag, given) in [("--open", args.open), ("--failures", args.failures > 0)] {
+        if given {
+            return Err(miette!(
+                "{flag} is the crafting world's (add --world crafting); a push-world run keeps its own mask"
+            ));
+        }
     }
     let (mut cfg, dir) = match &args.checkpoint {
         Some(p) => {

@@ -98,6 +98,28 @@ fn the_crafting_learners_train_resume_and_evaluate_from_the_cli() {
     assert!(out.contains("crafting high on plank, 8 actions"), "{out}");
     let out = stdout(&hal(&["eval", "high", "--world", "crafting", "--checkpoint", h, "--episodes", "5"]));
     assert!(out.contains("crafting high on plank: success"), "{out}");
+    // --failures writes down the failed ones of the same episodes, step by step
+    let out = stdout(&hal(&[
+        "eval",
+        "high",
+        "--world",
+        "crafting",
+        "--checkpoint",
+        h,
+        "--episodes",
+        "5",
+        "--epsilon",
+        "1",
+        "--failures",
+        "2",
+    ]));
+    let line = out.lines().find(|l| l.contains(" of 5 episodes failed; the first ")).expect("a failures line");
+    let n: usize = line.split(' ').next().unwrap().parse().unwrap();
+    let success: f64 = out.split("success ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert_eq!(n, 5 - (success / 20.0).round() as usize, "the traced episodes are the evaluated ones: {out}");
+    assert_eq!(out.matches("held at the end: ").count(), n.min(2), "{out}");
+    let e = stderr_of_failure(&hal(&["eval", "high", "--checkpoint", h, "--failures", "2"]));
+    assert!(e.contains("--failures is the crafting world's"), "{e}");
     let out = stdout(&hal(&["eval", "high", "--world", "crafting", "--random", "--task", "rope", "--episodes", "5"]));
     assert!(out.contains("random modules (scripted, T′ = 5) on rope"), "{out}");
 

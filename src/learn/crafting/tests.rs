@@ -273,6 +273,38 @@ fn high_and_flat_runs_train_from_a_configuration() {
 }
 
 #[test]
+fn traced_episodes_are_the_evaluated_ones_step_by_step() {
+    let mut cfg = tiny(CraftAgent::High);
+    cfg.task = "bridge".into();
+    let mut t = task_trainer(&cfg).unwrap();
+    for eps in [0.0, 1.0] {
+        let ((success, _), _) = evaluate_task(&mut t, 6, eps, 40).unwrap();
+        let traces = trace_task(&mut t, 6, eps, 40).unwrap();
+        assert_eq!(traces.iter().map(|e| e.seed).collect::<Vec<_>>(), (40..46).collect::<Vec<u64>>());
+        let wins = traces.iter().filter(|e| e.success).count();
+        assert_eq!(wins as f64 / 6.0, success, "ε {eps}: the same episodes");
+        for e in &traces {
+            assert!(e.low_steps() <= u64::from(EPISODE_STEPS) && !e.steps.is_empty());
+            assert!(
+                e.steps.iter().all(|s| s.1.is_some() && s.2 <= 5),
+                "T′ = 5, and each module says whether it completed"
+            );
+            // a success ends holding the bridge
+            assert_eq!(e.success, e.held.iter().any(|&(k, n)| k == crate::crafting::Kind::Bridge && n > 0), "{e:?}");
+        }
+    }
+    let e = EpisodeTrace {
+        seed: 0,
+        success: false,
+        steps: vec![(2, Some(false), 5), (2, Some(true), 3), (7, Some(false), 5)],
+        held: vec![(crate::crafting::Kind::Iron, 1)],
+    };
+    assert_eq!(e.steps_line(true), "get_iron ×2 ✓, make2 ✗");
+    assert_eq!(e.held_line(), "iron 1");
+    assert_eq!(e.low_steps(), 13);
+}
+
+#[test]
 fn configurations_parse_merge_and_refuse_bad_values() {
     let c = CraftRunConfig::parse("agent = \"high\"\n[dqn]\nlr = 0.001\n").unwrap();
     assert_eq!((c.agent, c.steps_per_module, c.dqn.lr), (CraftAgent::High, 5, 0.001));
