@@ -414,7 +414,7 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
         return Err(miette!("{} is a crafting {} run, not a {agent} one", dir.display(), cfg.agent));
     }
     let mut t = task_trainer(&cfg).map_err(report)?;
-    t.load_checkpoint(&dir).map_err(report)?;
+    t.load_policy(&dir).map_err(report)?;
     let ((ls, lr), (rs, rr)) = evaluate_task(&mut t, o.episodes, o.epsilon, o.seed).map_err(report)?;
     writeln!(
         out,

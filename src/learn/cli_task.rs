@@ -481,7 +481,7 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
         ("uniform random actions", evaluate_random(&mut trainer.env, args.episodes, args.seed).map_err(report)?)
     } else {
         let dir = dir.expect("a checkpoint without --random");
-        trainer.load_checkpoint(&dir).map_err(report)?;
+        trainer.load_policy(&dir).map_err(report)?;
         (
             "the trained policy",
             evaluate(&mut trainer.env, &trainer.learner, args.episodes, args.epsilon, args.seed).map_err(report)?,
@@ -638,7 +638,7 @@ pub fn rollout_task(r: &TaskRollout, log: &mut dyn crate::viz::TaskLogger, out: 
     let mut trainer = make_trainer(&cfg).map_err(report)?;
     if let Some(d) = &dir {
         if !r.random {
-            trainer.load_checkpoint(d).map_err(report)?;
+            trainer.load_policy(d).map_err(report)?;
         }
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(r.seed);

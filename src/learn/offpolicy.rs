@@ -903,7 +903,20 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         super::train::find_checkpoint(dir)
     }
 
-    /// Restores weights, replay and progress.
+    /// Restores what acting needs: the weights (and Adam's moments, when
+    /// saved) and the progress, not the replay, which a checkpoint holds by
+    /// the hundreds of megabytes. For evaluations and rollouts; a run shipped
+    /// without its replay evaluates too.
+    pub fn load_policy(&mut self, dir: &Path) -> Result<(), TrainError> {
+        let (ck, state) = read_checkpoint_state(dir)?;
+        self.learner.load(&ck)?;
+        self.learner.updates = state.updates;
+        self.state = state;
+        Ok(())
+    }
+
+    /// Restores weights, Adam, replay (with its priorities and masks) and
+    /// progress: everything a resumed run needs.
     pub fn load_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
         let (ck, state) = read_checkpoint_state(dir)?;
         self.learner.load(&ck)?;

@@ -98,6 +98,10 @@ fn the_crafting_learners_train_resume_and_evaluate_from_the_cli() {
     assert!(out.contains("crafting high on plank, 8 actions"), "{out}");
     let out = stdout(&hal(&["eval", "high", "--world", "crafting", "--checkpoint", h, "--episodes", "5"]));
     assert!(out.contains("crafting high on plank: success"), "{out}");
+    // evaluation reads the policy, not the replay: a run shipped without it evaluates the same
+    std::fs::remove_file(high.join("checkpoint/replay.bin")).unwrap();
+    let again = stdout(&hal(&["eval", "high", "--world", "crafting", "--checkpoint", h, "--episodes", "5"]));
+    assert_eq!(again, out);
     // --failures writes down the failed ones of the same episodes, step by step
     let out = stdout(&hal(&[
         "eval",

@@ -115,6 +115,11 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
         e.starts_with("success rate") && e.contains("the trained policy") && e.contains("the low level reached"),
         "{e}"
     );
+    // the evaluation reads the policy, not the replay: without it, the same figures (all but the time)
+    std::fs::remove_file(high.join("checkpoint/replay.bin")).unwrap();
+    let again = stdout(&hal(&["eval", "high", "--checkpoint", h, "--episodes", "2"]));
+    let figures = |s: &str| s.rsplit_once(" (").map(|(a, _)| a.to_string()).unwrap();
+    assert_eq!(figures(&again), figures(&e));
     let r = stdout(&hal(&[
         "eval",
         "high",
