@@ -948,6 +948,7 @@ impl CraftLowTrainer {
                         given.push(m);
                     }
                     let b = relabel_with(&self.buffer.gather(&slots), &given, self.cfg.relabel_completed, &mut rng);
+                    self.learner.follow_lr_schedule(self.state.steps);
                     let (u, _) = self.learner.update(&b, None, None);
                     losses.push(u.loss);
                     qs.push(u.q_mean);

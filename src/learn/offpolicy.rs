@@ -100,6 +100,10 @@ pub struct TaskDqnConfig {
     pub batch_size: usize,
     /// Adam learning rate (paper: 1e-4). Per update.
     pub lr: f64,
+    /// Step changes of the learning rate: `[[step, lr], …]`, each from that
+    /// agent step on (high-level steps for the high level), steps increasing
+    /// (empty: `lr` throughout). Steps, per update.
+    pub lr_schedule: Vec<(u64, f64)>,
     /// Huber loss threshold δ. Q units.
     pub huber_delta: f64,
     /// Updates between target-network updates (OpenAI baselines' deepq: 500). Updates.
@@ -124,6 +128,7 @@ impl Default for TaskDqnConfig {
             gamma: 0.9,
             batch_size: 256,
             lr: 1e-4,
+            lr_schedule: Vec::new(),
             huber_delta: 1.0,
             target_every: 500,
             polyak: 0.0,
@@ -149,6 +154,14 @@ impl TaskDqnConfig {
         if self.lr.is_nan() || self.lr <= 0.0 {
             return Err(format!("dqn.lr = {} must be positive", self.lr));
         }
+        for (i, &(t, lr)) in self.lr_schedule.iter().enumerate() {
+            if lr.is_nan() || lr <= 0.0 {
+                return Err(format!("dqn.lr_schedule[{i}] = [{t}, {lr}]: the learning rate must be positive"));
+            }
+            if i > 0 && t <= self.lr_schedule[i - 1].0 {
+                return Err(format!("dqn.lr_schedule[{i}] = [{t}, {lr}]: steps must increase"));
+            }
+        }
         if self.huber_delta.is_nan() || self.huber_delta <= 0.0 {
             return Err(format!("dqn.huber_delta = {} must be positive", self.huber_delta));
         }
@@ -172,6 +185,11 @@ impl TaskDqnConfig {
             return Err("dqn.hidden: every width must be at least 1".into());
         }
         Ok(())
+    }
+
+    /// The learning rate at agent step `t` (`lr`, then the schedule's steps).
+    pub fn lr_at(&self, t: u64) -> f64 {
+        self.lr_schedule.iter().take_while(|(s, _)| *s <= t).last().map_or(self.lr, |&(_, lr)| lr)
     }
 
     /// ε at step `t` of `total`: linear from `eps_start` to `eps_end` over
@@ -321,6 +339,21 @@ impl<Q: QFunction> DqnLearner<Q> {
     /// The clipping interval of the target.
     pub fn clip(&self) -> (f64, f64) {
         self.clip
+    }
+
+    /// Sets Adam's learning rate to the schedule's at agent step `step`
+    /// ([`TaskDqnConfig::lr_at`]); the trainers call it before each update,
+    /// so a resumed run picks the schedule up where it was.
+    pub fn follow_lr_schedule(&mut self, step: u64) {
+        let lr = self.cfg.lr_at(step);
+        if lr != self.opt.lr() {
+            self.opt.set_lr(lr);
+        }
+    }
+
+    /// Adam's learning rate now.
+    pub fn lr(&self) -> f64 {
+        self.opt.lr()
     }
 
     /// The same learner with its target clipped to `clip` = (lo, hi) instead
@@ -861,6 +894,7 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
     fn train_step(&mut self, rng: &mut ChaCha8Rng) -> Result<TaskUpdate, TrainError> {
         let batch = self.learner.config().batch_size;
         let masks = |ring: &Option<MaskRing>, slots: &[usize]| ring.as_ref().map(|r| r.gather(slots));
+        self.learner.follow_lr_schedule(self.state.steps);
         Ok(match &mut self.priorities {
             None => {
                 // as ReplayBuffer::sample draws them

@@ -71,6 +71,50 @@ fn epsilon_falls_linearly_over_the_first_fraction() {
     assert!((c.epsilon(1_999_999, 2_000_000) - 0.05).abs() < 1e-12);
 }
 
+#[test]
+fn the_learning_rate_follows_its_schedule_from_the_first_update_and_after_a_resume() {
+    let c = TaskDqnConfig { lr: 1e-3, lr_schedule: vec![(100, 2e-4), (300, 5e-5)], ..TaskDqnConfig::default() };
+    assert_eq!(
+        (c.lr_at(0), c.lr_at(99), c.lr_at(100), c.lr_at(299), c.lr_at(300), c.lr_at(10_000)),
+        (1e-3, 1e-3, 2e-4, 2e-4, 5e-5, 5e-5)
+    );
+    assert_eq!(TaskDqnConfig::default().lr_at(1_000_000), TaskDqnConfig::default().lr, "no schedule: lr throughout");
+    let bad = TaskDqnConfig { lr_schedule: vec![(100, 2e-4), (100, 1e-4)], ..TaskDqnConfig::default() };
+    assert!(bad.validate().unwrap_err().contains("dqn.lr_schedule[1] = [100, 0.0001]: steps must increase"));
+    let bad = TaskDqnConfig { lr_schedule: vec![(5, 0.0)], ..TaskDqnConfig::default() };
+    assert!(bad.validate().unwrap_err().contains("the learning rate must be positive"));
+    let t: TaskDqnConfig = toml::from_str("lr = 1e-3\nlr_schedule = [[100, 2e-4]]").unwrap();
+    assert_eq!(t.lr_schedule, vec![(100, 2e-4)]);
+
+    let dir = std::env::temp_dir().join(format!("hal-task-lr-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let make = || {
+        let env = one_instruction_env();
+        tch::manual_seed(3);
+        let (w, n) = (env.state_width() as i64, env.num_actions() as i64);
+        let cfg = TaskDqnConfig { lr_schedule: vec![(40, 1e-4)], ..small_dqn() };
+        let l = DqnLearner::new(cfg, (-10.0, 0.0), |p| Mlp::new(&(p / "q"), w, &[64, 64], n)).unwrap();
+        TaskTrainer::new(env, l, schedule(200), &PerConfig::default(), 3).unwrap()
+    };
+    let mut a = make();
+    assert_eq!(a.learner.lr(), 1e-3, "lr before any update");
+    while a.state.steps < 40 {
+        a.run_row(|_| {}).unwrap();
+    }
+    a.save_checkpoint(&dir).unwrap();
+    let m = a.run_row(|_| {}).unwrap();
+    assert!(m.updates > 0);
+    assert_eq!(a.learner.lr(), 1e-4, "from step 40 on");
+    // resumed: the first update past step 40 uses the scheduled rate too, bit for bit
+    let mut b = make();
+    b.load_checkpoint(&dir).unwrap();
+    let mb = b.run_row(|_| {}).unwrap();
+    assert_eq!(b.learner.lr(), 1e-4);
+    assert_eq!(m.loss.to_bits(), mb.loss.to_bits());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A tiny end-to-end training of the high level over the scripted oracle:
 /// it learns to name the one instruction that solves the task.
 #[test]
