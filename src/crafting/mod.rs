@@ -585,16 +585,16 @@ impl Module {
         }
     }
     /// Ω for a module: whether it can be completed from `s` without another
-    /// module first — its raw material is on the grid (gold only with a
-    /// bridge held, the gem only with an axe held, as their rings need), or
-    /// some recipe of its workshop has every ingredient held.
+    /// module first — its raw material is on the grid and within reach (a
+    /// path over free cells and raw materials, through water only while a
+    /// bridge is held and through stone only while an axe is held:
+    /// [`sketch::ModulePolicy::can_reach`]), or some recipe of its workshop
+    /// has every ingredient held. So the gold of a closed ring of water needs
+    /// a bridge, and once a bridge has opened the ring it needs none: the
+    /// bridge is spent on the water, and the gold stays to be collected.
     pub fn applies(self, s: &CraftState) -> bool {
         match self {
-            Module::Get(k) => {
-                s.count_on_grid(k) > 0
-                    && (k != Kind::Gold || s.held(Kind::Bridge) > 0)
-                    && (k != Kind::Gem || s.held(Kind::Axe) > 0)
-            }
+            Module::Get(k) => s.count_on_grid(k) > 0 && sketch::ModulePolicy { module: self }.can_reach(s),
             Module::Make(n) => RECIPES.iter().any(|r| r.workshop == n && r.inputs.iter().all(|i| s.held(*i) > 0)),
         }
     }

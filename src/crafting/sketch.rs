@@ -76,10 +76,22 @@ impl ModulePolicy {
     /// in the way, crossing no more water than the bridges held). With no
     /// target reachable, `use` (which leaves a free cell as it is).
     pub fn act(&self, s: &CraftState) -> Action {
+        self.towards(s).unwrap_or(Action::Use)
+    }
+
+    /// Whether some target can be reached from `s` by this policy's paths:
+    /// over free cells and raw materials (collected on the way), water
+    /// while bridges are held (one a cell) and stone while an axe is held.
+    pub fn can_reach(&self, s: &CraftState) -> bool {
+        self.towards(s).is_some()
+    }
+
+    /// [`Self::act`], `None` where no target is reachable.
+    fn towards(&self, s: &CraftState) -> Option<Action> {
         let targets = self.targets(s);
         let beside = |c: (usize, usize)| MOVES.iter().find(|&&a| neighbour(c, a).is_some_and(|n| targets.contains(&n)));
         if let Some(&a) = beside(s.pos()) {
-            return if s.facing() == a && targets.contains(&s.faced()) { Action::Use } else { a };
+            return Some(if s.facing() == a && targets.contains(&s.faced()) { Action::Use } else { a });
         }
         // Dijkstra over (cell, bridges used) to the nearest cell beside a target
         const B: usize = 3;
@@ -98,7 +110,7 @@ impl ModulePolicy {
                 let a = first[idx(c, b)].expect("a first move");
                 let (nx, ny) = neighbour(s.pos(), a).expect("inside the grid");
                 // onto a free cell: move; onto something to clear: face it, then use it
-                return if s.at(nx, ny).is_none() || s.facing() != a { a } else { Action::Use };
+                return Some(if s.at(nx, ny).is_none() || s.facing() != a { a } else { Action::Use });
             }
             for a in MOVES {
                 let Some(n) = neighbour(c, a) else { continue };
@@ -114,7 +126,7 @@ impl ModulePolicy {
                 }
             }
         }
-        Action::Use
+        None
     }
 }
 

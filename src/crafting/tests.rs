@@ -273,3 +273,43 @@ fn omega_says_which_modules_can_be_completed_now() {
     s.give(Kind::Axe, 1);
     assert_eq!(open(&s).len(), 8);
 }
+
+#[test]
+fn omega_offers_a_raw_material_only_within_reach() {
+    // wood ringed by stone at (5, 5): out of reach until an axe is held or the ring opens
+    let mut s = CraftState::empty((2, 2));
+    s.set(5, 5, Some(Kind::Wood));
+    let ring = [(4, 4), (5, 4), (6, 4), (4, 5), (6, 5), (4, 6), (5, 6), (6, 6)];
+    for &(x, y) in &ring {
+        s.set(x, y, Some(Kind::Stone));
+    }
+    let wood = Module::Get(Kind::Wood);
+    assert!(!wood.applies(&s), "walled in by stone");
+    s.give(Kind::Axe, 1);
+    assert!(wood.applies(&s), "an axe clears the stone");
+    let mut t = CraftState::empty((2, 2));
+    t.set(5, 5, Some(Kind::Wood));
+    for &(x, y) in ring.iter().filter(|&&c| c != (5, 4)) {
+        t.set(x, y, Some(Kind::Stone));
+    }
+    assert!(t.held(Kind::Axe) == 0 && wood.applies(&t), "the stone above it gone: the ring is open");
+    t.set(5, 4, Some(Kind::Stone));
+    t.set(4, 4, None);
+    assert!(!wood.applies(&t), "a corner gone opens nothing: the wood is reached from beside it");
+    // a scene's gold: its ring of water needs a bridge, and once opened, none
+    let mut g = CraftState::sample(Treasure::Gold, &mut ChaCha8Rng::seed_from_u64(5));
+    let gold = Module::Get(Kind::Gold);
+    assert!(!gold.applies(&g), "a closed ring and no bridge");
+    g.give(Kind::Bridge, 1);
+    assert!(gold.applies(&g));
+    let mut opened = CraftState::sample(Treasure::Gold, &mut ChaCha8Rng::seed_from_u64(5));
+    let water: Vec<(usize, usize)> = opened.things().filter(|&(_, k)| k == Kind::Water).map(|(c, _)| c).collect();
+    assert!(!water.is_empty());
+    for (x, y) in water {
+        opened.set(x, y, None);
+    }
+    assert!(
+        opened.held(Kind::Bridge) == 0 && gold.applies(&opened),
+        "the bridge was spent on the water: the gold stays open"
+    );
+}

@@ -23,8 +23,10 @@
 //!   `steps_per_module` steps pass, then draws the next. Modules are drawn
 //!   uniformly among those that apply to the state (Ω, [`draw_goal`]), as
 //!   the push world draws its goals among the instructions Ω(s) offers:
-//!   "make at workshop 0" with nothing to make, or the gold without a
-//!   bridge, would spend the goal's steps on a reward that cannot come.
+//!   "make at workshop 0" with nothing to make, or the gold in a closed
+//!   ring of water without a bridge, would spend the goal's steps on a
+//!   reward that cannot come ([`Module::applies`]: a raw material applies
+//!   when it is within reach).
 //!   With `exploring_starts` = p, an episode starts with a random inventory
 //!   and the treasures' rings perhaps opened, with probability p
 //!   ([`exploring_start`]), so that the modules late in the sketches are
