@@ -430,12 +430,13 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
     if !(0.0..=1.0).contains(&args.epsilon) {
         return Err(miette!("--epsilon {} must be in [0, 1]", args.epsilon));
     }
-    for (flag, given) in [("--open", args.open), ("--failures", args.failures > 0)] {
-        if given {
-            return Err(miette!(
-                "{flag} is the crafting world's (add --world crafting); a push-world run keeps its own mask"
-            ));
-        }
+    if args.open {
+        return Err(miette!(
+            "--open is the crafting world's (add --world crafting); a push-world run keeps its own mask"
+        ));
+    }
+    if args.failures > 0 {
+        return Err(miette!("--failures is the crafting world's (add --world crafting)"));
     }
     let (mut cfg, dir) = match &args.checkpoint {
         Some(p) => {

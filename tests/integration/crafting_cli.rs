@@ -124,6 +124,8 @@ fn the_crafting_learners_train_resume_and_evaluate_from_the_cli() {
     assert_eq!(out.matches("held at the end: ").count(), n.min(2), "{out}");
     let e = stderr_of_failure(&hal(&["eval", "high", "--checkpoint", h, "--failures", "2"]));
     assert!(e.contains("--failures is the crafting world's"), "{e}");
+    let e = stderr_of_failure(&hal(&["eval", "high", "--checkpoint", h, "--random", "--open"]));
+    assert!(e.contains("--open is the crafting world's") && e.contains("keeps its own mask"), "{e}");
     let out = stdout(&hal(&["eval", "high", "--world", "crafting", "--random", "--task", "rope", "--episodes", "5"]));
     assert!(out.contains("random modules (scripted, T′ = 5) on rope"), "{out}");
 
