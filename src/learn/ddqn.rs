@@ -76,6 +76,13 @@ impl Default for DqnConfig {
     }
 }
 
+/// The rate of a step schedule at `t`: `lr`, then each `(from, rate)` from
+/// `from` on (`from` increasing). Cycles here, agent steps for the task
+/// learners ([`super::offpolicy::TaskDqnConfig::lr_at`]).
+pub fn scheduled_lr<T: PartialOrd + Copy>(lr: f64, schedule: &[(T, f64)], t: T) -> f64 {
+    schedule.iter().take_while(|(from, _)| *from <= t).last().map_or(lr, |&(_, rate)| rate)
+}
+
 impl DqnConfig {
     /// The target's clipping interval.
     pub fn clip(&self) -> (f64, f64) {
@@ -85,7 +92,7 @@ impl DqnConfig {
 
     /// The learning rate of cycle `cycle` (`lr`, then the schedule's steps).
     pub fn lr_at(&self, cycle: usize) -> f64 {
-        self.lr_schedule.iter().take_while(|(c, _)| *c <= cycle).last().map_or(self.lr, |&(_, lr)| lr)
+        scheduled_lr(self.lr, &self.lr_schedule, cycle)
     }
 
     /// Checks the values; the error names the field.

@@ -189,7 +189,7 @@ impl TaskDqnConfig {
 
     /// The learning rate at agent step `t` (`lr`, then the schedule's steps).
     pub fn lr_at(&self, t: u64) -> f64 {
-        self.lr_schedule.iter().take_while(|(s, _)| *s <= t).last().map_or(self.lr, |&(_, lr)| lr)
+        super::ddqn::scheduled_lr(self.lr, &self.lr_schedule, t)
     }
 
     /// ε at step `t` of `total`: linear from `eps_start` to `eps_end` over
