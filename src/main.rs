@@ -85,6 +85,15 @@ enum Command {
         /// a scene JSON file (single mode)
         #[arg(long, conflicts_with = "scenes")]
         scene: Option<PathBuf>,
+        /// the scene before a step (single mode): the instruction is checked
+        /// over the transition from it to --scene, as a motion goal ("Push the
+        /// red ball left of where it was") must be
+        #[arg(long, requires = "scene")]
+        before: Option<PathBuf>,
+        /// with --before: the distance (m) an object's centre must travel to
+        /// have moved (the environments' movement threshold)
+        #[arg(long, default_value_t = 0.05, requires = "before")]
+        threshold: f64,
         /// a JSON-lines file of scenes (batch mode)
         #[arg(long, requires = "instructions")]
         scenes: Option<PathBuf>,
@@ -302,7 +311,7 @@ fn main() -> Result<()> {
                 Format::Clevr => writeln!(out, "{}", p.to_clevr_json()).into_diagnostic()?,
             }
         }
-        Command::Check { text, scene, scenes, instructions, rule, families } => {
+        Command::Check { text, scene, before, threshold, scenes, instructions, rule, families } => {
             let families = resolve_families(&families)?;
             let lex = lexicon(&families);
             let rule = rule.relation_rule();
@@ -333,7 +342,29 @@ fn main() -> Result<()> {
                     let s = read_scene(&scene)?;
                     let p = lang::parse_with(&text, &lex).map_err(miette::Report::new)?;
                     check_assumptions(&families, &s, &scene.display().to_string())?;
-                    writeln!(out, "{}", p.holds(&RelationGraph::new(&s, &rule))).into_diagnostic()?;
+                    let g = match &before {
+                        Some(b) => {
+                            let s0 = read_scene(b)?;
+                            check_assumptions(&families, &s0, &b.display().to_string())?;
+                            if s0.len() != s.len() {
+                                return Err(miette!(
+                                    "{} holds {} objects and {} holds {}: a transition keeps its objects",
+                                    b.display(),
+                                    s0.len(),
+                                    scene.display(),
+                                    s.len()
+                                ));
+                            }
+                            RelationGraph::transition(&s0, &s, &rule, threshold)
+                        }
+                        None => RelationGraph::new(&s, &rule),
+                    };
+                    // a motion goal over one scene has no answer: say so, rather than "false"
+                    if let Err(e @ hal::program::EvalError::NoTransition { .. }) = p.eval(&g) {
+                        return Err(miette::Report::new(e.located("instruction", &text))
+                            .wrap_err("give the scene before the step with --before"));
+                    }
+                    writeln!(out, "{}", p.holds(&g)).into_diagnostic()?;
                 }
             }
         }

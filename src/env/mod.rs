@@ -70,6 +70,7 @@
 pub mod high;
 pub mod oracle;
 
+use crate::family::InstructionSet;
 use crate::lang;
 use crate::program::Program;
 use crate::render::{Camera, Image, RenderOptions, Renderer};
@@ -253,6 +254,10 @@ pub struct Info {
     pub achieved: Vec<usize>,
     /// objects that moved more than the threshold (unary statements)
     pub unary: Vec<usize>,
+    /// the motion statements (meanings of the set given to
+    /// [`LowLevelEnv::with_motion`]) that hold of this step's transition:
+    /// which object moved, and in which direction; empty without one
+    pub moved: Vec<usize>,
     /// planar displacement (m) of every object
     pub displacement: Vec<f64>,
     /// the push executed (`None` after a reset)
@@ -357,6 +362,8 @@ pub struct LowLevelEnv<B: Backend> {
     obs: Observation,
     graph: RelationGraph,
     renderer: Option<Renderer>,
+    /// the supervisor of the motion statements ([`Self::with_motion`])
+    motion: Option<Supervisor>,
 }
 
 impl<B: Backend> LowLevelEnv<B> {
@@ -412,9 +419,26 @@ impl<B: Backend> LowLevelEnv<B> {
             obs: Observation { state: Vec::new(), k: 0, f: FEATURES, image: None },
             graph,
             renderer,
+            motion: None,
         };
         env.reset(0);
         env
+    }
+
+    /// Also says, at every step, which statements of `motion` hold of the
+    /// transition (s_t, s_{t+1}) ([`Info::moved`]): statements of which
+    /// object moved and where (`moved[R]`, e.g. the shipped
+    /// `clevr_motion` family), over
+    /// [`RelationGraph::transition`] with this environment's
+    /// `movement_threshold`, the unary statements of relabeling.
+    pub fn with_motion(mut self, motion: InstructionSet) -> LowLevelEnv<B> {
+        self.motion = Some(Supervisor::new(motion, *self.sup.rule()));
+        self
+    }
+
+    /// The motion statements' set, if any ([`Self::with_motion`]).
+    pub fn motion(&self) -> Option<&InstructionSet> {
+        self.motion.as_ref().map(Supervisor::instructions)
     }
 
     /// The world.
@@ -619,7 +643,16 @@ impl<B: Backend> LowLevelEnv<B> {
         }
         let before = self.goal_holds(self.sup.truth());
         let text = self.goal_instruction();
+        let scene_before = self.motion.is_some().then(|| self.world.scene().clone());
         let PushOutcome { displacement, push, object } = self.world.step(action)?;
+        let moved: Vec<usize> = match (&mut self.motion, &scene_before) {
+            (Some(m), Some(before)) => {
+                let tg =
+                    RelationGraph::transition(before, self.world.scene(), m.rule(), self.config.movement_threshold);
+                m.evaluate(&tg).iter().collect()
+            }
+            _ => Vec::new(),
+        };
         let graph = self.sup.graph(self.world.scene());
         let prev = std::mem::replace(&mut self.graph, graph);
         // whether `anchor` (found on s_t) moved less than `max` in this step
@@ -656,6 +689,7 @@ impl<B: Backend> LowLevelEnv<B> {
             text,
             achieved,
             unary,
+            moved,
             displacement,
             push: Some(push),
             object,

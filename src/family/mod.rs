@@ -70,6 +70,8 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ("clevr_standard", include_str!("../../grammar/families/clevr_standard.family")),
     ("clevr_diverse", include_str!("../../grammar/families/clevr_diverse.family")),
     ("clevr_diverse_colors", include_str!("../../grammar/families/clevr_diverse_colors.family")),
+    ("clevr_motion", include_str!("../../grammar/families/clevr_motion.family")),
+    ("clevr_diverse_motion", include_str!("../../grammar/families/clevr_diverse_motion.family")),
 ];
 
 /// The most ground items (objects) one template may name for Ω.

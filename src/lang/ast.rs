@@ -44,15 +44,26 @@ pub enum Sentence<'a> {
     Goals(Vec<Goal<'a>>),
 }
 
-/// A relation goal: `subject` stands in `relation` to `anchor`.
+/// A relation goal: `subject` stands in `relation` to `target`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Goal<'a> {
     /// what must move
     pub subject: Np<'a>,
+    /// where the subject is said, from its `the`
+    pub subject_at: Span,
     /// the relation
     pub relation: RelPhrase<'a>,
     /// what it is relative to
-    pub anchor: Anchor<'a>,
+    pub target: Target<'a>,
+}
+
+/// What a goal's subject is placed relative to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Target<'a> {
+    /// an object: "… left of the blue ball"
+    Anchor(Anchor<'a>),
+    /// the subject's own place before the step: "… left of where it was"
+    WhereItWas(Span),
 }
 
 /// The question forms.
@@ -213,10 +224,16 @@ impl<'a> Sentence<'a> {
 impl<'a> Goal<'a> {
     fn from_pair(cx: &Tokens<'a>, p: Pair<'_, Rule>) -> Goal<'a> {
         let mut it = structural(p).filter(|q| q.as_rule() != Rule::verb);
-        let subject = Np::from_definite(cx, it.next().expect("grammar: subject"));
+        let s = it.next().expect("grammar: subject");
+        let subject_at = span(cx, &s);
+        let subject = Np::from_definite(cx, s);
         let relation = RelPhrase::from_pair(cx, it.next().expect("grammar: relation"));
-        let anchor = Anchor::from_pair(cx, it.next().expect("grammar: anchor"));
-        Goal { subject, relation, anchor }
+        let t = it.next().expect("grammar: anchor");
+        let target = match t.as_rule() {
+            Rule::where_it_was => Target::WhereItWas(span(cx, &t)),
+            _ => Target::Anchor(Anchor::from_pair(cx, t)),
+        };
+        Goal { subject, subject_at, relation, target }
     }
 }
 
@@ -239,10 +256,12 @@ impl<'a> Question<'a> {
             }
             Rule::relation_q => {
                 let mut it = structural(p);
-                let subject = Np::from_definite(cx, it.next().expect("grammar: subject"));
+                let s = it.next().expect("grammar: subject");
+                let subject_at = span(cx, &s);
+                let subject = Np::from_definite(cx, s);
                 let relation = RelPhrase::from_pair(cx, it.next().expect("grammar: relation"));
                 let anchor = Anchor::from_pair(cx, it.next().expect("grammar: anchor"));
-                return Question::Relation(Goal { subject, relation, anchor });
+                return Question::Relation(Goal { subject, subject_at, relation, target: Target::Anchor(anchor) });
             }
             _ => {}
         }

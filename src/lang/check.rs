@@ -1,7 +1,7 @@
 //! The checker: spanned AST → typed [`Program`], resolving every word through
 //! the lexicon and collecting *all* problems before reporting.
 
-use super::ast::{Anchor, CountCmp, Goal, Np, PostMod, Question, RelPhrase, Sentence, Span};
+use super::ast::{Anchor, CountCmp, Goal, Np, PostMod, Question, RelPhrase, Sentence, Span, Target};
 use super::{Lexicon, Problem, Sense};
 use crate::program::{Node, Op, Program};
 use crate::scene::{AttrValue, Relation};
@@ -128,8 +128,21 @@ impl<'l, 'a> Checker<'l, 'a> {
     /// "the X is R the Y" ≡ "there is a Y; are there any X R it?":
     /// exist(filter_X(relate[R](unique(Y)))). A subject with its own
     /// restriction intersects it with the relation.
+    ///
+    /// A motion goal, "the X is R where it was", is moved[R](unique(X)):
+    /// X must name one object, and it holds of a transition in which that
+    /// object moved in direction R.
     fn goal(&mut self, g: &Goal<'a>) -> Id {
-        let pm = PostMod::Relation(g.relation.clone(), g.anchor.clone());
+        let anchor = match &g.target {
+            Target::Anchor(a) => a,
+            Target::WhereItWas(span) => {
+                let rel = self.relation(&g.relation);
+                let s = self.np_set(&g.subject, None);
+                let o = self.push(Op::Unique, &[s], Some(g.subject_at));
+                return self.push(Op::Moved(rel), &[o], Some(*span));
+            }
+        };
+        let pm = PostMod::Relation(g.relation.clone(), anchor.clone());
         // The goal's relation is the base; the subject's own post-modifier (if any) intersects it.
         let base = match &g.subject.post {
             None => self.post_set(&pm),

@@ -290,6 +290,7 @@ fn rule_phrase(r: &Rule) -> &'static str {
         Rule::np | Rule::np_words | Rule::content_word => "a noun phrase",
         Rule::definite_np | Rule::k_the => "`the …`",
         Rule::anchor | Rule::k_it => "`it` or `the …`",
+        Rule::where_it_was => "`where it was`",
         Rule::relation_phrase | Rule::relation_word => "a relation (`left of`, `behind`, …)",
         Rule::post_modifier | Rule::relation_mod | Rule::same_mod => "a relation or `the same … as`",
         Rule::attribute_name => "an attribute (size, color, material, shape)",

@@ -164,6 +164,14 @@ impl Ctx<'_> {
 
     fn goal(&self, i: u16) -> R<String> {
         let n = self.node(i);
+        if let Op::Moved(r) = n.op {
+            let o = self.node(n.inputs[0]);
+            let (vals, base) = self.split_filters(o.inputs[0])?;
+            if o.op != Op::Unique || self.node(base).op != Op::Scene {
+                return no("a motion goal whose subject is not a plain noun phrase");
+            }
+            return Ok(format!("the {} is {} where it was", Self::words(&vals, false), phrase(r)));
+        }
         if n.op != Op::Exist {
             return no(format!("`{}` cannot be said as a goal", n.op));
         }
@@ -203,6 +211,7 @@ impl Ctx<'_> {
             }
             Op::LessThan => format!("Are there fewer {} than {}?", self.count_operand(a)?, self.count_operand(b)?),
             Op::GreaterThan => format!("Are there more {} than {}?", self.count_operand(a)?, self.count_operand(b)?),
+            Op::Moved(_) => capitalised(&self.goal(root)?),
             Op::And => {
                 let mut goals = vec![];
                 let mut stack = vec![root];
@@ -219,13 +228,16 @@ impl Ctx<'_> {
                 if !left_assoc(self.p, root) {
                     return no("a conjunction that is not left-nested");
                 }
-                let s = goals.join(" and ");
-                let mut c = s.chars();
-                c.next().map(|f| f.to_uppercase().chain(c).collect()).unwrap_or_default()
+                capitalised(&goals.join(" and "))
             }
             op => return no(format!("`{op}` at the top")),
         })
     }
+}
+
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next().map(|f| f.to_uppercase().chain(c).collect()).unwrap_or_default()
 }
 
 fn left_assoc(p: &Program, mut i: u16) -> bool {

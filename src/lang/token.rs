@@ -45,7 +45,7 @@ pub const KEYWORDS: &[&str] = &[
     "a", "an", "and", "another", "any", "anything", "are", "as", "big", "both", "color", "colour", "do", "does",
     "either", "else", "equal", "fewer", "get", "greater", "has", "have", "how", "in", "is", "it", "its", "less",
     "made", "many", "material", "more", "move", "number", "of", "on", "or", "other", "place", "push", "put", "same",
-    "shape", "side", "size", "than", "that", "the", "there", "to", "visible", "what",
+    "shape", "side", "size", "than", "that", "the", "there", "to", "visible", "was", "what", "where",
 ];
 
 /// The longest keyword, in bytes: longer words are never looked up.

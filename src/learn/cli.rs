@@ -440,7 +440,8 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
         cfg.backend,
         cfg.split,
         pool.len(),
-        texts.iter().filter(|&&t| t).count(),
+        // the family's training texts (the motion statements' follow them in the goal table)
+        texts.iter().take(setup.set.len()).filter(|&&t| t).count(),
         test_pool.len(),
         test_texts.iter().filter(|&&t| t).count(),
         cfg.env.paraphrase,
@@ -450,7 +451,11 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
             (false, true) => "V_t only",
             (false, false) => "off",
         },
-        if cfg.hir.enabled { "on" } else { "off" },
+        match (cfg.hir.enabled, &setup.motion) {
+            (false, _) => "off".to_string(),
+            (true, None) => "on".to_string(),
+            (true, Some(m)) => format!("on with unary relabels over {} motion statements", m.meanings().len()),
+        },
         cfg.obs,
         trainer.env.num_actions(),
         match cfg.obs {

@@ -85,6 +85,11 @@ impl GoalTexts {
         Ok(GoalTexts { texts })
     }
 
+    /// These goals, then `more`'s, which take the ids after this set's.
+    pub fn followed_by(&self, more: &GoalTexts) -> GoalTexts {
+        GoalTexts { texts: self.texts.iter().chain(&more.texts).cloned().collect() }
+    }
+
     /// The texts of an instruction set, grouped by meaning.
     pub fn of_set(set: &crate::family::InstructionSet) -> Result<GoalTexts, EncoderError> {
         let mut texts = vec![Vec::new(); set.meanings().len()];

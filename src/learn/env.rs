@@ -26,8 +26,17 @@
 //!   that run was made with (a paraphrase per step, no anchor conditions, the
 //!   `systematic_any_form` split for `systematic`, and clevr_standard's
 //!   `one_hop` texts only), so older runs resume and evaluate as they were.
-//! - Unary relabeling needs goals that name objects; the instruction set of
-//!   the state setting has none, so `hir.unary = true` is refused here.
+//! - **Unary relabeling** (`hir.unary`, paper App. F): the statements of
+//!   which object moved and in which direction, a family of motion
+//!   statements (`unary_family`; by default `clevr_motion` in the standard
+//!   setting, `clevr_diverse_motion` in the diverse one). They are goals of
+//!   the agent's goal table after the family's own (ids from the number of
+//!   meanings on), never drawn as goals nor evaluated: each step adds a
+//!   reward-1 tuple for every one that holds of its transition
+//!   ([`crate::env::Info::moved`]). The reference names the object only
+//!   ("large rubber red ball") in the paper and says the direction in its
+//!   code; these statements say both, "push the red ball left of where it
+//!   was".
 //! - **Observations** (`obs`): `state`, the object rows and 8 pushes an
 //!   object; or `image`, the rendered 64 × 64 × 3 frame and the 800 grid
 //!   actions (paper App. D–E), learnt by the FiLM convolutional network of
@@ -181,6 +190,9 @@ pub struct LowConfig {
     pub conv: ConvNetConfig,
     /// The non-compositional auto-encoder (encoder = `autoencoder`).
     pub autoencoder: AutoencoderConfig,
+    /// With `hir.unary`: the family of motion statements relabeled with (shipped name or
+    /// path; empty: `clevr_motion` in the standard setting, `clevr_diverse_motion` in the diverse).
+    pub unary_family: String,
     /// Minibatch sampling: uniform (the paper) or prioritized.
     pub replay: PerConfig,
 }
@@ -208,6 +220,7 @@ impl Default for LowConfig {
             net: NetConfig::default(),
             conv: ConvNetConfig::default(),
             autoencoder: AutoencoderConfig::default(),
+            unary_family: String::new(),
             replay: PerConfig::default(),
         }
     }
@@ -306,11 +319,6 @@ impl LowConfig {
         self.schedule.validate().map_err(c)?;
         self.dqn.validate().map_err(c)?;
         self.replay.validate().map_err(c)?;
-        if self.hir.unary {
-            return Err(c(
-                "hir.unary = true: the state setting's instruction set has no object-name goals to relabel with".into(),
-            ));
-        }
         if self.split != SplitChoice::None && self.env.goal_pool.is_some() {
             return Err(c("env.goal_pool is set by `split`; remove one of them".into()));
         }
@@ -388,6 +396,30 @@ pub struct Setup {
     pub test_texts: Vec<bool>,
     /// per instruction of `set`, its index in [`GoalTexts::flat`] order
     pub flat_of: Vec<usize>,
+    /// with `hir.unary`, the motion statements; their goal ids follow the
+    /// set's meanings in `goals`
+    pub motion: Option<InstructionSet>,
+}
+
+/// The motion statements of `hir.unary` (module docs): `unary_family`, or the
+/// setting's shipped one. Every meaning must be a statement of a transition.
+fn motion_set(cfg: &LowConfig) -> Result<InstructionSet, TrainError> {
+    let name = match (cfg.unary_family.as_str(), cfg.setting) {
+        ("", Setting::Standard) => "clevr_motion",
+        ("", Setting::Diverse) => "clevr_diverse_motion",
+        (n, _) => n,
+    };
+    let err = |e: String| TrainError::Config(format!("unary_family {name}: {e}"));
+    let set = Family::resolve(name).and_then(|f| f.instructions()).map_err(|e| err(e.to_string()))?;
+    let of_transition =
+        |m: &crate::family::Meaning| m.program.nodes().iter().any(|n| matches!(n.op, crate::program::Op::Moved(_)));
+    if let Some(m) = set.meanings().iter().position(|m| !of_transition(m)) {
+        return Err(err(format!(
+            "`{}` is a statement of a state; unary relabels are statements of a transition (`moved[R]`)",
+            set.text_of(m)
+        )));
+    }
+    Ok(set)
 }
 
 /// The index of every instruction of `set` in [`GoalTexts::flat`] order
@@ -442,6 +474,7 @@ impl Setup {
             set
         };
         let goals = GoalTexts::of_set(&set).map_err(|e| TrainError::Config(e.to_string()))?;
+        let motion = if cfg.hir.unary { Some(motion_set(cfg)?) } else { None };
         let flat_of = flat_text_indices(&set);
         let n = set.len();
         let kind = match cfg.split {
@@ -486,7 +519,14 @@ impl Setup {
                 test_meanings.len()
             )));
         }
-        Ok(Setup { set, goals, train_meanings, test_meanings, train_texts, test_texts, flat_of })
+        let mut goals = goals;
+        if let Some(m) = &motion {
+            // the motion goals' texts come after the set's: allowed in training, never tested
+            goals = goals.followed_by(&GoalTexts::of_set(m).map_err(|e| TrainError::Config(e.to_string()))?);
+            train_texts.resize(train_texts.len() + m.len(), true);
+            test_texts.resize(test_texts.len() + m.len(), false);
+        }
+        Ok(Setup { set, goals, train_meanings, test_meanings, train_texts, test_texts, flat_of, motion })
     }
 
     /// Meanings and text mask of a part.
@@ -573,7 +613,8 @@ impl<B: Backend> GoalEnv for LowGoalEnv<B> {
             terminated: s.terminated,
             truncated: s.truncated,
             achieved: s.info.achieved.iter().filter(|&&m| self.learnable[m]).map(|&m| m as u32).collect(),
-            unary: Vec::new(),
+            // the motion statements' goal ids follow the set's meanings (module docs)
+            unary: s.info.moved.iter().map(|&k| (self.learnable.len() + k) as u32).collect(),
             goals_reached: s.info.goals_reached,
         })
     }
@@ -634,11 +675,17 @@ impl AnyEnv {
 /// part's meanings, their texts among the part's texts, V_t restricted to
 /// the part's meanings.
 pub fn make_env(cfg: &LowConfig, setup: &Setup, part: Part) -> Result<AnyEnv, TrainError> {
-    let (set, pool) = (&setup.set, setup.part(part).0);
+    let pool = setup.part(part).0;
     let image = cfg.obs == ObsKind::Image;
     let actions = if image { ActionSpace::Grid } else { ActionSpace::Objects };
     let wc = WorldConfig { setting: cfg.setting, actions, ..WorldConfig::default() };
-    let sup = || Supervisor::new(set.clone(), Default::default());
+    fn low<B: Backend>(w: World<B>, setup: &Setup, ec: LowLevelConfig) -> LowLevelEnv<B> {
+        let env = LowLevelEnv::new(w, Supervisor::new(setup.set.clone(), Default::default()), ec);
+        match &setup.motion {
+            Some(m) => env.with_motion(m.clone()),
+            None => env,
+        }
+    }
     let ec = LowLevelConfig {
         goal_pool: Some(pool.to_vec()),
         text_pool: Some(setup.part_instructions(part)),
@@ -649,11 +696,11 @@ pub fn make_env(cfg: &LowConfig, setup: &Setup, part: Part) -> Result<AnyEnv, Tr
     Ok(match cfg.backend.kinematic_config() {
         Some(k) => {
             let w = World::new(KinematicBackend::new(k), wc).map_err(werr)?;
-            AnyEnv::Kinematic(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool).with_image_states(image)))
+            AnyEnv::Kinematic(Box::new(LowGoalEnv::new(low(w, setup, ec), pool).with_image_states(image)))
         }
         None => {
             let w = World::new(RapierBackend::default(), wc).map_err(werr)?;
-            AnyEnv::Rapier(Box::new(LowGoalEnv::new(LowLevelEnv::new(w, sup(), ec), pool).with_image_states(image)))
+            AnyEnv::Rapier(Box::new(LowGoalEnv::new(low(w, setup, ec), pool).with_image_states(image)))
         }
     })
 }
@@ -745,8 +792,46 @@ mod tests {
         let c = LowConfig::parse("backend = \"kinematic-transfer\"\n").unwrap();
         assert_eq!(c.backend, BackendKind::KinematicTransfer);
         assert_eq!(LowConfig::parse(&c.to_toml()).unwrap(), c);
-        let bad = LowConfig { hir: Relabel { unary: true, ..Relabel::default() }, ..LowConfig::default() };
-        assert!(bad.validate().unwrap_err().to_string().contains("hir.unary"));
+    }
+
+    #[test]
+    fn unary_relabels_append_the_motion_statements_to_the_goals_and_report_them() {
+        let mut cfg = LowConfig { hir: Relabel { unary: true, ..Relabel::default() }, ..LowConfig::default() };
+        cfg.validate().unwrap();
+        let setup = Setup::new(&cfg).unwrap();
+        let motion = setup.motion.as_ref().unwrap();
+        assert_eq!((setup.set.meanings().len(), motion.meanings().len(), setup.goals.len()), (80, 20, 100));
+        assert_eq!(setup.goals.texts(80)[0], motion.instructions()[0].text);
+        assert_eq!(setup.train_texts.len(), setup.goals.flat().0.len());
+        assert!(setup.train_meanings.iter().all(|&m| m < 80), "motion statements are never drawn as goals");
+        // a step's unary goals are the motion statements of the objects that moved, one each
+        let AnyEnv::Kinematic(mut env) = make_env(&cfg, &setup, Part::Train).unwrap() else { panic!("kinematic") };
+        env.reset(3);
+        let mut seen = 0;
+        for a in 0..40 {
+            let s = env.env.step(a).unwrap();
+            // every object that moved moved in one direction
+            assert_eq!(s.info.moved.len(), s.info.unary.len());
+            seen += s.info.moved.len();
+        }
+        assert!(seen > 0, "forty pushes moved nothing");
+        let mut ids = Vec::new();
+        for a in 0..40 {
+            ids.extend(env.step(a).unwrap().unary);
+        }
+        assert!(!ids.is_empty());
+        for g in ids {
+            assert!((80..100).contains(&g), "{g}");
+            let text = &setup.goals.texts(g as usize)[0];
+            assert!(text.contains("where it was"), "{text}");
+        }
+        // without unary relabels the goals are the family's
+        let plain = Setup::new(&LowConfig::default()).unwrap();
+        assert_eq!((plain.goals.len(), plain.motion.is_none()), (80, true));
+        // a family of state statements is refused by name
+        cfg.unary_family = "clevr_standard".into();
+        let e = Setup::new(&cfg).err().unwrap().to_string();
+        assert!(e.contains("unary_family clevr_standard") && e.contains("statement of a state"), "{e}");
     }
 
     #[test]
@@ -793,7 +878,7 @@ mod tests {
         assert_eq!((r.obs, r.conv.clone()), (ObsKind::Image, ConvNetConfig::default()));
         assert_eq!((r.dqn.lr, r.dqn.gamma, r.dqn.polyak, r.dqn.batch_size), (1e-3, 0.9, 0.95, 128));
         assert_eq!((r.schedule.episodes_per_cycle, r.schedule.updates_per_episode), (50, 100));
-        assert_eq!((r.hir.immediate_k, r.hir.future_k, r.env.movement_bonus), (3, 4, 0.25));
+        assert_eq!((r.hir.immediate_k, r.hir.future_k, r.hir.unary, r.env.movement_bonus), (3, 4, true, 0.25));
         assert_eq!((r.net.word_embed, r.net.gru_hidden), (8, 32));
         let c = LowConfig::load(&dir.join("low_image_cpu.toml")).unwrap();
         c.validate().unwrap();

@@ -47,6 +47,7 @@ enum Code {
     And,
     Or,
     Not,
+    Moved(u8),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -147,6 +148,7 @@ impl CompiledSet {
                 Op::And => Code::And,
                 Op::Or => Code::Or,
                 Op::Not => Code::Not,
+                Op::Moved(r) => Code::Moved(r.index() as u8),
             };
             // Commutative ops share regardless of input order.
             let (a, b) = match code {
@@ -231,11 +233,15 @@ impl CompiledSet {
                 Code::Greater => (a > b) as u64,
                 Code::And => a & b,
                 Code::Or => a | b,
-                Code::Count | Code::Exist | Code::Query(_) | Code::Not if a == NONE => NONE,
+                Code::Count | Code::Exist | Code::Query(_) | Code::Not | Code::Moved(_) if a == NONE => NONE,
                 Code::Count => a.count_ones() as u64,
                 Code::Exist => (a != 0) as u64,
                 Code::Query(at) => g.attrs[a as usize][at as usize] as u64,
                 Code::Not => a ^ 1,
+                Code::Moved(r) => match g.moved {
+                    Some(m) => m[r as usize].contains(a as usize) as u64,
+                    None => NONE,
+                },
             };
         }
         for w in ev.truth.iter_mut() {

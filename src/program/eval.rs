@@ -52,6 +52,14 @@ pub enum EvalError {
         /// object), when the program was read from text
         span: Option<Span>,
     },
+    /// `moved` met the graph of one scene, where it needs a transition
+    #[error("`moved` (node {node}) needs a transition, a scene before and after, but has one scene")]
+    NoTransition {
+        /// index of the `moved` node
+        node: usize,
+        /// the words of the motion goal, when the program was read from text
+        span: Option<Span>,
+    },
 }
 
 impl PartialEq for EvalError {
@@ -60,6 +68,8 @@ impl PartialEq for EvalError {
             (EvalError::NotUnique { node: a, matches: m, .. }, EvalError::NotUnique { node: b, matches: n, .. }) => {
                 (a, m) == (b, n)
             }
+            (EvalError::NoTransition { node: a, .. }, EvalError::NoTransition { node: b, .. }) => a == b,
+            _ => false,
         }
     }
 }
@@ -71,7 +81,7 @@ impl EvalError {
     /// was said (see [`Program::span`]).
     pub fn span(&self) -> Option<Span> {
         match self {
-            EvalError::NotUnique { span, .. } => *span,
+            EvalError::NotUnique { span, .. } | EvalError::NoTransition { span, .. } => *span,
         }
     }
 
@@ -121,6 +131,9 @@ impl LocatedEvalError {
                 0 => format!("`{w}` must name exactly one object, but none matches"),
                 n => format!("`{w}` must name exactly one object, but {n} match"),
             },
+            (EvalError::NoTransition { .. }, Some(w)) => {
+                format!("`{w}` is said of a transition, a scene before and after, but there is one scene")
+            }
             (e, None) => e.to_string(),
         }
     }
@@ -138,6 +151,7 @@ impl miette::Diagnostic for LocatedEvalError {
         let label = match self.error {
             EvalError::NotUnique { matches: 0, .. } => "no object matches".to_string(),
             EvalError::NotUnique { matches, .. } => format!("{matches} objects match"),
+            EvalError::NoTransition { .. } => "needs a scene before and after".to_string(),
         };
         Some(Box::new(std::iter::once(LabeledSpan::new(Some(label), a, b - a))))
     }
@@ -262,6 +276,13 @@ fn eval_node(
             Value::Bool(a || b)
         }
         Op::Not => Value::Bool(!boolean(0)?),
+        Op::Moved(r) => {
+            let o = obj(0)?;
+            match g.moved(r) {
+                Some(m) => Value::Bool(m.contains(o)),
+                None => return Err(EvalError::NoTransition { node: i, span: p.span(i) }),
+            }
+        }
     })
 }
 

@@ -26,6 +26,15 @@
 //! | `equal_integer`, `less_than`, `greater_than` | Int, Int → Bool | integer comparison |
 //! | `and`, `or` | Bool, Bool → Bool | conjunction, disjunction of goals |
 //! | `not` | Bool → Bool | negation |
+//! | `moved[r]` | Object → Bool | over a transition (s, s′): whether the object moved in direction `r` ("push the red ball left of where it was"); **over one scene: no answer** |
+//!
+//! `moved` is the one operation of a *transition*: its graph is
+//! [`RelationGraph::transition`](crate::scene::RelationGraph::transition)
+//! of two scenes, every other operation reads the later one. On the graph
+//! of a single scene it has no answer, so Ψ of a motion statement is false
+//! on any state, Ω never offers one as a goal, and only the transition that
+//! makes it true can: the unary statements of hindsight relabeling (paper
+//! App. F).
 //!
 //! "No answer" propagates: an operation with an input that has no answer has
 //! none either. As a *statement* (Ψ), a program without an answer is **false**
@@ -133,6 +142,8 @@ pub enum Op {
     Or,
     /// negation
     Not,
+    /// whether the input object moved in this direction (over a transition)
+    Moved(Relation),
 }
 
 impl Op {
@@ -165,6 +176,7 @@ impl Op {
             Op::EqualInteger | Op::LessThan | Op::GreaterThan => (&[Int, Int], Bool),
             Op::And | Op::Or => (&[Bool, Bool], Bool),
             Op::Not => (&[Bool], Bool),
+            Op::Moved(_) => (&[Object], Bool),
         }
     }
 
@@ -193,6 +205,7 @@ impl Op {
             Op::And => "and".into(),
             Op::Or => "or".into(),
             Op::Not => "not".into(),
+            Op::Moved(_) => "moved".into(),
         }
     }
 
@@ -200,7 +213,7 @@ impl Op {
     pub fn value_input(self) -> Option<&'static str> {
         match self {
             Op::Filter(v) => Some(v.name()),
-            Op::Relate(r) => Some(r.name()),
+            Op::Relate(r) | Op::Moved(r) => Some(r.name()),
             _ => None,
         }
     }
@@ -235,6 +248,9 @@ impl Op {
             "unique" => no_arg(Op::Unique),
             "relate" => {
                 need_arg(name, arg)?.parse().map(Op::Relate).map_err(|e: crate::scene::UnknownValue| e.to_string())
+            }
+            "moved" => {
+                need_arg(name, arg)?.parse().map(Op::Moved).map_err(|e: crate::scene::UnknownValue| e.to_string())
             }
             "union" => no_arg(Op::Union),
             "intersect" => no_arg(Op::Intersect),

@@ -144,6 +144,9 @@ pub struct RelationGraph {
     pub(crate) values: [ObjSet; VALUE_SLOTS],
     pub(crate) attrs: [[u8; 4]; MAX_OBJECTS],
     pub(crate) rel: [[ObjSet; MAX_OBJECTS]; 4],
+    /// for a transition (s, s′): the objects that moved in each direction
+    /// ([`RelationGraph::transition`]); for a single scene, `None`
+    pub(crate) moved: Option<[ObjSet; 4]>,
 }
 
 impl fmt::Debug for RelationGraph {
@@ -168,6 +171,7 @@ impl RelationGraph {
             values: [ObjSet::EMPTY; VALUE_SLOTS],
             attrs: [[0; 4]; MAX_OBJECTS],
             rel: [[ObjSet::EMPTY; MAX_OBJECTS]; 4],
+            moved: None,
         };
         for (i, o) in scene.objects.iter().enumerate() {
             for (k, &a) in Attribute::ALL.iter().enumerate() {
@@ -231,6 +235,61 @@ impl RelationGraph {
             }
         }
         g
+    }
+
+    /// The graph of a transition from `before` to `after`: the relations and
+    /// values of `after`, and which objects moved in which direction
+    /// between the two (the statements of `moved[R]`, "push the red ball
+    /// left of where it was"). An object moved when its centre travelled
+    /// more than `threshold` across the table (x and y; the environment's
+    /// displacement and movement threshold); its direction is the one of the four whose
+    /// axis is nearest the displacement's (under `rule`: −x, +x, −y, +y for
+    /// the CLEVR-Robot cone, the scene's camera directions for CLEVR's), so
+    /// a moved object moved in exactly one direction. Objects are matched
+    /// by index.
+    ///
+    /// # Panics
+    /// If the two scenes hold different numbers of objects.
+    ///
+    /// ```
+    /// use hal::scene::{Relation, RelationGraph, RelationRule, Scene};
+    /// let at = |x: f64| Scene::from_json(&format!(r#"{{"objects":[{{"color":"red","shape":"sphere","size":"large","material":"rubber","position":[{x},0,0.13]}}]}}"#)).unwrap();
+    /// let g = RelationGraph::transition(&at(0.0), &at(-0.2), &RelationRule::default(), 0.05);
+    /// assert!(g.moved(Relation::Left).unwrap().contains(0));
+    /// assert!(g.moved(Relation::Right).unwrap().is_empty());
+    /// assert_eq!(RelationGraph::new(&at(0.0), &RelationRule::default()).moved(Relation::Left), None);
+    /// ```
+    pub fn transition(before: &Scene, after: &Scene, rule: &RelationRule, threshold: f64) -> RelationGraph {
+        assert_eq!(before.objects.len(), after.objects.len(), "a transition keeps its objects");
+        let mut g = RelationGraph::new(after, rule);
+        let axes: [Vector3<f64>; 4] = match rule {
+            RelationRule::Cone { .. } => [-Vector3::x(), Vector3::x(), -Vector3::y(), Vector3::y()],
+            RelationRule::Clevr { .. } => {
+                let dirs = after.directions.unwrap_or_default();
+                [dirs.left, -dirs.left, dirs.behind, -dirs.behind]
+            }
+        };
+        let mut moved = [ObjSet::EMPTY; 4];
+        for (i, (a, b)) in before.objects.iter().zip(&after.objects).enumerate() {
+            let mut d = b.position - a.position;
+            d.z = 0.0;
+            // a NaN displacement moved nowhere
+            if d.norm().partial_cmp(&threshold) != Some(std::cmp::Ordering::Greater) {
+                continue;
+            }
+            let dots = axes.map(|u| d.dot(&u) / u.norm().max(f64::MIN_POSITIVE));
+            let best = (0..4).fold(0, |k, j| if dots[j] > dots[k] { j } else { k });
+            moved[best].insert(i);
+        }
+        g.moved = Some(moved);
+        g
+    }
+
+    /// The objects that moved in direction `r`, for the graph of a
+    /// transition ([`Self::transition`]); `None` for the graph of one scene.
+    #[inline]
+    pub fn moved(&self, r: Relation) -> Option<ObjSet> {
+        self.moved.map(|m| m[r.index()])
     }
 
     /// Number of objects.

@@ -23,6 +23,7 @@ mod fuzz;
 mod learn_smoke;
 mod learn_train;
 mod limits;
+mod motion;
 mod plot_cli;
 mod properties;
 mod readme_family;
