@@ -14,8 +14,8 @@
 //! it was in steps, and writes the new budget into `config.toml`).
 
 use super::crafting::{
-    append_low_metrics, evaluate_task, load_modules, module_success, random_success, sketch_success, task_trainer,
-    trace_task, CraftAgent, CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
+    append_low_metrics, evaluate_task, load_modules, module_success, random_success, random_task, sketch_success,
+    task_trainer, trace_task, CraftAgent, CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
 };
 use super::high::run_dir;
 use super::offpolicy::{append_task_metrics, truncate_task_metrics};
@@ -415,7 +415,14 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
     }
     let mut t = task_trainer(&cfg).map_err(report)?;
     t.load_policy(&dir).map_err(report)?;
-    let ((ls, lr), (rs, rr)) = evaluate_task(&mut t, o.episodes, o.epsilon, o.seed).map_err(report)?;
+    // with --failures, the traced evaluation gives the figures too: its episodes are evaluated once
+    let (traces, (ls, lr), (rs, rr)) = if o.failures > 0 {
+        let (traces, figures) = trace_task(&mut t, o.episodes, o.epsilon, o.seed).map_err(report)?;
+        (traces, figures, random_task(&mut t, o.episodes, o.seed).map_err(report)?)
+    } else {
+        let (figures, random) = evaluate_task(&mut t, o.episodes, o.epsilon, o.seed).map_err(report)?;
+        (Vec::new(), figures, random)
+    };
     writeln!(
         out,
         "crafting {agent} on {}: success {:.1} %, return {lr:.2} (ε {}) vs {:.1} %, {rr:.2} (uniform random actions), {} episodes",
@@ -427,7 +434,6 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
     )
     .into_diagnostic()?;
     if o.failures > 0 {
-        let traces = trace_task(&mut t, o.episodes, o.epsilon, o.seed).map_err(report)?;
         let failed: Vec<_> = traces.iter().filter(|e| !e.success).collect();
         writeln!(
             out,

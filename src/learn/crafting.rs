@@ -1315,8 +1315,17 @@ pub fn evaluate_task(
     seed: u64,
 ) -> Result<(SuccessAndReturn, SuccessAndReturn), TrainError> {
     let learned: Vec<EpisodeResult> = evaluate(&mut trainer.env, &trainer.learner, episodes, epsilon, seed)?;
-    let random = evaluate_random(&mut trainer.env, episodes, seed)?;
-    Ok((summarize(&learned), summarize(&random)))
+    Ok((summarize(&learned), random_task(trainer, episodes, seed)?))
+}
+
+/// Success rate and mean return of uniform random actions in a task
+/// learner's environment, over the episodes [`evaluate_task`] evaluates.
+pub fn random_task(
+    trainer: &mut TaskTrainer<AnyCraftEnv, Mlp>,
+    episodes: u64,
+    seed: u64,
+) -> Result<SuccessAndReturn, TrainError> {
+    Ok(summarize(&evaluate_random(&mut trainer.env, episodes, seed)?))
 }
 
 impl AnyCraftEnv {
@@ -1424,10 +1433,10 @@ pub fn trace_task(
     episodes: u64,
     epsilon: f64,
     seed: u64,
-) -> Result<Vec<EpisodeTrace>, TrainError> {
+) -> Result<(Vec<EpisodeTrace>, SuccessAndReturn), TrainError> {
     let mut env = Tracing { env: &mut trainer.env, traces: vec![] };
-    evaluate(&mut env, &trainer.learner, episodes, epsilon, seed)?;
-    Ok(env.traces)
+    let results = evaluate(&mut env, &trainer.learner, episodes, epsilon, seed)?;
+    Ok((env.traces, summarize(&results)))
 }
 
 /// A uniformly random module (or action) sequence's success on `task`, as

@@ -278,8 +278,9 @@ fn traced_episodes_are_the_evaluated_ones_step_by_step() {
     cfg.task = "bridge".into();
     let mut t = task_trainer(&cfg).unwrap();
     for eps in [0.0, 1.0] {
-        let ((success, _), _) = evaluate_task(&mut t, 6, eps, 40).unwrap();
-        let traces = trace_task(&mut t, 6, eps, 40).unwrap();
+        let ((success, ret), _) = evaluate_task(&mut t, 6, eps, 40).unwrap();
+        let (traces, summary) = trace_task(&mut t, 6, eps, 40).unwrap();
+        assert_eq!(summary, (success, ret), "ε {eps}: the traced evaluation's own figures");
         assert_eq!(traces.iter().map(|e| e.seed).collect::<Vec<_>>(), (40..46).collect::<Vec<u64>>());
         let wins = traces.iter().filter(|e| e.success).count();
         assert_eq!(wins as f64 / 6.0, success, "ε {eps}: the same episodes");
