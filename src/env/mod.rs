@@ -257,7 +257,7 @@ pub struct Info {
     /// the motion statements (meanings of the set given to
     /// [`LowLevelEnv::with_motion`]) that hold of this step's transition:
     /// which object moved, and in which direction; empty without one
-    pub moved: Vec<usize>,
+    pub motion: Vec<usize>,
     /// planar displacement (m) of every object
     pub displacement: Vec<f64>,
     /// the push executed (`None` after a reset)
@@ -426,7 +426,7 @@ impl<B: Backend> LowLevelEnv<B> {
     }
 
     /// Also says, at every step, which statements of `motion` hold of the
-    /// transition (s_t, s_{t+1}) ([`Info::moved`]): statements of which
+    /// transition (s_t, s_{t+1}) ([`Info::motion`]): statements of which
     /// object moved and where (`moved[R]`, e.g. the shipped
     /// `clevr_motion` family), over
     /// [`RelationGraph::transition`] with this environment's
@@ -645,7 +645,7 @@ impl<B: Backend> LowLevelEnv<B> {
         let text = self.goal_instruction();
         let scene_before = self.motion.is_some().then(|| self.world.scene().clone());
         let PushOutcome { displacement, push, object } = self.world.step(action)?;
-        let moved: Vec<usize> = match (&mut self.motion, &scene_before) {
+        let motion: Vec<usize> = match (&mut self.motion, &scene_before) {
             (Some(m), Some(before)) => {
                 let tg =
                     RelationGraph::transition(before, self.world.scene(), m.rule(), self.config.movement_threshold);
@@ -689,7 +689,7 @@ impl<B: Backend> LowLevelEnv<B> {
             text,
             achieved,
             unary,
-            moved,
+            motion,
             displacement,
             push: Some(push),
             object,

@@ -33,7 +33,7 @@
 //!   the agent's goal table after the family's own (ids from the number of
 //!   meanings on), never drawn as goals nor evaluated: each step adds a
 //!   reward-1 tuple for every one that holds of its transition
-//!   ([`crate::env::Info::moved`]). The reference names the object only
+//!   ([`crate::env::Info::motion`]). The reference names the object only
 //!   ("large rubber red ball") in the paper and says the direction in its
 //!   code; these statements say both, "push the red ball left of where it
 //!   was".
@@ -614,7 +614,7 @@ impl<B: Backend> GoalEnv for LowGoalEnv<B> {
             truncated: s.truncated,
             achieved: s.info.achieved.iter().filter(|&&m| self.learnable[m]).map(|&m| m as u32).collect(),
             // the motion statements' goal ids follow the set's meanings (module docs)
-            unary: s.info.moved.iter().map(|&k| (self.learnable.len() + k) as u32).collect(),
+            unary: s.info.motion.iter().map(|&k| (self.learnable.len() + k) as u32).collect(),
             goals_reached: s.info.goals_reached,
         })
     }
@@ -811,8 +811,8 @@ mod tests {
         for a in 0..40 {
             let s = env.env.step(a).unwrap();
             // every object that moved moved in one direction
-            assert_eq!(s.info.moved.len(), s.info.unary.len());
-            seen += s.info.moved.len();
+            assert_eq!(s.info.motion.len(), s.info.unary.len());
+            seen += s.info.motion.len();
         }
         assert!(seen > 0, "forty pushes moved nothing");
         let mut ids = Vec::new();
