@@ -314,14 +314,20 @@ pub fn parse(text: &str, family: Option<&Bound<'_, PyAny>>) -> PyResult<PyProgra
 
 /// Ψ: whether the statement `text` holds on `scene` (`hal check`). With
 /// `family`, its words are known, and the scene must satisfy what it assumes.
+/// With `before`, the scene before a step, it is checked over the transition
+/// from `before` to `scene`, as a motion goal ("Push the red ball left of
+/// where it was") must be; an object moved when its centre travelled more
+/// than `threshold` (m). A motion goal without `before` raises `NoAnswerError`.
 #[pyfunction]
-#[pyo3(signature = (scene, text, family = None, rule = "cone"))]
+#[pyo3(signature = (scene, text, family = None, rule = "cone", before = None, threshold = 0.05))]
 pub fn check(
     py: Python<'_>,
     scene: &Bound<'_, PyAny>,
     text: &str,
     family: Option<&Bound<'_, PyAny>>,
     rule: &str,
+    before: Option<&Bound<'_, PyAny>>,
+    threshold: f64,
 ) -> PyResult<bool> {
     let rule = relation_rule(rule)?;
     let families = families_arg(family)?;
@@ -330,7 +336,32 @@ pub fn check(
     for f in &families {
         f.check_scene(&s).map_err(|e| err(Kind::Scene, &e))?;
     }
-    Ok(p.holds(&RelationGraph::new(&s, &rule)))
+    let g = match before {
+        Some(b) => {
+            let s0 = scene_arg(py, b)?;
+            for f in &families {
+                f.check_scene(&s0).map_err(|e| err(Kind::Scene, &e))?;
+            }
+            if s0.len() != s.len() {
+                return Err(plain(
+                    Kind::Scene,
+                    format!(
+                        "the scene before holds {} objects and the scene after {}: a transition keeps its objects",
+                        s0.len(),
+                        s.len()
+                    ),
+                ));
+            }
+            RelationGraph::transition(&s0, &s, &rule, threshold)
+        }
+        None => RelationGraph::new(&s, &rule),
+    };
+    if let Err(e @ hal::program::EvalError::NoTransition { .. }) = p.eval(&g) {
+        let report =
+            miette::Report::new(e.located("instruction", text)).wrap_err("give the scene before the step: before=");
+        return Err(err(Kind::NoAnswer, report.as_ref()));
+    }
+    Ok(p.holds(&g))
 }
 
 /// Ω: the meanings of `family` that apply to `scene`, each as `(canonical

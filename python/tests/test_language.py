@@ -185,3 +185,27 @@ def test_family_expand_split():
         assert "red" not in [w.lower() for w in words[: len(words) // 2]]
     assert fam.split("standard", seed=1) != fam.split("standard", seed=2)
     assert set(hal.Family.shipped_names()) >= {"clevr", "clevr_standard", "clevr_diverse"}
+
+
+def test_check_over_a_transition_says_which_object_moved_where(scene_dict):
+    import copy
+
+    after = copy.deepcopy(scene_dict)
+    after["objects"][0]["position"][0] -= 0.2  # the red ball, to the left
+    goal = "Push the red ball left of where it was"
+    assert hal.check(after, goal, before=scene_dict) is True
+    assert hal.check(after, "Push the red ball right of where it was", before=scene_dict) is False
+    assert hal.check(after, "The blue ball is in front of where it was", before=scene_dict) is False
+    assert hal.check(after, goal, before=scene_dict, threshold=0.5) is False
+    # state statements read the later scene, with or without the one before
+    assert hal.check(after, "The red ball is left of the blue ball", before=scene_dict) is True
+    # the motion statements are a shipped family of their own
+    assert len(hal.Family.shipped("clevr_motion").expand()) > 20
+    with pytest.raises(hal.NoAnswerError) as e:
+        hal.check(after, goal)
+    assert "`where it was` is said of a transition" in str(e.value) and "before=" in str(e.value)
+    fewer = copy.deepcopy(scene_dict)
+    fewer["objects"].pop()
+    with pytest.raises(hal.SceneError) as e:
+        hal.check(after, goal, before=fewer)
+    assert "a transition keeps its objects" in str(e.value)
