@@ -473,7 +473,7 @@ impl Setup {
             }
             set
         };
-        let goals = GoalTexts::of_set(&set).map_err(|e| TrainError::Config(e.to_string()))?;
+        let mut goals = GoalTexts::of_set(&set).map_err(|e| TrainError::Config(e.to_string()))?;
         let motion = if cfg.hir.unary { Some(motion_set(cfg)?) } else { None };
         let flat_of = flat_text_indices(&set);
         let n = set.len();
@@ -519,7 +519,6 @@ impl Setup {
                 test_meanings.len()
             )));
         }
-        let mut goals = goals;
         if let Some(m) = &motion {
             // the motion goals' texts come after the set's: allowed in training, never tested
             goals = goals.followed_by(&GoalTexts::of_set(m).map_err(|e| TrainError::Config(e.to_string()))?);
