@@ -294,7 +294,7 @@ fn eval_crafting_task(
     use super::cli_crafting as cc;
     cc::refuse_push_flags(
         &format!("hal eval {agent}"),
-        &[("--low", a.low.is_some()), ("--backend", a.backend.is_some())],
+        &[("--low", a.low.is_some()), ("--backend", a.backend.is_some()), ("--low-epsilon", a.low_epsilon.is_some())],
     )?;
     let o = cc::CraftEvalOpts {
         checkpoint: a.checkpoint,

@@ -14,8 +14,9 @@
 //! it was in steps, and writes the new budget into `config.toml`).
 
 use super::crafting::{
-    append_low_metrics, evaluate_task, load_modules, module_success, random_success, random_task, sketch_success,
-    task_trainer, trace_task, CraftAgent, CraftLowTrainer, CraftRunConfig, ModuleNet, ScriptedModules,
+    append_low_metrics, evaluate_task, held_line, load_modules, module_success, random_success, random_task,
+    sketch_success, steps_line, task_trainer, trace_task, CraftAgent, CraftLowTrainer, CraftRunConfig, ModuleNet,
+    ScriptedModules,
 };
 use super::high::run_dir;
 use super::offpolicy::{append_task_metrics, truncate_task_metrics};
@@ -449,8 +450,8 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
                 "seed {} ({} steps): {}\n    held at the end: {}",
                 e.seed,
                 e.low_steps(),
-                e.steps_line(agent == CraftAgent::High),
-                e.held_line()
+                steps_line(e, agent == CraftAgent::High),
+                held_line(e)
             )
             .into_diagnostic()?;
         }

@@ -8,13 +8,15 @@ use super::high::{
     TaskRunConfig,
 };
 use super::offpolicy::{
-    append_task_metrics, evaluate, evaluate_random, summarize, truncate_task_metrics, EpisodeResult, Mlp, TaskTrainer,
+    append_task_metrics, evaluate, evaluate_random, summarize, truncate_task_metrics, DqnLearner, EpisodeResult,
+    EpisodeTrace, Mlp, TaskTrainer, Tracing,
 };
 use super::sac::{
     append_sac_metrics, evaluate_random_latents, evaluate_sac, AnySentenceEnv, LatentTaskEnv, SacTrainer,
 };
 use super::train::TrainError;
-use crate::env::high::{PushTaskEnv, TaskEnv};
+use crate::env::high::{PushTaskEnv, TaskEnv, TaskStep};
+use crate::task::Check;
 use crate::world::Setting;
 use clap::Args;
 use miette::{miette, IntoDiagnostic, Result};
@@ -98,11 +100,17 @@ pub struct EvalTaskArgs {
     /// seed of the first episode
     #[arg(long, default_value_t = 1_000_000)]
     pub seed: u64,
+    /// HAL: ε of the frozen low level (default: the run's `low_epsilon`). A greedy low
+    /// level in a deterministic world repeats a push that fails, and the high level may
+    /// repeat its instruction (`--failures` shows it); a little noise lets it out
+    #[arg(long, value_name = "EPSILON")]
+    pub low_epsilon: Option<f64>,
     /// physics backend (default: the run's, or rapier)
     #[arg(long, value_enum)]
     pub backend: Option<BackendKind>,
-    /// crafting: print up to N of the failed episodes, step by step (the modules or actions
-    /// chosen, whether each module completed, what was held at the end)
+    /// print up to N of the failed episodes, step by step: the instructions (modules) or
+    /// actions chosen, whether each was met, and at the end the constraints that did not
+    /// hold (push world) or what was held (crafting)
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub failures: u64,
 }
@@ -435,9 +443,6 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
             "--open is the crafting world's (add --world crafting); a push-world run keeps its own mask"
         ));
     }
-    if args.failures > 0 {
-        return Err(miette!("--failures is the crafting world's (add --world crafting)"));
-    }
     let (mut cfg, dir) = match &args.checkpoint {
         Some(p) => {
             let (cfg, dir) = load_run(p)?;
@@ -472,21 +477,38 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
     if let Some(b) = args.backend {
         cfg.backend = b;
     }
+    if let Some(e) = args.low_epsilon {
+        if agent != AgentKind::High {
+            return Err(miette!("--low-epsilon is HAL's (`hal eval high`): a flat agent has no low level"));
+        }
+        if !(0.0..=1.0).contains(&e) {
+            return Err(miette!("--low-epsilon {e} must be in [0, 1]"));
+        }
+        cfg.low_epsilon = e;
+    }
     tch::set_num_threads(cfg.threads);
     if cfg.algo == Algo::Sac && agent == AgentKind::High {
+        if args.failures > 0 {
+            return Err(miette!("--failures traces the double-DQN agents; this run is SAC's (algo = \"sac\")"));
+        }
         return eval_sac(&cfg, dir.as_deref(), args, out);
     }
     let t = std::time::Instant::now();
     let mut trainer = make_trainer(&cfg).map_err(report)?;
-    let (what, results) = if args.random {
-        ("uniform random actions", evaluate_random(&mut trainer.env, args.episodes, args.seed).map_err(report)?)
+    let learner = if args.random {
+        None
     } else {
-        let dir = dir.expect("a checkpoint without --random");
-        trainer.load_policy(&dir).map_err(report)?;
-        (
-            "the trained policy",
-            evaluate(&mut trainer.env, &trainer.learner, args.episodes, args.epsilon, args.seed).map_err(report)?,
-        )
+        trainer.load_policy(dir.as_deref().expect("a checkpoint without --random")).map_err(report)?;
+        Some(&trainer.learner)
+    };
+    let what = if args.random { "uniform random actions" } else { "the trained policy" };
+    // with --failures the traced evaluation gives the figures too: the same episodes, run once
+    let (results, traces) = if args.failures > 0 {
+        let mut env = Tracing::new(&mut trainer.env, |_: &AnyTaskEnv, s: &TaskStep| s.check.clone());
+        let results = run_evaluation(&mut env, learner, args).map_err(report)?;
+        (results, env.into_traces())
+    } else {
+        (run_evaluation(&mut trainer.env, learner, args).map_err(report)?, Vec::new())
     };
     let (s, r) = summarize(&results);
     let lows: f64 = results.iter().map(|e| e.low_steps as f64).sum::<f64>() / results.len().max(1) as f64;
@@ -497,7 +519,8 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
     let steps: u64 = results.iter().map(|e| e.steps).sum();
     let held = match agent {
         AgentKind::High => format!(
-            "; the low level reached {:.1} % of the instructions",
+            "; the low level (ε {}) reached {:.1} % of the instructions",
+            cfg.low_epsilon,
             100.0 * results.iter().map(|e| e.instructions_held).sum::<u64>() as f64 / steps.max(1) as f64
         ),
         AgentKind::Flat => String::new(),
@@ -514,7 +537,57 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
         cfg.backend,
         t.elapsed().as_secs_f64()
     )
-    .into_diagnostic()
+    .into_diagnostic()?;
+    if args.failures > 0 {
+        write_failures(&trainer.env, &traces, args.failures, out)?;
+    }
+    Ok(())
+}
+
+/// The episodes of `hal eval high|flat` (push world): the policy's at ε
+/// `--epsilon`, or uniform random actions without a learner.
+fn run_evaluation<E: TaskEnv>(
+    env: &mut E,
+    learner: Option<&DqnLearner<Mlp>>,
+    args: &EvalTaskArgs,
+) -> Result<Vec<EpisodeResult>, TrainError> {
+    match learner {
+        Some(l) => evaluate(env, l, args.episodes, args.epsilon, args.seed),
+        None => evaluate_random(env, args.episodes, args.seed),
+    }
+}
+
+/// `--failures N` in the push world: each of the first N failed episodes as
+/// its actions (instructions for HAL, each marked by whether the low level
+/// met it) and the constraints that did not hold at the end.
+fn write_failures(env: &AnyTaskEnv, traces: &[EpisodeTrace<Check>], n: u64, out: &mut impl Write) -> Result<()> {
+    let failed: Vec<_> = traces.iter().filter(|e| !e.success).collect();
+    let shown = failed.len().min(n as usize);
+    writeln!(out, "\n{} of {} episodes failed; the first {shown}:", failed.len(), traces.len()).into_diagnostic()?;
+    let constraints = &env.task().constraints;
+    for e in failed.iter().take(shown) {
+        let unmet: Vec<String> = constraints
+            .iter()
+            .zip(&e.end.parts)
+            .filter(|(_, p)| !p.iter().all(|&b| b))
+            .map(|(c, p)| match p.len() {
+                1 => c.text.clone(),
+                k => format!("{} ({} of {k} parts)", c.text, p.iter().filter(|&&b| b).count()),
+            })
+            .collect();
+        writeln!(
+            out,
+            "seed {} ({} low-level steps): {}\n    at the end {} of {} constraint parts held; unmet: {}",
+            e.seed,
+            e.low_steps(),
+            e.steps_line(|a| format!("\"{}\"", env.action_text(a))),
+            e.end.holding(),
+            e.end.total(),
+            unmet.join("; ")
+        )
+        .into_diagnostic()?;
+    }
+    Ok(())
 }
 
 /// `hal eval high` of a SAC run: its deterministic policy (tanh μ; `--epsilon`

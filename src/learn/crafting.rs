@@ -87,7 +87,7 @@
 
 use super::offpolicy::{
     append_row, evaluate, evaluate_random, random_action, summarize, DqnLearner, EpisodeResult, Mlp, QFunction,
-    TaskDqnConfig, TaskRunState, TaskSchedule, TaskTrainer,
+    TaskDqnConfig, TaskRunState, TaskSchedule, TaskTrainer, Tracing,
 };
 use super::per::PerConfig;
 use super::replay::{Batch, Label, ReplayBuffer};
@@ -1339,91 +1339,22 @@ impl AnyCraftEnv {
 }
 
 /// One evaluated episode, step by step: what `hal eval high|flat --world
-/// crafting --failures N` prints.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpisodeTrace {
-    /// the episode's seed
-    pub seed: u64,
-    /// the task's item was held
-    pub success: bool,
-    /// each agent step: its action (a module for the high level), whether
-    /// the module completed in it (`None` for the flat agent), its low-level steps
-    pub steps: Vec<(usize, Option<bool>, u32)>,
-    /// what was held at the end: (item, count), the non-zero counts in kind order
-    pub held: Vec<(crate::crafting::Kind, u32)>,
+/// crafting --failures N` prints; at the end, what was held: (item, count),
+/// the non-zero counts in kind order.
+pub type EpisodeTrace = super::offpolicy::EpisodeTrace<Vec<(crate::crafting::Kind, u32)>>;
+
+/// The steps of a crafting episode as one line (modules or actions by name; see
+/// [`super::offpolicy::EpisodeTrace::steps_line`]).
+pub fn steps_line(e: &EpisodeTrace, high: bool) -> String {
+    e.steps_line(|a| if high { Module::ALL[a].name() } else { format!("{:?}", Action::ALL[a]).to_lowercase() })
 }
 
-impl EpisodeTrace {
-    /// Low-level steps of the episode.
-    pub fn low_steps(&self) -> u64 {
-        self.steps.iter().map(|s| u64::from(s.2)).sum()
+/// What was held at the end, `wood 1, bridge 1` (or `nothing`).
+pub fn held_line(e: &EpisodeTrace) -> String {
+    if e.end.is_empty() {
+        return "nothing".into();
     }
-
-    /// The steps as one line, repeats merged: `get_iron ×2 ✓, make2 ✗` (the
-    /// high level: ✓ when the module completed in one of the repeats), or
-    /// `down ×3, use` (flat).
-    pub fn steps_line(&self, high: bool) -> String {
-        let name = |a: usize| if high { Module::ALL[a].name() } else { format!("{:?}", Action::ALL[a]).to_lowercase() };
-        let mut parts: Vec<String> = vec![];
-        let mut k = 0;
-        while k < self.steps.len() {
-            let a = self.steps[k].0;
-            let n = self.steps[k..].iter().take_while(|s| s.0 == a).count();
-            let done = self.steps[k..k + n].iter().any(|s| s.1 == Some(true));
-            let mark = match (high, done) {
-                (false, _) => "",
-                (true, true) => " ✓",
-                (true, false) => " ✗",
-            };
-            let times = if n > 1 { format!(" ×{n}") } else { String::new() };
-            parts.push(format!("{}{times}{mark}", name(a)));
-            k += n;
-        }
-        parts.join(", ")
-    }
-
-    /// What was held at the end, `wood 1, bridge 1` (or `nothing`).
-    pub fn held_line(&self) -> String {
-        if self.held.is_empty() {
-            return "nothing".into();
-        }
-        self.held.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
-    }
-}
-
-/// A [`TaskEnv`] that writes down every episode it runs.
-struct Tracing<'a> {
-    env: &'a mut AnyCraftEnv,
-    traces: Vec<EpisodeTrace>,
-}
-
-impl TaskEnv for Tracing<'_> {
-    fn num_actions(&self) -> usize {
-        self.env.num_actions()
-    }
-    fn state_width(&self) -> usize {
-        self.env.state_width()
-    }
-    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
-        self.traces.push(EpisodeTrace { seed, success: false, steps: vec![], held: vec![] });
-        self.env.reset(seed)
-    }
-    fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
-        let s = self.env.step(action)?;
-        let inventory = *self.env.world().state().inventory();
-        let t = self.traces.last_mut().expect("a step follows a reset");
-        t.steps.push((action, s.instruction_holds, s.low_steps));
-        t.success |= s.success;
-        t.held = crate::crafting::Kind::ALL
-            .iter()
-            .filter(|k| inventory[k.index()] > 0)
-            .map(|&k| (k, inventory[k.index()]))
-            .collect();
-        Ok(s)
-    }
-    fn action_mask(&self) -> Option<&[bool]> {
-        self.env.action_mask()
-    }
+    e.end.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
 }
 
 /// The episodes [`evaluate_task`] runs for the learner (the same seeds and
@@ -1434,9 +1365,17 @@ pub fn trace_task(
     epsilon: f64,
     seed: u64,
 ) -> Result<(Vec<EpisodeTrace>, SuccessAndReturn), TrainError> {
-    let mut env = Tracing { env: &mut trainer.env, traces: vec![] };
+    let held = |env: &AnyCraftEnv, _: &TaskStep| {
+        let inventory = *env.world().state().inventory();
+        crate::crafting::Kind::ALL
+            .iter()
+            .filter(|k| inventory[k.index()] > 0)
+            .map(|&k| (k, inventory[k.index()]))
+            .collect()
+    };
+    let mut env = Tracing::new(&mut trainer.env, held);
     let results = evaluate(&mut env, &trainer.learner, episodes, epsilon, seed)?;
-    Ok((env.traces, summarize(&results)))
+    Ok((env.into_traces(), summarize(&results)))
 }
 
 /// A uniformly random module (or action) sequence's success on `task`, as

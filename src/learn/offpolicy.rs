@@ -664,6 +664,97 @@ pub fn evaluate_random<E: TaskEnv>(env: &mut E, episodes: u64, seed: u64) -> Res
         .collect()
 }
 
+/// One evaluated episode written down step by step: what `hal eval
+/// high|flat --failures N` prints, in either world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeTrace<T> {
+    /// the episode's seed
+    pub seed: u64,
+    /// the task succeeded
+    pub success: bool,
+    /// each agent step: its action, whether the action's instruction (or
+    /// module) was met in it (`None` for a flat agent), its low-level steps
+    pub steps: Vec<(usize, Option<bool>, u32)>,
+    /// the state at the end, as the tracer's summary saw it after the last step
+    pub end: T,
+}
+
+impl<T> EpisodeTrace<T> {
+    /// Low-level steps of the episode.
+    pub fn low_steps(&self) -> u64 {
+        self.steps.iter().map(|s| u64::from(s.2)).sum()
+    }
+
+    /// The steps as one line, repeats merged, each action named by `name`:
+    /// `get_iron ×2 ✓, make2 ✗` (✓ when the instruction was met in one of
+    /// the repeats, ✗ when in none), or `down ×3, use` (a flat agent's
+    /// steps, which carry no instruction).
+    pub fn steps_line(&self, name: impl Fn(usize) -> String) -> String {
+        let mut parts: Vec<String> = vec![];
+        let mut k = 0;
+        while k < self.steps.len() {
+            let a = self.steps[k].0;
+            let n = self.steps[k..].iter().take_while(|s| s.0 == a).count();
+            let run = &self.steps[k..k + n];
+            let mark = match (run.iter().any(|s| s.1.is_some()), run.iter().any(|s| s.1 == Some(true))) {
+                (false, _) => "",
+                (true, true) => " ✓",
+                (true, false) => " ✗",
+            };
+            let times = if n > 1 { format!(" ×{n}") } else { String::new() };
+            parts.push(format!("{}{times}{mark}", name(a)));
+            k += n;
+        }
+        parts.join(", ")
+    }
+}
+
+/// A [`TaskEnv`] that writes down every episode run through it, summarising
+/// the state after each step with `end(env, step)` (the last summary is kept).
+/// Evaluating through it runs the same episodes as evaluating the wrapped
+/// environment: it draws nothing.
+pub struct Tracing<'a, E, T, F> {
+    env: &'a mut E,
+    end: F,
+    traces: Vec<EpisodeTrace<T>>,
+}
+
+impl<'a, E: TaskEnv, T: Default, F: FnMut(&E, &TaskStep) -> T> Tracing<'a, E, T, F> {
+    /// Wraps `env`.
+    pub fn new(env: &'a mut E, end: F) -> Self {
+        Tracing { env, end, traces: vec![] }
+    }
+    /// The episodes run so far.
+    pub fn into_traces(self) -> Vec<EpisodeTrace<T>> {
+        self.traces
+    }
+}
+
+impl<E: TaskEnv, T: Default, F: FnMut(&E, &TaskStep) -> T> TaskEnv for Tracing<'_, E, T, F> {
+    fn num_actions(&self) -> usize {
+        self.env.num_actions()
+    }
+    fn state_width(&self) -> usize {
+        self.env.state_width()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, crate::env::EnvError> {
+        self.traces.push(EpisodeTrace { seed, success: false, steps: vec![], end: T::default() });
+        self.env.reset(seed)
+    }
+    fn step(&mut self, action: usize) -> Result<TaskStep, crate::env::EnvError> {
+        let s = self.env.step(action)?;
+        let end = (self.end)(self.env, &s);
+        let t = self.traces.last_mut().expect("a step follows a reset");
+        t.steps.push((action, s.instruction_holds, s.low_steps));
+        t.success |= s.success;
+        t.end = end;
+        Ok(s)
+    }
+    fn action_mask(&self) -> Option<&[bool]> {
+        self.env.action_mask()
+    }
+}
+
 /// Success rate and mean return of some episodes.
 pub fn summarize(r: &[EpisodeResult]) -> (f64, f64) {
     if r.is_empty() {

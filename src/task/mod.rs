@@ -209,7 +209,7 @@ pub struct Task {
 }
 
 /// Which constraints (and parts) hold on a scene.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Check {
     /// per constraint, its parts' truth values
     pub parts: Vec<Vec<bool>>,

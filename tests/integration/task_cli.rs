@@ -112,13 +112,31 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
 
     let e = stdout(&hal(&["eval", "high", "--checkpoint", h, "--episodes", "2"]));
     assert!(
-        e.starts_with("success rate") && e.contains("the trained policy") && e.contains("the low level reached"),
+        e.starts_with("success rate") && e.contains("the trained policy") && e.contains("the low level (ε 0) reached"),
         "{e}"
     );
+    // --failures: the same episodes (the same figures), then each failed one step by step
+    let traced = stdout(&hal(&["eval", "high", "--checkpoint", h, "--episodes", "2", "--failures", "5"]));
+    let (head, failures) = traced.split_once("\n\n").unwrap();
+    let figures = |s: &str| s.rsplit_once(" (").map(|(a, _)| a.to_string()).unwrap();
+    assert_eq!(figures(head), figures(&e));
+    let failed: usize = failures.split_whitespace().next().unwrap().parse().unwrap();
+    let shown: Vec<&str> = failures.lines().filter(|l| l.starts_with("seed ")).collect();
+    assert_eq!(shown.len(), failed.min(5), "{failures}");
+    for l in &shown {
+        assert!(l.contains("low-level steps): \"") && (l.contains(" ✓") || l.contains(" ✗")), "{l}");
+    }
+    if failed > 0 {
+        assert!(failures.contains("constraint parts held; unmet: "), "{failures}");
+    }
+    // --low-epsilon overrides the run's, is said, and is refused out of range or for a flat agent
+    let noisy = stdout(&hal(&["eval", "high", "--checkpoint", h, "--episodes", "2", "--low-epsilon", "0.5"]));
+    assert!(noisy.contains("the low level (ε 0.5) reached"), "{noisy}");
+    let o = hal(&["eval", "high", "--checkpoint", h, "--low-epsilon", "1.5"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--low-epsilon 1.5 must be in [0, 1]"));
     // the evaluation reads the policy, not the replay: without it, the same figures (all but the time)
     std::fs::remove_file(high.join("checkpoint/replay.bin")).unwrap();
     let again = stdout(&hal(&["eval", "high", "--checkpoint", h, "--episodes", "2"]));
-    let figures = |s: &str| s.rsplit_once(" (").map(|(a, _)| a.to_string()).unwrap();
     assert_eq!(figures(&again), figures(&e));
     let r = stdout(&hal(&[
         "eval",
@@ -140,8 +158,15 @@ fn high_and_flat_agents_train_resume_evaluate_and_record() {
     args.extend(common);
     let out = stdout(&hal(&args));
     assert!(out.contains("agent flat") && out.contains("40 actions"), "{out}");
-    let e = stdout(&hal(&["eval", "flat", "--checkpoint", f, "--episodes", "1"]));
+    let e = stdout(&hal(&["eval", "flat", "--checkpoint", f, "--episodes", "1", "--failures", "1"]));
     assert!(e.contains("agent flat"), "{e}");
+    if e.contains("1 of 1 episodes failed") {
+        // a flat agent's steps are pushes, with no instruction to mark
+        let l = e.lines().find(|l| l.starts_with("seed ")).unwrap();
+        assert!(l.contains("\"push object ") && !l.contains(" ✓") && !l.contains(" ✗"), "{l}");
+    }
+    let o = hal(&["eval", "flat", "--checkpoint", f, "--low-epsilon", "0.1"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("a flat agent has no low level"));
     // the flat agent takes no low level, and a config of the other agent is refused
     let o = hal(&[
         "train",

@@ -291,17 +291,17 @@ fn traced_episodes_are_the_evaluated_ones_step_by_step() {
                 "T′ = 5, and each module says whether it completed"
             );
             // a success ends holding the bridge
-            assert_eq!(e.success, e.held.iter().any(|&(k, n)| k == crate::crafting::Kind::Bridge && n > 0), "{e:?}");
+            assert_eq!(e.success, e.end.iter().any(|&(k, n)| k == crate::crafting::Kind::Bridge && n > 0), "{e:?}");
         }
     }
     let e = EpisodeTrace {
         seed: 0,
         success: false,
         steps: vec![(2, Some(false), 5), (2, Some(true), 3), (7, Some(false), 5)],
-        held: vec![(crate::crafting::Kind::Iron, 1)],
+        end: vec![(crate::crafting::Kind::Iron, 1)],
     };
-    assert_eq!(e.steps_line(true), "get_iron ×2 ✓, make2 ✗");
-    assert_eq!(e.held_line(), "iron 1");
+    assert_eq!(steps_line(&e, true), "get_iron ×2 ✓, make2 ✗");
+    assert_eq!(held_line(&e), "iron 1");
     assert_eq!(e.low_steps(), 13);
 }
 
