@@ -346,25 +346,17 @@ fn main() -> Result<()> {
                         Some(b) => {
                             let s0 = read_scene(b)?;
                             check_assumptions(&families, &s0, &b.display().to_string())?;
-                            if s0.len() != s.len() {
-                                return Err(miette!(
-                                    "{} holds {} objects and {} holds {}: a transition keeps its objects",
-                                    b.display(),
-                                    s0.len(),
-                                    scene.display(),
-                                    s.len()
-                                ));
-                            }
-                            RelationGraph::transition(&s0, &s, &rule, threshold)
+                            RelationGraph::try_transition(&s0, &s, &rule, threshold)
+                                .map_err(|e| miette!("{e} (--before {}, --scene {})", b.display(), scene.display()))?
                         }
                         None => RelationGraph::new(&s, &rule),
                     };
                     // a motion goal over one scene has no answer: say so, rather than "false"
-                    if let Err(e @ hal::program::EvalError::NoTransition { .. }) = p.eval(&g) {
-                        return Err(miette::Report::new(e.located("instruction", &text))
-                            .wrap_err("give the scene before the step with --before"));
-                    }
-                    writeln!(out, "{}", p.holds(&g)).into_diagnostic()?;
+                    let holds = p.try_holds(&g).map_err(|e| {
+                        miette::Report::new(e.located("instruction", &text))
+                            .wrap_err("give the scene before the step with --before")
+                    })?;
+                    writeln!(out, "{holds}").into_diagnostic()?;
                 }
             }
         }

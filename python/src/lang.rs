@@ -342,26 +342,15 @@ pub fn check(
             for f in &families {
                 f.check_scene(&s0).map_err(|e| err(Kind::Scene, &e))?;
             }
-            if s0.len() != s.len() {
-                return Err(plain(
-                    Kind::Scene,
-                    format!(
-                        "the scene before holds {} objects and the scene after {}: a transition keeps its objects",
-                        s0.len(),
-                        s.len()
-                    ),
-                ));
-            }
-            RelationGraph::transition(&s0, &s, &rule, threshold)
+            RelationGraph::try_transition(&s0, &s, &rule, threshold).map_err(|e| plain(Kind::Scene, e.to_string()))?
         }
         None => RelationGraph::new(&s, &rule),
     };
-    if let Err(e @ hal::program::EvalError::NoTransition { .. }) = p.eval(&g) {
+    p.try_holds(&g).map_err(|e| {
         let report =
             miette::Report::new(e.located("instruction", text)).wrap_err("give the scene before the step: before=");
-        return Err(err(Kind::NoAnswer, report.as_ref()));
-    }
-    Ok(p.holds(&g))
+        err(Kind::NoAnswer, report.as_ref())
+    })
 }
 
 /// Ω: the meanings of `family` that apply to `scene`, each as `(canonical

@@ -178,6 +178,17 @@ impl Program {
     pub fn holds(&self, g: &RelationGraph) -> bool {
         matches!(self.eval(g), Ok(Value::Bool(true)))
     }
+
+    /// [`Self::holds`] for a caller that must not read a motion statement
+    /// over one scene as false ("is the red ball left of where it was?"
+    /// has no answer without the scene before): that is
+    /// [`EvalError::NoTransition`]; every other program is Ψ, as `holds`.
+    pub fn try_holds(&self, g: &RelationGraph) -> Result<bool, EvalError> {
+        match self.eval(g) {
+            Err(e @ EvalError::NoTransition { .. }) => Err(e),
+            v => Ok(matches!(v, Ok(Value::Bool(true)))),
+        }
+    }
 }
 
 /// The value of node `i`, from the values of the nodes before it.

@@ -260,7 +260,20 @@ impl RelationGraph {
     /// assert_eq!(RelationGraph::new(&at(0.0), &RelationRule::default()).moved(Relation::Left), None);
     /// ```
     pub fn transition(before: &Scene, after: &Scene, rule: &RelationRule, threshold: f64) -> RelationGraph {
-        assert_eq!(before.objects.len(), after.objects.len(), "a transition keeps its objects");
+        Self::try_transition(before, after, rule, threshold).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// [`Self::transition`] of two scenes read from outside (files, Python):
+    /// scenes of different sizes are an error, not a panic.
+    pub fn try_transition(
+        before: &Scene,
+        after: &Scene,
+        rule: &RelationRule,
+        threshold: f64,
+    ) -> Result<RelationGraph, TransitionError> {
+        if before.objects.len() != after.objects.len() {
+            return Err(TransitionError { before: before.objects.len(), after: after.objects.len() });
+        }
         let mut g = RelationGraph::new(after, rule);
         let axes: [Vector3<f64>; 4] = match rule {
             RelationRule::Cone { .. } => [-Vector3::x(), Vector3::x(), -Vector3::y(), Vector3::y()],
@@ -282,7 +295,7 @@ impl RelationGraph {
             moved[best].insert(i);
         }
         g.moved = Some(moved);
-        g
+        Ok(g)
     }
 
     /// The objects that moved in direction `r`, for the graph of a
@@ -328,6 +341,17 @@ impl RelationGraph {
         let v = AttrValue::from_parts(a, self.attrs[i][a.index()] as usize).expect("valid");
         self.with_value(v).without(i)
     }
+}
+
+/// Two scenes that are no transition: they hold different numbers of objects
+/// ([`RelationGraph::try_transition`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("the scene before holds {before} objects and the scene after {after}: a transition keeps its objects")]
+pub struct TransitionError {
+    /// objects before
+    pub before: usize,
+    /// objects after
+    pub after: usize,
 }
 
 #[cfg(test)]

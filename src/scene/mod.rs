@@ -23,7 +23,7 @@ mod sizes;
 
 pub(crate) use attr::nearest;
 pub use attr::{AttrValue, Attribute, Color, Material, Relation, Shape, Size, UnknownValue};
-pub use graph::{ObjSet, RelationGraph, RelationRule, MAX_OBJECTS};
+pub use graph::{ObjSet, RelationGraph, RelationRule, TransitionError, MAX_OBJECTS};
 pub use json::SceneError;
 pub use sizes::ShapeSizes;
 

@@ -68,6 +68,16 @@ fn moved_holds_of_a_transition_and_has_no_answer_on_one_scene() {
     let one = RelationGraph::new(&spheres(START), &RelationRule::default());
     assert!(matches!(p.eval(&one), Err(EvalError::NoTransition { node: 4, .. })));
     assert!(!p.holds(&one));
+    // try_holds says why, where holds says false; a state statement is Ψ either way
+    assert!(matches!(p.try_holds(&one), Err(EvalError::NoTransition { node: 4, .. })));
+    assert_eq!(p.try_holds(&step(&[(0, -0.2, 0.0)])), Ok(true));
+    let state: Program = "scene | filter_color[blue] | unique | relate[front] | exist".parse().unwrap();
+    assert_eq!(state.try_holds(&one), Ok(state.holds(&one)));
+    // scenes of different sizes are no transition
+    let four = Scene::new(spheres(START).objects[..4].to_vec()).unwrap();
+    let e = RelationGraph::try_transition(&spheres(START), &four, &RelationRule::default(), 0.05).unwrap_err();
+    assert_eq!((e.before, e.after), (5, 4));
+    assert!(e.to_string().contains("holds 5 objects and the scene after 4"), "{e}");
     // the compiled path agrees, on both kinds of graph
     for g in [one, step(&[(0, -0.2, 0.0)]), step(&[(0, 0.0, 0.2)])] {
         assert_eq!(p.eval_compiled(&g), p.eval(&g).ok());
@@ -200,6 +210,9 @@ fn hal_check_says_a_motion_goal_over_a_transition_and_asks_for_one() {
     assert!(err.contains("--before") && err.contains("`where it was` is said of a transition"), "{err}");
     // a transition keeps its objects
     let o = hal(&["check", "--before", s2.to_str().unwrap(), "--scene", a, "Push the red ball left of where it was"]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("a transition keeps its objects"), "{err}");
+    // (the words of the report, without miette's wrapping)
+    let err = String::from_utf8_lossy(&o.stderr).split_whitespace().filter(|w| *w != "│").collect::<Vec<_>>().join(" ");
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("holds 4 objects and the scene after 5: a transition keeps its objects"), "{err}");
+    assert!(err.contains("four.json"), "the error names the file: {err}");
 }
