@@ -68,24 +68,31 @@ pub struct Series {
     /// a shaded band of ± this around each point (empty: none), e.g. a
     /// standard deviation over seeds; one value per point
     pub spread: Vec<f64>,
+    /// the band is clipped to [low, high] (`None`: not clipped)
+    pub bounds: Option<(f64, f64)>,
 }
 
 impl Series {
     /// A plain line in the next palette colour.
     pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>) -> Series {
-        Series { label: label.into(), points, color: None, style: Style::Line, spread: Vec::new() }
+        Series { label: label.into(), points, color: None, style: Style::Line, spread: Vec::new(), bounds: None }
     }
 
     /// The mean of several curves with a band of ± their standard deviation
-    /// ([`mean_and_std`] on `grid` points).
+    /// ([`mean_and_std`] on `grid` points), clipped to the range of the
+    /// curves' values: a band of success rates that all lie in [0, 1] stays
+    /// within 100 %.
     pub fn mean(label: impl Into<String>, runs: &[Vec<(f64, f64)>], grid: usize) -> Series {
         let m = mean_and_std(runs, grid);
+        let ys = || runs.iter().flatten().map(|p| p.1).filter(|y| y.is_finite());
+        let bounds = (ys().fold(f64::INFINITY, f64::min), ys().fold(f64::NEG_INFINITY, f64::max));
         Series {
             label: label.into(),
             points: m.iter().map(|&(x, y, _)| (x, y)).collect(),
             color: None,
             style: Style::Line,
             spread: m.iter().map(|p| p.2).collect(),
+            bounds: (bounds.0 <= bounds.1).then_some(bounds),
         }
     }
 
@@ -95,13 +102,16 @@ impl Series {
             .iter()
             .zip(&self.spread)
             .filter(|(p, d)| p.0.is_finite() && p.1.is_finite() && d.is_finite())
-            .map(|(&(x, y), &d)| (x, y - d, y + d))
+            .map(|(&(x, y), &d)| {
+                let (lo, hi) = self.bounds.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+                (x, (y - d).max(lo), (y + d).min(hi))
+            })
             .collect()
     }
 
     /// A line with a dot at each point.
     pub fn dots(label: impl Into<String>, points: Vec<(f64, f64)>) -> Series {
-        Series { label: label.into(), points, color: None, style: Style::LineDots, spread: Vec::new() }
+        Series { label: label.into(), points, color: None, style: Style::LineDots, spread: Vec::new(), bounds: None }
     }
 }
 
@@ -630,6 +640,12 @@ mod tests {
         assert!(mean_and_std(&[vec![(0.0, 1.0), (1.0, 1.0)], vec![(5.0, 1.0), (6.0, 1.0)]], 3).is_empty());
         let s = Series::mean("HAL", &[vec![(0.0, 1.0), (4.0, 1.0)], vec![(0.0, 3.0), (4.0, 3.0)]], 3);
         assert_eq!((s.points[1], s.spread[1]), ((2.0, 2.0), 1.0));
+        assert_eq!(s.band()[1], (2.0, 1.0, 3.0));
+        // three success rates 1, 1 and 0.4: mean 0.8 ± 0.28, the band clipped at 1
+        let flat = |y: f64| vec![(0.0, y), (4.0, y)];
+        let r = Series::mean("HAL", &[flat(1.0), flat(1.0), flat(0.4)], 3);
+        let (_, lo, hi) = r.band()[0];
+        assert!((lo - (0.8 - r.spread[0])).abs() < 1e-12 && hi == 1.0, "{:?}", r.band());
         let chart = Chart { title: "t".into(), x_label: "x".into(), y_label: "y".into(), series: vec![s] };
         assert!(chart.svg(400, 300).contains("<polygon"));
     }
