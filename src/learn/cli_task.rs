@@ -430,7 +430,15 @@ fn load_run(p: &Path) -> Result<(TaskRunConfig, PathBuf)> {
     if !cp.exists() {
         return Err(miette!("{} is not a run directory of `hal train high|flat` (no config.toml)", dir.display()));
     }
-    Ok((TaskRunConfig::load(&cp).map_err(report)?, dir))
+    match TaskRunConfig::load(&cp) {
+        Ok(cfg) => Ok((cfg, dir)),
+        // a Crafting run read as a push-world one: name the flag, not the first unknown key
+        Err(_) if super::crafting::CraftRunConfig::load(&cp).is_ok() => Err(miette!(
+            "{} is a Crafting-world run: add --world crafting (its flags --failures, --open and --random work there)",
+            dir.display()
+        )),
+        Err(e) => Err(report(e)),
+    }
 }
 
 /// Runs `hal eval high` or `hal eval flat`.

@@ -122,8 +122,9 @@ fn the_crafting_learners_train_resume_and_evaluate_from_the_cli() {
     let success: f64 = out.split("success ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
     assert_eq!(n, 5 - (success / 20.0).round() as usize, "the traced episodes are the evaluated ones: {out}");
     assert_eq!(out.matches("held at the end: ").count(), n.min(2), "{out}");
+    // a Crafting run without --world crafting: the error names the flag
     let e = stderr_of_failure(&hal(&["eval", "high", "--checkpoint", h, "--failures", "2"]));
-    assert!(e.contains("--failures is the crafting world's"), "{e}");
+    assert!(e.contains("is a Crafting-world run") && e.contains("--world crafting"), "{e}");
     let e = stderr_of_failure(&hal(&["eval", "high", "--checkpoint", h, "--random", "--open"]));
     assert!(e.contains("--open is the crafting world's") && e.contains("keeps its own mask"), "{e}");
     let out = stdout(&hal(&["eval", "high", "--world", "crafting", "--random", "--task", "rope", "--episodes", "5"]));
