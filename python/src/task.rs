@@ -216,7 +216,7 @@ impl HighCore {
             other => return Err(plain(Kind::Env, format!("unknown mask `{other}` (expected `all` or `open`)"))),
         };
         let policy = PyLowPolicy { kind: policy, reseed: Mutex::new(None) };
-        let config = HighLevelConfig { max_steps, steps_per_instruction, stop_early, mask };
+        let config = HighLevelConfig { max_steps, steps_per_instruction, stop_early, mask, ..HighLevelConfig::default() };
         let env = HighLevelEnv::new(backend, lang.set.clone(), task, policy, config).map_err(|e| errors::env(&e))?;
         let k = env.low().world().config().num_objects;
         Ok(HighCore { env, frames: Frames::new(64), k, over: true })

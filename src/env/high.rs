@@ -29,6 +29,20 @@
 //! setting two thirds of the 240 instructions name objects that are absent.
 //! When no instruction is open, every instruction of I is offered.
 //!
+//! **Sorted objects** ([`ObjectOrder::Sorted`], off by default: the paper's
+//! high level sees the low level's observation as it is). With it, the rows of
+//! the state the high level sees are sorted by colour, then shape (the
+//! one-hot columns of [`super::FEATURES`]), so a row's place says which
+//! object it is likely to be. Why: in the diverse setting each episode draws
+//! five of the fifteen (colour, shape) kinds in a random order, and a task
+//! such as color_ordering is a statement about the objects' colours, so over
+//! scene-ordered rows an MLP must learn the same value once per assignment of
+//! kinds to rows; over sorted rows the ordering tasks read "x increases down
+//! the rows". The actions (instructions of I) name objects by their
+//! attributes, not by row, so the order changes nothing else; the low level
+//! keeps its own observation. Only HAL reads it: a flat agent's pushes name
+//! objects by their row.
+//!
 //! The high level sees the low level only through [`LowPolicy`]: act on the
 //! low-level environment's observation and goal. The learned policy of
 //! `hal train low` implements it in `learn`; [`OraclePolicy`] (the scripted
@@ -169,6 +183,17 @@ pub enum InstructionMask {
     Open,
 }
 
+/// The order of the object rows in the state the high level sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectOrder {
+    /// the scene's order, the low level's observation as it is (paper)
+    #[default]
+    Scene,
+    /// sorted by colour, then shape, then scene order (module docs)
+    Sorted,
+}
+
 /// Parameters of the high-level environment (defaults: the paper's App. C–D).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -181,11 +206,19 @@ pub struct HighLevelConfig {
     pub stop_early: bool,
     /// which instructions may be picked: "all" (paper) or "open" (module docs)
     pub mask: InstructionMask,
+    /// the order of the object rows in the high level's state: "scene" (paper) or "sorted" (module docs)
+    pub order: ObjectOrder,
 }
 
 impl Default for HighLevelConfig {
     fn default() -> Self {
-        HighLevelConfig { max_steps: 100, steps_per_instruction: 5, stop_early: false, mask: InstructionMask::All }
+        HighLevelConfig {
+            max_steps: 100,
+            steps_per_instruction: 5,
+            stop_early: false,
+            mask: InstructionMask::All,
+            order: ObjectOrder::Scene,
+        }
     }
 }
 
@@ -200,6 +233,18 @@ impl HighLevelConfig {
         }
         Ok(())
     }
+}
+
+/// The rows of a state observation ([`super::FEATURES`] numbers each: x, y,
+/// the colour one-hot, the shape one-hot) sorted by colour, then shape (in
+/// the order of `Color::ALL` and `Shape::ALL`); a stable sort, so objects of
+/// one kind keep the scene's order.
+pub fn sorted_rows(state: &[f32]) -> Vec<f32> {
+    let hot = |r: &[f32]| r.iter().position(|&v| v > 0.5).unwrap_or(r.len());
+    let key = |r: &[f32]| (hot(&r[2..10]), hot(&r[10..13]));
+    let mut rows: Vec<&[f32]> = state.chunks_exact(super::FEATURES).collect();
+    rows.sort_by_key(|r| key(r));
+    rows.concat()
 }
 
 /// Draws initial scenes by the task's reset rule: `draw(k)` loads the k-th
@@ -319,6 +364,16 @@ impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
         }
     }
 
+    /// The state the high level sees: the low level's observation, its rows
+    /// in the configured [`ObjectOrder`].
+    pub fn state(&self) -> Vec<f32> {
+        let obs = self.low.observation();
+        match self.config.order {
+            ObjectOrder::Scene => obs.state.clone(),
+            ObjectOrder::Sorted => sorted_rows(&obs.state),
+        }
+    }
+
     /// The low-level environment (its world, supervisor and observation).
     pub fn low(&self) -> &LowLevelEnv<B> {
         &self.low
@@ -410,7 +465,7 @@ impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
         self.done = terminated || truncated;
         self.refresh_open(false);
         TaskStep {
-            state: self.low.observation().state.clone(),
+            state: self.state(),
             reward: self.task.reward(&check),
             terminated,
             truncated,
@@ -439,7 +494,7 @@ impl<B: Backend, P: LowPolicy<B>> TaskEnv for HighLevelEnv<B, P> {
         self.t = 0;
         self.done = false;
         self.refresh_open(true);
-        Ok(self.low.observation().state.clone())
+        Ok(self.state())
     }
     fn step(&mut self, action: usize) -> Result<TaskStep, EnvError> {
         self.step_with(action, |_, _| Ok(()))

@@ -25,7 +25,7 @@ use super::per::PerConfig;
 use super::sac::{AnySentenceEnv, SacConfig, SacTrainer, SentenceEnv};
 use super::train::{TrainError, Trainer};
 use crate::env::high::{
-    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, PushTaskEnv, TaskEnv, TaskStep,
+    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, ObjectOrder, PushTaskEnv, TaskEnv, TaskStep,
 };
 use crate::env::{EnvError, LowLevelEnv};
 use crate::scene::Scene;
@@ -197,6 +197,11 @@ impl TaskRunConfig {
         self.high.validate().map_err(c)?;
         if self.agent == AgentKind::High && self.low.is_empty() {
             return Err(c("agent = high needs `low`, the run directory of a trained low level (--low)".into()));
+        }
+        if self.agent == AgentKind::Flat && self.high.order == ObjectOrder::Sorted {
+            return Err(c(
+                "high.order = \"sorted\" is for HAL: a flat agent's pushes name objects by their row, so its rows keep the scene's order".into(),
+            ));
         }
         if self.algo == Algo::Sac {
             if self.agent != AgentKind::High {
@@ -569,6 +574,13 @@ mod tests {
         assert!(e.contains("--low"), "{e}");
         let flat = TaskRunConfig { agent: AgentKind::Flat, ..TaskRunConfig::default() };
         flat.validate().unwrap();
+        let sorted = HighLevelConfig { order: ObjectOrder::Sorted, ..HighLevelConfig::default() };
+        let e = TaskRunConfig { high: sorted, ..flat.clone() }.validate().unwrap_err().to_string();
+        assert!(e.contains("high.order") && e.contains("flat"), "{e}");
+        TaskRunConfig { high: sorted, ..c }.validate().unwrap();
+        assert!(TaskRunConfig::parse("[high]\norder = \"sorted\"\n").is_ok());
+        let e = TaskRunConfig::parse("[high]\norder = \"by_colour\"\n").unwrap_err();
+        assert!(e.contains("by_colour"), "{e}");
         let bad = TaskRunConfig { dqn: TaskDqnConfig { eps_fraction: 2.0, ..TaskDqnConfig::default() }, ..flat };
         assert!(bad.validate().unwrap_err().to_string().contains("dqn.eps_fraction"));
     }

@@ -257,3 +257,35 @@ fn the_flat_env_takes_one_push_per_step() {
     // the same seed, the same start
     assert_eq!(env.reset(3).unwrap(), s0);
 }
+
+/// With `order = "sorted"` the high level's state holds the observation's
+/// rows sorted by colour, then shape, whatever order the scene drew them in;
+/// the low level's own observation and the episode are unchanged.
+#[test]
+fn sorted_order_sorts_the_rows_by_kind_and_changes_nothing_else() {
+    let set = || Family::shipped("clevr_diverse_colors").unwrap().instructions().unwrap();
+    let task = Task::shipped("color_ordering").unwrap().clone();
+    let sorted = HighLevelConfig { order: ObjectOrder::Sorted, ..HighLevelConfig::default() };
+    let policy = || RandomPolicy(ChaCha8Rng::seed_from_u64(1));
+    let mut a = HighLevelEnv::new(kinematic(), set(), task.clone(), policy(), sorted).unwrap();
+    let mut b = HighLevelEnv::new(kinematic(), set(), task, policy(), HighLevelConfig::default()).unwrap();
+    let kind = |r: &[f32]| (r[2..10].iter().position(|&v| v == 1.0), r[10..13].iter().position(|&v| v == 1.0));
+    let mut reordered = 0;
+    for seed in 0..6 {
+        let (sa, sb) = (a.reset(seed).unwrap(), b.reset(seed).unwrap());
+        assert_eq!(sb, b.low().observation().state, "scene order is the low level's observation");
+        assert_eq!(a.low().observation().state, sb, "the low level's observation is unchanged");
+        let rows: Vec<&[f32]> = sa.chunks_exact(crate::env::FEATURES).collect();
+        assert!(rows.windows(2).all(|w| kind(w[0]) <= kind(w[1])), "rows sorted by (colour, shape)");
+        let mut theirs: Vec<&[f32]> = sb.chunks_exact(crate::env::FEATURES).collect();
+        reordered += usize::from(sa != sb);
+        theirs.sort_by(|x, y| x.partial_cmp(y).unwrap());
+        let mut ours = rows.clone();
+        ours.sort_by(|x, y| x.partial_cmp(y).unwrap());
+        assert_eq!(ours, theirs, "the same rows");
+        let (ta, tb) = (a.step(3).unwrap(), b.step(3).unwrap());
+        assert_eq!((ta.reward, ta.success, &ta.pushes), (tb.reward, tb.success, &tb.pushes));
+        assert_eq!(ta.state, sorted_rows(&tb.state));
+    }
+    assert!(reordered > 0, "some scene was drawn out of order");
+}
