@@ -280,6 +280,9 @@ class HighLevelEnv(_TaskEnv):
         mask: ``all`` (the paper's fixed I) or ``open`` (only the applicable
             instructions that do not hold: ``info["action_mask"]``).
         stop_early: end the T' pushes once the instruction holds.
+        order: ``scene`` (the paper) or ``sorted``: the rows of the
+            observation sorted by colour, then shape (``[high] order`` of
+            ``hal train high``; the low level keeps the scene's order).
     """
 
     _kind = "high-level"
@@ -294,6 +297,7 @@ class HighLevelEnv(_TaskEnv):
         steps_per_instruction: int = 5,
         mask: str = "all",
         stop_early: bool = False,
+        order: str = "scene",
         render_mode: Optional[str] = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -301,7 +305,7 @@ class HighLevelEnv(_TaskEnv):
         self.render_mode = render_mode
         family = list(family) if isinstance(family, tuple) else family
         self._core = _hal.HighLevelCore(
-            task, backend, low_policy, family, max_steps, steps_per_instruction, mask, stop_early
+            task, backend, low_policy, family, max_steps, steps_per_instruction, mask, stop_early, order
         )
         self.observation_space = _state_space(self._core.num_objects)
         self.action_space = spaces.Discrete(self._core.num_actions)

@@ -21,8 +21,8 @@ use crate::errors::{self, plain, Kind};
 use crate::low::{env_families, obs_dict, state_array, Frames, GoalCache, StepTuple};
 use crate::tokens::{lang_of, Lang};
 use hal::env::high::{
-    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, OraclePolicy, PushTaskEnv, RandomPolicy,
-    TaskEnv, TaskStep,
+    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, ObjectOrder, OraclePolicy, PushTaskEnv,
+    RandomPolicy, TaskEnv, TaskStep,
 };
 use hal::env::{EnvError, LowLevelEnv};
 use hal::task::Task;
@@ -160,7 +160,7 @@ pub struct HighCore {
 #[pymethods]
 impl HighCore {
     #[new]
-    #[pyo3(signature = (task, backend, low_policy, family, max_steps, steps_per_instruction, mask, stop_early))]
+    #[pyo3(signature = (task, backend, low_policy, family, max_steps, steps_per_instruction, mask, stop_early, order))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -172,6 +172,7 @@ impl HighCore {
         steps_per_instruction: u32,
         mask: &str,
         stop_early: bool,
+        order: &str,
     ) -> PyResult<HighCore> {
         let task = task_arg(task)?;
         let backend = DynBackend::named(backend)?;
@@ -215,8 +216,13 @@ impl HighCore {
             "open" => InstructionMask::Open,
             other => return Err(plain(Kind::Env, format!("unknown mask `{other}` (expected `all` or `open`)"))),
         };
+        let order = match order {
+            "scene" => ObjectOrder::Scene,
+            "sorted" => ObjectOrder::Sorted,
+            other => return Err(plain(Kind::Env, format!("unknown order `{other}` (expected `scene` or `sorted`)"))),
+        };
         let policy = PyLowPolicy { kind: policy, reseed: Mutex::new(None) };
-        let config = HighLevelConfig { max_steps, steps_per_instruction, stop_early, mask, ..HighLevelConfig::default() };
+        let config = HighLevelConfig { max_steps, steps_per_instruction, stop_early, mask, order };
         let env = HighLevelEnv::new(backend, lang.set.clone(), task, policy, config).map_err(|e| errors::env(&e))?;
         let k = env.low().world().config().num_objects;
         Ok(HighCore { env, frames: Frames::new(64), k, over: true })

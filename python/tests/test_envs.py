@@ -181,6 +181,22 @@ def test_high_level_open_mask():
     assert "action_mask" in info
 
 
+def test_high_level_sorted_rows():
+    kind = lambda row: (int(np.argmax(row[2:10])), int(np.argmax(row[10:13])))
+    sorted_env = gym.make("hal/HighLevel-color_ordering-v0", backend="kinematic", order="sorted")
+    scene_env = gym.make("hal/HighLevel-color_ordering-v0", backend="kinematic")
+    moved = 0
+    for seed in range(4):
+        a, _ = sorted_env.reset(seed=seed)
+        b, _ = scene_env.reset(seed=seed)
+        assert [kind(r) for r in a] == sorted(kind(r) for r in b)
+        assert sorted(map(tuple, a)) == sorted(map(tuple, b))
+        moved += int(not np.array_equal(a, b))
+    assert moved > 0
+    with pytest.raises(hal.EnvError, match="unknown order `by_colour`"):
+        gym.make("hal/HighLevel-color_ordering-v0", backend="kinematic", order="by_colour")
+
+
 def test_flat_env_rollout():
     env = gym.make("hal/Flat-object_sorting-v0", backend="kinematic", max_steps=20)
     env.reset(seed=0)
