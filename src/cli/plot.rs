@@ -2,7 +2,7 @@
 //! Fig. 4 form), from their `metrics.csv`, as PNG or SVG.
 
 use clap::{Args, ValueEnum};
-use hal::viz::plot::{read_metrics, smooth, Chart, Metrics, Series};
+use hal::viz::plot::{read_metrics, smooth, smooth_weighted, Chart, Metrics, Series};
 use miette::{miette, IntoDiagnostic, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -144,10 +144,23 @@ fn task_series(path: &Path, args: &PlotArgs) -> Result<Vec<(f64, f64)>> {
         (_, Column::Train) => ("charts/return", 1.0),
         (_, Column::Eval) => ("charts/eval_return", 1.0),
     };
-    let cols = hal::viz::plot::read_columns(path, &[x, y]).map_err(|e| miette!("{e}"))?;
-    let (xs, ys): (Vec<f64>, Vec<f64>) =
-        cols[0].iter().zip(&cols[1]).filter(|p| p.1.is_finite()).map(|(a, b)| (*a, b * scale)).unzip();
-    Ok(xs.into_iter().zip(smooth(&ys, args.smooth)).collect())
+    // training rows are weighted by their episodes (the cumulative `charts/episodes` of
+    // `hal train`'s files; a file without it weighs every row alike): a run's last row,
+    // cut short by the step budget, may hold a single episode
+    let read = |names: &[&str]| hal::viz::plot::read_columns(path, names).map_err(|e| miette!("{e}"));
+    let cols = match args.column {
+        Column::Train => read(&[x, y, "charts/episodes"]).or_else(|_| read(&[x, y]))?,
+        Column::Eval => read(&[x, y])?,
+    };
+    let episodes = |i: usize| match cols.get(2) {
+        Some(e) => (e[i] - if i == 0 { 0.0 } else { e[i - 1] }).max(0.0),
+        None => 1.0,
+    };
+    let kept: Vec<usize> = (0..cols[0].len()).filter(|&i| cols[1][i].is_finite()).collect();
+    let xs: Vec<f64> = kept.iter().map(|&i| cols[0][i]).collect();
+    let ys: Vec<f64> = kept.iter().map(|&i| cols[1][i] * scale).collect();
+    let ws: Vec<f64> = kept.iter().map(|&i| episodes(i)).collect();
+    Ok(xs.into_iter().zip(smooth_weighted(&ys, &ws, args.smooth)).collect())
 }
 
 /// Runs `hal plot`.

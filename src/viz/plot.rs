@@ -592,16 +592,30 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotEr
 
 /// Centred moving average over `window` points (1: unchanged); NaNs are skipped.
 pub fn smooth(y: &[f64], window: usize) -> Vec<f64> {
+    smooth_weighted(y, &vec![1.0; y.len()], window)
+}
+
+/// Centred moving average over `window` points, each weighted by `w` (for
+/// example the episodes behind a metrics row, so that a run's last row, cut
+/// short by the step budget, counts for the episodes it holds); NaNs and
+/// points of weight 0 are skipped. A point whose window holds no weight is
+/// NaN; with `window` 1 every point of positive weight is unchanged.
+pub fn smooth_weighted(y: &[f64], w: &[f64], window: usize) -> Vec<f64> {
+    assert_eq!(y.len(), w.len(), "one weight per point");
     let half = window.max(1) / 2;
     (0..y.len())
         .map(|i| {
             let lo = i.saturating_sub(half);
             let hi = (i + half + 1).min(y.len());
-            let vals: Vec<f64> = y[lo..hi].iter().copied().filter(|v| v.is_finite()).collect();
-            if vals.is_empty() {
-                f64::NAN
+            let (sum, weight) = y[lo..hi]
+                .iter()
+                .zip(&w[lo..hi])
+                .filter(|(v, &w)| v.is_finite() && w > 0.0)
+                .fold((0.0, 0.0), |(s, t), (v, &w)| (s + v * w, t + w));
+            if weight > 0.0 {
+                sum / weight
             } else {
-                vals.iter().sum::<f64>() / vals.len() as f64
+                f64::NAN
             }
         })
         .collect()
@@ -744,5 +758,10 @@ mod tests {
         assert_eq!(smooth(&[1.0, 2.0, 3.0, 4.0], 3), vec![1.5, 2.0, 3.0, 3.5]);
         assert_eq!(smooth(&[1.0, f64::NAN, 3.0], 3), vec![1.0, 2.0, 3.0]);
         assert_eq!(smooth(&[1.0, 5.0], 1), vec![1.0, 5.0]);
+        // a last row of 1 episode at 100 % beside rows of 20 at 10 %
+        let w = smooth_weighted(&[10.0, 10.0, 100.0], &[20.0, 20.0, 1.0], 3);
+        assert_eq!(w[0], 10.0);
+        assert!((w[1] - (10.0 * 40.0 + 100.0) / 41.0).abs() < 1e-12 && (w[2] - 300.0 / 21.0).abs() < 1e-12, "{w:?}");
+        assert!(smooth_weighted(&[1.0, 2.0], &[0.0, 0.0], 1)[0].is_nan());
     }
 }
