@@ -41,7 +41,10 @@
 //! the rows". The actions (instructions of I) name objects by their
 //! attributes, not by row, so the order changes nothing else; the low level
 //! keeps its own observation. Only HAL reads it: a flat agent's pushes name
-//! objects by their row.
+//! objects by their row. Measured on color_ordering it did not help (12 %
+//! against 14–23 % for scene order, random instructions 30 %;
+//! docs/results/high.md): the row order was not what held the diverse tasks
+//! back, and the paper's default stays.
 //!
 //! The high level sees the low level only through [`LowPolicy`]: act on the
 //! low-level environment's observation and goal. The learned policy of
