@@ -299,6 +299,12 @@ enum FamilyCommand {
 }
 
 fn main() -> Result<()> {
+    // Errors read by a script or written to a log (stderr not a terminal) keep
+    // each message on one line, so that a grep for a phrase does not depend on
+    // where a path's length happened to wrap it.
+    if !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        miette::set_hook(Box::new(|_| Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())))?;
+    }
     let cli = Cli::parse();
     let out = std::io::stdout();
     let mut out = std::io::BufWriter::new(out.lock());

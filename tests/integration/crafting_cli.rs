@@ -10,7 +10,7 @@ use std::process::Output;
 
 fn stderr_of_failure(o: &Output) -> String {
     assert!(!o.status.success(), "should have failed: {}", String::from_utf8_lossy(&o.stdout));
-    String::from_utf8_lossy(&o.stderr).replace('\n', " ").split_whitespace().collect::<Vec<_>>().join(" ")
+    String::from_utf8_lossy(&o.stderr).split_whitespace().filter(|w| *w != "│").collect::<Vec<_>>().join(" ")
 }
 
 #[cfg(any(feature = "rerun", feature = "learn"))]
