@@ -42,6 +42,16 @@
 //!   and D's final map are spectrally normalised (one power iteration per
 //!   discriminator step, [`SnConv1d`]), so D is 1-Lipschitz in the paper's
 //!   sense; Q's final map is a plain linear layer.
+//! - **Pooling** (`pool`, our choice; the paper says only that each branch
+//!   "reduces to a scalar"). `mean` averages the positions before the
+//!   final maps; `positions` flattens every position's features into them.
+//!   The blocks' windows (1 + 4·2 = 9 positions) reach across "There is a
+//!   large green rubber cylinder; are there any large green …" from one
+//!   position only, the one between the two colours; after a mean that
+//!   position is one of 21 and D barely sees that the sentence repeats the
+//!   anchor's colour, a sentence the family never holds (measured: most of
+//!   `mean`'s non-family sentences are of that kind, `docs/results/generator.md`).
+//!   With `positions` the final map weighs each position by itself.
 //! - **Losses**: ℓ_D = E[max(0, 1 + D(G(z̃)))] + E[max(0, 1 − D(x))];
 //!   ℓ_Q = Huber(Q(G(z̃)), c); ℓ_G = −E[D(G(z̃))] + Huber(Q(G(z̃)), c) + ℓ_VQ.
 //!   One Adam minimises ℓ_D + ℓ_Q over D, Q and their shared trunk (the
@@ -78,6 +88,16 @@ use tch::{Kind, Tensor};
 /// The ⟨EOS⟩ token's id (also the padding of real sentences).
 pub const EOS: i64 = 0;
 
+/// How the critic reduces a sentence's positions (`pool` in the config).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Pool {
+    /// the mean over positions, then the final map (position-blind)
+    Mean,
+    /// every position's features, flattened, then the final map
+    Positions,
+}
+
 /// Generator settings (`configs/generator.toml`; keys as the fields).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -106,6 +126,10 @@ pub struct GeneratorConfig {
     pub beta: f64,
     /// project G's rows onto the unit sphere before snapping them (see the module docs)
     pub unit_output: bool,
+    /// how D and Q reduce the sentence's positions before their final maps:
+    /// `mean` (the mean over positions) or `positions` (every position's
+    /// features, flattened; see the module docs)
+    pub pool: Pool,
     /// Huber loss threshold of the code reconstruction
     pub huber_delta: f64,
     /// generator (G and E) learning rate
@@ -143,6 +167,7 @@ impl Default for GeneratorConfig {
             bottleneck: 32,
             beta: 0.25,
             unit_output: true,
+            pool: Pool::Mean,
             huber_delta: 1.0,
             lr_g: 1e-4,
             lr_d: 1e-4,
@@ -425,20 +450,34 @@ pub struct Critic {
     d_out: SnConv1d,
     q_blocks: Vec<ResBlock>,
     q_out: nn::Linear,
+    pool: Pool,
 }
 
 impl Critic {
-    /// The critic for `cfg`.
-    pub fn new(p: &nn::Path, cfg: &GeneratorConfig) -> Critic {
+    /// The critic for `cfg`, over sentences of `length` positions.
+    pub fn new(p: &nn::Path, cfg: &GeneratorConfig, length: i64) -> Critic {
         let (c, b) = (cfg.channels, cfg.bottleneck);
         let blocks = |name: &str| (0..2).map(|i| ResBlock::new(p / name / i, c, b)).collect::<Vec<_>>();
+        let width = match cfg.pool {
+            Pool::Mean => c,
+            Pool::Positions => c * length,
+        };
         Critic {
             stem: SnConv1d::new(p / "stem", cfg.embed, c, 1),
             shared: blocks("shared"),
             d_blocks: blocks("d"),
-            d_out: SnConv1d::new(p / "d_out", c, 1, 1),
+            d_out: SnConv1d::new(p / "d_out", width, 1, 1),
             q_blocks: blocks("q"),
-            q_out: nn::linear(p / "q_out", c, cfg.code, Default::default()),
+            q_out: nn::linear(p / "q_out", width, cfg.code, Default::default()),
+            pool: cfg.pool,
+        }
+    }
+
+    /// `[B, channels, m]` → `[B, width, 1]` by the configured pooling.
+    fn reduce(&self, h: &Tensor) -> Tensor {
+        match self.pool {
+            Pool::Mean => h.mean_dim(2i64, true, Kind::Float),
+            Pool::Positions => h.reshape([h.size()[0], -1, 1]),
         }
     }
 
@@ -453,12 +492,12 @@ impl Critic {
         for blk in &self.d_blocks {
             d = blk.forward(&d, update);
         }
-        let d = self.d_out.forward(&d.mean_dim(2i64, true, Kind::Float), update).view([-1]);
+        let d = self.d_out.forward(&self.reduce(&d), update).view([-1]);
         let mut q = h;
         for blk in &self.q_blocks {
             q = blk.forward(&q, update);
         }
-        let q = q.mean_dim(2i64, false, Kind::Float).apply(&self.q_out);
+        let q = self.reduce(&q).squeeze_dim(2).apply(&self.q_out);
         (d, q)
     }
 }
@@ -770,7 +809,7 @@ impl GeneratorTrainer {
         let vs_g = nn::VarStore::new(DEVICE);
         let gen = SentenceGenerator::new(&vs_g.root(), &cfg, &vocab);
         let vs_d = nn::VarStore::new(DEVICE);
-        let critic = Critic::new(&vs_d.root(), &cfg);
+        let critic = Critic::new(&vs_d.root(), &cfg, vocab.length);
         let adam_g = Adam::new(&vs_g, cfg.lr_g).with_betas(cfg.adam_beta1, 0.999);
         let adam_d = Adam::new(&vs_d, cfg.lr_d).with_betas(cfg.adam_beta1, 0.999);
         let by_tokens = by_tokens(&set, &vocab);
@@ -1232,6 +1271,31 @@ mod tests {
         let norms = tr.gen.embedding().norm_scalaropt_dim(2, [1], false);
         let v: Vec<f32> = Vec::try_from(norms).unwrap();
         assert!(v.iter().all(|n| (n - 1.0).abs() < 1e-5), "{v:?}");
+    }
+
+    #[test]
+    fn the_positions_pool_weighs_each_position_and_the_mean_weighs_all_alike() {
+        // D's final map over the pooled block output h [1, channels, m]: under
+        // the mean, ∂D/∂h is the same at every position (W/m); under the
+        // positions pool each position has its own weights.
+        let vs = nn::VarStore::new(DEVICE);
+        tch::manual_seed(2);
+        let base = GeneratorConfig { embed: 4, channels: 6, bottleneck: 3, code: 2, ..Default::default() };
+        for pool in [Pool::Mean, Pool::Positions] {
+            let c = Critic::new(&(vs.root() / format!("{pool:?}")), &GeneratorConfig { pool, ..base.clone() }, 9);
+            let (d, q) = c.forward(&Tensor::randn([3, 9, 4], (Kind::Float, DEVICE)), false);
+            assert_eq!((d.size(), q.size()), (vec![3], vec![3, 2]));
+            let h = Tensor::randn([1, 6, 9], (Kind::Float, DEVICE)).set_requires_grad(true);
+            c.d_out.forward(&c.reduce(&h), false).sum(Kind::Float).backward();
+            let g = h.grad();
+            let spread = (&g - g.narrow(2, 0, 1)).abs().max().double_value(&[]);
+            match pool {
+                Pool::Mean => assert!(spread < 1e-6, "one weight for all positions: {spread}"),
+                Pool::Positions => assert!(spread > 1e-3, "a weight per position: {spread}"),
+            }
+        }
+        let e = toml::from_str::<GeneratorConfig>("pool = \"max\"").unwrap_err().to_string();
+        assert!(e.contains("max") && e.contains("mean") && e.contains("positions"), "{e}");
     }
 
     #[test]
