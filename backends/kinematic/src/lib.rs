@@ -353,6 +353,8 @@ impl KinematicBackend {
         let mut converged = false;
         for _ in 0..self.config.relax_iterations {
             let mut worst = 0.0f64;
+            // bodies the pusher moved in this pass (bit j)
+            let mut pushed = 0u64;
             for j in 0..n {
                 let d = self.xy(j) - pusher;
                 if let Some((overlap, dist)) = Self::overlap(d, rp + self.radius[j]) {
@@ -361,15 +363,35 @@ impl KinematicBackend {
                     self.rank[j] = 0;
                     self.drive_dir[j] = if self.config.friction > 0.0 { u } else { normal };
                     worst = worst.max(overlap);
+                    pushed |= 1 << (j % 64);
                 }
             }
-            worst = worst.max(self.separate_pairs(u, true));
+            let pairs = self.separate_pairs(u, true);
+            worst = worst.max(pairs);
             if worst <= OVERLAP_TOLERANCE {
                 converged = true;
                 break;
             }
+            // The next pass would be a no-op when no pair overlapped and every
+            // body the pusher moved is now clear of it (the others have not
+            // moved since they were found clear): it would find nothing and
+            // end the relaxation, so end it here. Exact: the same tests on
+            // the same positions. (Up to 64 bodies; more take the next pass.)
+            if pairs <= OVERLAP_TOLERANCE
+                && n <= 64
+                && (0..n).all(|j| {
+                    pushed & (1 << j) == 0 || Self::overlap(self.xy(j) - pusher, rp + self.radius[j]).is_none()
+                })
+            {
+                converged = true;
+                break;
+            }
         }
-        for _ in 0..if converged { 0 } else { SEPARATION_PASSES } {
+        if converged {
+            // The last pass moved nothing and found no overlap with the pusher.
+            return 0.0;
+        }
+        for _ in 0..SEPARATION_PASSES {
             if self.separate_pairs(u, false) <= OVERLAP_TOLERANCE {
                 break;
             }
