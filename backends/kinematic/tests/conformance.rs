@@ -256,3 +256,42 @@ fn pusher_sweep_reaches_a_distant_body() {
     b.push(&push).unwrap();
     assert!((b.positions()[0].y - 0.32).abs() < 1e-12, "{:?}", b.positions()[0]);
 }
+
+// ---- The model's exact output ----
+
+/// FNV-1a over the bits of every position after every push of 200 scenes × 20
+/// random pushes: speed work on the model must leave this unchanged.
+fn rollout_fingerprint(config: KinematicConfig) -> u64 {
+    let mut b = KinematicBackend::new(config);
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for seed in 0..200 {
+        b.load(&TableSpec::default(), &conformance::standard_scene(seed)).unwrap();
+        let mut u = conformance::splitmix_u01(seed + 2000);
+        for _ in 0..20 {
+            let k = (u() * 5.0) as usize;
+            let d = Direction::ALL[(u() * 8.0) as usize];
+            b.push(&standard_push(b.positions()[k], d)).unwrap();
+            for p in b.positions() {
+                for v in [p.x, p.y, p.z] {
+                    h = (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3);
+                }
+            }
+        }
+    }
+    h
+}
+
+#[test]
+fn the_models_output_is_pinned_bit_for_bit() {
+    let got = [
+        rollout_fingerprint(KinematicConfig::default()),
+        rollout_fingerprint(KinematicConfig { friction: 0.0, ..Default::default() }),
+        rollout_fingerprint(KinematicConfig::transfer()),
+    ];
+    // pinned on the model as of 2026-12-22 (before and after the relaxation's early end)
+    assert_eq!(
+        got,
+        [0x233e_d544_7499_7162, 0xcd42_0655_770b_7019, 0x5948_c712_7e8a_b6a1],
+        "a change of the model's output (intended? then pin the new values)"
+    );
+}
