@@ -66,9 +66,10 @@
 //! ([`crate::lang::parse`]); [`Stats`] counts the sentences that parse, those
 //! that are texts of the family, and the distinct programs and family
 //! meanings they reach. The run directory follows `hal train low`'s:
-//! `config.toml`, `metrics.csv`, `learning_curve.png`, and an atomic
+//! `config.toml`, `metrics.csv`, `learning_curve.png`, an atomic
 //! `checkpoint/` (both networks, both Adams' moments, progress) from which a
-//! killed run resumes bit for bit: each step draws its batch and latents
+//! killed run resumes bit for bit, and `best/`, the generator of the best
+//! metrics row so far as a run directory of its own ([`Best`]): each step draws its batch and latents
 //! from generators seeded by (seed, step).
 
 use super::adam::Adam;
@@ -905,6 +906,51 @@ impl GeneratorTrainer {
     }
 }
 
+/// The best metrics row so far, kept as a run directory of its own in
+/// `<run>/best/` (`config.toml`, `checkpoint/`, `best.json`), so that
+/// `hal generate --checkpoint <run>/best` and `--generator <run>/best` read
+/// it like any run. GAN training swings (the shares of a row can fall by
+/// half in 250 steps, `docs/results/generator.md`), so the last step is not
+/// the generator to use. Best is the largest product of the row's share of
+/// family texts and its share of the family's meanings reached: a generator
+/// for a high level must both name instructions and cover them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Best {
+    /// the step after which the row was written
+    pub step: usize,
+    /// its share of generated sentences that are texts of the family
+    pub family_rate: f64,
+    /// its share of the family's meanings reached
+    pub coverage: f64,
+}
+
+impl Best {
+    /// family share × coverage
+    pub fn score(&self) -> f64 {
+        self.family_rate * self.coverage
+    }
+
+    /// The best row recorded in `run/best/best.json`, if any.
+    pub fn read(run: &Path) -> Option<Best> {
+        let text = std::fs::read_to_string(run.join("best").join("best.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    fn save(&self, t: &GeneratorTrainer, run: &Path) -> Result<(), TrainError> {
+        let dir = run.join("best");
+        let io = |p: &Path| {
+            let p = p.display().to_string();
+            move |error| TrainError::Io { path: p.clone(), error }
+        };
+        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+        t.save_checkpoint(&dir)?;
+        let cfg = dir.join("config.toml");
+        std::fs::write(&cfg, toml::to_string(&t.cfg).expect("config serializes")).map_err(io(&cfg))?;
+        let json = dir.join("best.json");
+        std::fs::write(&json, serde_json::to_string_pretty(self).expect("serializes")).map_err(io(&json))
+    }
+}
+
 /// The metrics CSV header.
 pub const METRICS_HEADER: &str =
     "step,loss_d,loss_q,loss_g,loss_vq,d_real,d_fake,parse_rate,family_rate,programs,meanings,coverage,distinct,wall_s";
@@ -955,6 +1001,7 @@ pub fn train(
         cfg.steps
     )
     .map_err(io(dir))?;
+    let mut best = Best::read(dir);
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(cfg.steps as u64) };
     bar.set_position(t.state.steps as u64);
     let start = std::time::Instant::now();
@@ -1003,6 +1050,11 @@ pub fn train(
                 writeln!(out, "{line}").map_err(io(dir))?;
             } else {
                 bar.set_message(line);
+            }
+            let row = Best { step: s, family_rate: st.family_rate(), coverage: st.coverage() };
+            if row.score() > best.as_ref().map_or(0.0, Best::score) {
+                row.save(&t, dir)?;
+                best = Some(row);
             }
         }
         if s % cfg.checkpoint_every == 0 || s == cfg.steps {
@@ -1085,6 +1137,17 @@ pub fn train_cli(args: &TrainGeneratorArgs, out: &mut impl Write) -> miette::Res
     writeln!(out, "{}", describe(&st)).map_err(|e| miette::miette!("{e}"))?;
     writeln!(out, "run directory {} ({:.0} s)", args.out.display(), t.state.wall_s)
         .map_err(|e| miette::miette!("{e}"))?;
+    if let Some(b) = Best::read(&args.out) {
+        writeln!(
+            out,
+            "best metrics row: step {} ({:.1} % family texts, {:.1} % of the meanings), kept in {}",
+            b.step,
+            100.0 * b.family_rate,
+            100.0 * b.coverage,
+            args.out.join("best").display()
+        )
+        .map_err(|e| miette::miette!("{e}"))?;
+    }
     Ok(())
 }
 
@@ -1383,6 +1446,24 @@ mod tests {
         assert!(whole.gen.generate(&lat).ids.equal(&resumed.gen.generate(&lat).ids));
         let rows = std::fs::read_to_string(dir.path().join("b/metrics.csv")).unwrap();
         assert_eq!(rows.lines().count(), 3, "{rows}");
+    }
+
+    #[test]
+    fn the_best_row_is_a_run_directory_that_decodes_like_the_trainer() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = GeneratorConfig { sentences: 64, batch: 8, hidden: 16, steps: 2, ..Default::default() };
+        let mut t = GeneratorTrainer::new(cfg).unwrap();
+        t.step();
+        assert_eq!(Best::read(dir.path()), None);
+        let row = Best { step: 1, family_rate: 0.5, coverage: 0.25 };
+        row.save(&t, dir.path()).unwrap();
+        assert_eq!(Best::read(dir.path()), Some(row));
+        assert_eq!(row.score(), 0.125);
+        let d = Decoder::load(&dir.path().join("best")).unwrap();
+        let lat = sample_latents(&t.cfg, 8, 3).0;
+        let texts = |s: Vec<Sentence>| s.into_iter().map(|x| x.text).collect::<Vec<_>>();
+        let ours = read_sentences(&tch::no_grad(|| t.gen.generate(&lat).ids), &t.vocab, &t.by_tokens);
+        assert_eq!(texts(d.decode(&lat)), texts(ours), "the best copy decodes as the trainer did");
     }
 
     #[test]
