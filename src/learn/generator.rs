@@ -1467,6 +1467,24 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_generators_decode_to_their_recorded_figures() {
+        // 1,000 latents of seed 0, as `hal generate --checkpoint <model> --stats 1000` prints
+        // them (here: 338 family texts and 98 meanings; 646 and 161). Another CPU's float
+        // kernels may snap a borderline row to another token, so a margin of 2 %.
+        let mut got = vec![];
+        for (model, family, meanings) in
+            [("generator-diverse-colors-s0", 338, 98), ("generator-diverse-colors-positions-s0", 646, 161)]
+        {
+            let d = Decoder::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("models").join(model)).unwrap();
+            let st = stats(&d.decode(&d.sample_latents(1000, 0)), d.set.meanings().len());
+            assert_eq!(st.family_meanings, 240);
+            assert!(st.in_family.abs_diff(family) <= 20 && st.meanings.abs_diff(meanings) <= 5, "{model}: {st:?}");
+            got.push(st.in_family);
+        }
+        assert!(got[1] > got[0], "the positions pool writes more family texts: {got:?}");
+    }
+
+    #[test]
     fn bad_latents_and_configs_are_named() {
         assert!(parse_latent("1,2", 10).unwrap_err().contains("2 numbers given"));
         assert!(parse_latent("1,x,3", 3).unwrap_err().contains("item 2 `x`"));
