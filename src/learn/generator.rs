@@ -937,17 +937,15 @@ impl Best {
     }
 
     fn save(&self, t: &GeneratorTrainer, run: &Path) -> Result<(), TrainError> {
+        use super::train::io_err;
         let dir = run.join("best");
-        let io = |p: &Path| {
-            let p = p.display().to_string();
-            move |error| TrainError::Io { path: p.clone(), error }
-        };
-        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+        std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
         t.save_checkpoint(&dir)?;
         let cfg = dir.join("config.toml");
-        std::fs::write(&cfg, toml::to_string(&t.cfg).expect("config serializes")).map_err(io(&cfg))?;
+        std::fs::write(&cfg, toml::to_string(&t.cfg).expect("config serializes")).map_err(io_err(&cfg))?;
+        // written last: a kill before it leaves the previous row's score, never a better one
         let json = dir.join("best.json");
-        std::fs::write(&json, serde_json::to_string_pretty(self).expect("serializes")).map_err(io(&json))
+        std::fs::write(&json, serde_json::to_string_pretty(self).expect("serializes")).map_err(io_err(&json))
     }
 }
 

@@ -171,7 +171,8 @@ pub enum TrainError {
     },
 }
 
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
+/// The [`TrainError::Io`] of an operation on `path`, for `map_err`.
+pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     move |error| TrainError::Io { path: path.display().to_string(), error }
 }
 
