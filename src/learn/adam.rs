@@ -58,6 +58,17 @@ impl Adam {
         self
     }
 
+    /// Moves the moments to `device`, after the var store's own
+    /// [`nn::VarStore::set_device`] moved the parameters (each slot holds the
+    /// variable itself, which moves with it).
+    pub fn to_device(&mut self, device: tch::Device) {
+        for (_, p, m, v) in &mut self.slots {
+            debug_assert_eq!(p.device(), device, "move the var store first");
+            *m = m.to_device(device);
+            *v = v.to_device(device);
+        }
+    }
+
     /// Sets the learning rate of the following steps.
     pub fn set_lr(&mut self, lr: f64) {
         self.lr = lr;

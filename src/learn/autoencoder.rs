@@ -13,7 +13,7 @@
 //! training stops at the first epoch with no error (or fails after
 //! `max_epochs`).
 
-use super::encoder::{GoalTexts, TokenTable, DEVICE};
+use super::encoder::{GoalTexts, TokenTable, BUILD_DEVICE};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, OptimizerConfig, RNN};
 use tch::{Kind, Tensor};
@@ -74,7 +74,7 @@ impl Seq2Seq {
     /// Logits `[B, L, V]` with teacher forcing.
     fn decode_teacher(&self, z: &Tensor, tokens: &Tensor) -> Tensor {
         let b = tokens.size()[0];
-        let start = Tensor::full([b, 1], self.start, (Kind::Int64, DEVICE));
+        let start = Tensor::full([b, 1], self.start, (Kind::Int64, BUILD_DEVICE));
         let l = tokens.size()[1];
         let inp = Tensor::cat(&[start, tokens.narrow(1, 0, l - 1)], 1);
         let (out, _) = self.dec.seq_init(&self.embed.forward(&inp), &nn::GRUState(z.unsqueeze(0)));
@@ -85,7 +85,7 @@ impl Seq2Seq {
     fn decode_greedy(&self, z: &Tensor, len: i64) -> Tensor {
         let b = z.size()[0];
         let mut state = nn::GRUState(z.unsqueeze(0));
-        let mut tok = Tensor::full([b], self.start, (Kind::Int64, DEVICE));
+        let mut tok = Tensor::full([b], self.start, (Kind::Int64, BUILD_DEVICE));
         let mut out = Vec::new();
         for _ in 0..len {
             state = self.dec.step(&self.embed.forward(&tok), &state);
@@ -108,7 +108,7 @@ pub fn train(goals: &GoalTexts, cfg: &AutoencoderConfig, seed: i64) -> Result<Tr
     }
     tch::manual_seed(seed);
     let table = TokenTable::new(goals);
-    let vs = nn::VarStore::new(DEVICE);
+    let vs = nn::VarStore::new(BUILD_DEVICE);
     let p = vs.root();
     // the start token is one past the vocabulary
     let vocab = table.vocab + 1;

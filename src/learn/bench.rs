@@ -49,10 +49,12 @@ pub fn measure(
     batch: usize,
     per_round: usize,
     rounds: usize,
+    device: tch::Device,
 ) -> Result<UpdateThroughput, super::train::TrainError> {
     tch::manual_seed(0);
     let dqn = DqnConfig { batch_size: batch, ..DqnConfig::default() };
     let mut agent = Agent::new(dqn, |p| super::build_qnet(p, features, net, encoder, goals, None))?;
+    agent.to_device(device);
     let width = objects * features;
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut buf = ReplayBuffer::new(4096, width)?;
@@ -102,13 +104,16 @@ pub struct ImageThroughput {
 }
 
 /// Measures the image setting: rendering, an environment step, and for each
-/// of `widths` an update at `batch` and a greedy action; `seconds` per figure.
+/// of `widths` an update at `batch` and a greedy action on `device`;
+/// `seconds` per figure. Every update reads its loss back, so a CUDA update
+/// is timed to its end.
 pub fn measure_image(
     widths: &[(&str, ConvNetConfig)],
     net: &NetConfig,
     goals: &GoalTexts,
     batch: usize,
     seconds: f64,
+    device: tch::Device,
 ) -> Result<ImageThroughput, super::train::TrainError> {
     use super::env::{make_env, LowConfig, ObsKind, Part, Setup};
     use super::train::GoalEnv;
@@ -151,6 +156,7 @@ pub fn measure_image(
         let mut agent = Agent::new(dqn, |p| {
             ConvQNet::new(&(p / "q"), conv, super::build_encoder(p, net, EncoderKind::Language, goals, None))
         })?;
+        agent.to_device(device);
         let batches: Vec<_> = (0..4).map(|_| buf.sample(batch, &mut rng)).collect::<Result<_, _>>()?;
         let update = time(seconds, |i| {
             agent.update(&batches[i % batches.len()], &mut rng);

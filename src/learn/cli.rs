@@ -58,6 +58,9 @@ pub struct TrainLowArgs {
     /// no progress bar (log one line per cycle instead)
     #[arg(long)]
     pub quiet: bool,
+    /// where the networks run: cpu, cuda (an error without a CUDA device) or auto
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub device: super::device::DeviceChoice,
 }
 
 /// Arguments of `hal eval low`.
@@ -88,6 +91,9 @@ pub struct EvalLowArgs {
     /// renewed only when it is reached (the two protocols of Table 1)
     #[arg(long, value_name = "STEPS")]
     pub steps_per_goal: Option<u32>,
+    /// where the networks run: cpu, cuda (an error without a CUDA device) or auto
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub device: super::device::DeviceChoice,
     /// also record the evaluation episodes to this rerun file (.rrd); the
     /// figures are the same as without it
     #[cfg(feature = "rerun")]
@@ -142,6 +148,9 @@ pub enum TrainCommand {
         /// image: seconds of measuring per figure
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
+        /// where the networks run: cpu, cuda or auto
+        #[arg(long, value_enum, default_value = "cpu")]
+        device: super::device::DeviceChoice,
     },
 }
 
@@ -171,6 +180,7 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
                 out: a.out,
                 quiet: a.quiet,
                 net: a.net,
+                device: a.device,
                 ..Default::default()
             };
             cc::train(CraftAgent::Low, &o, out)
@@ -186,13 +196,14 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
         TrainCommand::High(args) => super::cli_task::train_task(super::high::AgentKind::High, &args, out),
         TrainCommand::Flat(args) => super::cli_task::train_task(super::high::AgentKind::Flat, &args, out),
         TrainCommand::Generator(args) => super::generator::train_cli(&args, out),
-        TrainCommand::Bench { batch, obs: lenv::ObsKind::Image, threads, seconds, .. } => {
+        TrainCommand::Bench { batch, obs: lenv::ObsKind::Image, threads, seconds, device, .. } => {
             if threads > 0 {
                 tch::set_num_threads(threads);
             }
-            bench_image(batch, seconds, out)
+            bench_image(batch, seconds, resolve(device)?, out)
         }
-        TrainCommand::Bench { batch, updates, rounds, threads, encoder, .. } => {
+        TrainCommand::Bench { batch, updates, rounds, threads, encoder, device, .. } => {
+            let device = resolve(device)?;
             if threads > 0 {
                 tch::set_num_threads(threads);
             }
@@ -206,14 +217,14 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
                 .instructions()
                 .map_err(miette::Report::new)?;
             let goals = GoalTexts::of_set(&set).map_err(miette::Report::new)?;
-            writeln!(out, "double-DQN update throughput, batch {batch}, 5 objects × 13 features, encoder {encoder}, {} libtorch threads", tch::get_num_threads()).into_diagnostic()?;
+            writeln!(out, "double-DQN update throughput, batch {batch}, 5 objects × 13 features, encoder {encoder}, {} libtorch threads, device {}", tch::get_num_threads(), super::device::name(device)).into_diagnostic()?;
             writeln!(out, "{:<34} {:>10} {:>12} {:>12}", "widths", "params", "updates/s", "acts/s")
                 .into_diagnostic()?;
             for (label, net) in [
                 ("ours: pair 64-64, head 64-64", NetConfig::default()),
                 ("reference: pair 512-256-64, head 512-512", NetConfig::reference()),
             ] {
-                let r = bench::measure(label, &net, encoder, &goals, 5, 13, batch, updates, rounds)
+                let r = bench::measure(label, &net, encoder, &goals, 5, 13, batch, updates, rounds, device)
                     .map_err(miette::Report::new)?;
                 writeln!(out, "{:<34} {:>10} {:>12.1} {:>12.1}", r.label, r.parameters, r.updates_per_s, r.acts_per_s)
                     .into_diagnostic()?;
@@ -224,7 +235,7 @@ pub fn train(cmd: TrainCommand, out: &mut impl Write) -> Result<()> {
 }
 
 /// `hal train bench --obs image`.
-fn bench_image(batch: usize, seconds: f64, out: &mut impl Write) -> Result<()> {
+fn bench_image(batch: usize, seconds: f64, device: tch::Device, out: &mut impl Write) -> Result<()> {
     use super::convnet::ConvNetConfig;
     let cfg = LowConfig::default();
     let setup = Setup::new(&cfg).map_err(report)?;
@@ -233,15 +244,16 @@ fn bench_image(batch: usize, seconds: f64, out: &mut impl Write) -> Result<()> {
         ("CPU scale: conv 16-32-32, head 64-32", ConvNetConfig::cpu()),
         ("reference: conv 48-128-64, head 100-32", ConvNetConfig::default()),
     ];
-    let r = bench::measure_image(&widths, &net, &setup.goals, batch, seconds).map_err(report)?;
+    let r = bench::measure_image(&widths, &net, &setup.goals, batch, seconds, device).map_err(report)?;
     let line = |t: &crate::bench::Timing| {
         let cpu = t.cpu.map_or("—".into(), |c| format!("{:.1}", 1.0 / c.as_secs_f64()));
         format!("{:>12.1} {:>12}", 1.0 / t.wall.as_secs_f64(), cpu)
     };
     writeln!(
         out,
-        "the image setting, {} libtorch threads; per second by wall clock and by the thread's CPU time",
-        tch::get_num_threads()
+        "the image setting, {} libtorch threads, networks on {}; per second by wall clock and by the thread's CPU time",
+        tch::get_num_threads(),
+        super::device::name(device)
     )
     .into_diagnostic()?;
     writeln!(out, "{:<48} {:>12} {:>12}", "", "wall", "CPU").into_diagnostic()?;
@@ -282,6 +294,7 @@ fn train_crafting_task(
         out: a.out,
         quiet: a.quiet,
         net: None,
+        device: a.device,
     };
     cc::train(agent, &o, out)
 }
@@ -305,6 +318,7 @@ fn eval_crafting_task(
         task: a.task,
         open: a.open,
         failures: a.failures,
+        device: a.device,
     };
     cc::eval(agent, &o, out)
 }
@@ -316,6 +330,11 @@ const LEGACY_NOTE: &str = "its config.toml predates [env] paraphrase: read with 
 
 fn report(e: train::TrainError) -> miette::Report {
     miette::Report::new(e)
+}
+
+/// The device `--device` names on this machine, or its error.
+pub fn resolve(d: super::device::DeviceChoice) -> Result<tch::Device> {
+    d.resolve().map_err(|e| miette!("{e}"))
 }
 
 /// Seconds since the Unix epoch as `YYYYMMDD-HHMMSS` (UTC).
@@ -336,6 +355,7 @@ pub(crate) fn timestamp() -> String {
 }
 
 fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
+    let device = resolve(args.device)?;
     // a run directory with a checkpoint is resumed with its frozen config
     let resume = args.out.as_ref().filter(|d| Trainer::<lenv::AnyEnv>::checkpoint_dir(d).is_some()).cloned();
     let cfg = if let Some(dir) = &resume {
@@ -417,6 +437,7 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
         None
     };
     let mut agent = lenv::make_agent(&cfg, &setup, features, latents.as_ref()).map_err(report)?;
+    agent.to_device(device);
     agent.restrict_texts(texts);
     let mut trainer = Trainer::new(env, agent, cfg.hir.clone(), cfg.schedule.clone(), cfg.seed)
         .and_then(|t| if cfg.obs == lenv::ObsKind::Image { t.with_pixel_replay(cfg.replay_bytes) } else { Ok(t) })
@@ -434,7 +455,7 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
     writeln!(
         out,
         "run {}: encoder {}, backend {:?}, split {:?} ({} training meanings, {} texts; {} test meanings, {} texts), \
-         paraphrase {:?}, anchor conditions {}, HIR {}, {} observations, {} actions, net {}",
+         paraphrase {:?}, anchor conditions {}, HIR {}, {} observations, {} actions, net {}, device {}",
         dir.display(),
         cfg.encoder,
         cfg.backend,
@@ -461,7 +482,8 @@ fn train_low(args: &TrainLowArgs, out: &mut impl Write) -> Result<()> {
         match cfg.obs {
             lenv::ObsKind::State => lenv::describe_net(&cfg.net),
             lenv::ObsKind::Image => lenv::describe_conv(&cfg),
-        }
+        },
+        super::device::name(device)
     )
     .into_diagnostic()?;
     if let super::pixels::LowReplay::Pixels(p) = &trainer.buffer {
@@ -568,6 +590,7 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
                 task: None,
                 open: false,
                 failures: 0,
+                device: a.device,
             };
             return cc::eval(CraftAgent::Low, &o, out);
         }
@@ -604,6 +627,7 @@ pub fn eval(cmd: EvalCommand, out: &mut impl Write) -> Result<()> {
     let (pool, texts) = setup.part(args.split);
     let mut env = lenv::make_env(&cfg, &setup, args.split).map_err(report)?;
     let mut agent = lenv::make_agent(&cfg, &setup, env.features(), None).map_err(report)?;
+    agent.to_device(resolve(args.device)?);
     let ck =
         Trainer::<lenv::AnyEnv>::checkpoint_dir(dir).ok_or_else(|| miette!("{} holds no checkpoint", dir.display()))?;
     agent.load(&ck).into_diagnostic()?;

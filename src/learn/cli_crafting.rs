@@ -18,6 +18,7 @@ use super::crafting::{
     sketch_success, steps_line, task_trainer, trace_task, CraftAgent, CraftLowTrainer, CraftRunConfig, ModuleNet,
     ScriptedModules,
 };
+use super::device::DeviceChoice;
 use super::high::run_dir;
 use super::offpolicy::{append_task_metrics, truncate_task_metrics};
 use super::train::{find_checkpoint, TrainError};
@@ -46,6 +47,8 @@ pub struct CraftTrainOpts {
     pub quiet: bool,
     /// `--net` (low)
     pub net: Option<ModuleNet>,
+    /// `--device`: where the learner runs
+    pub device: DeviceChoice,
 }
 
 fn report(e: TrainError) -> miette::Report {
@@ -148,6 +151,7 @@ fn write_curve(dir: &Path, title: &str, x: &str, series: &[(&str, &str, bool)]) 
 
 /// Runs `hal train <agent> --world crafting`.
 pub fn train(agent: CraftAgent, o: &CraftTrainOpts, out: &mut impl Write) -> Result<()> {
+    let device = super::cli::resolve(o.device)?;
     let resume = o.out.as_ref().filter(|d| find_checkpoint(d).is_some()).cloned();
     let cfg = run_config(agent, o, resume.as_deref())?;
     if resume.is_some() {
@@ -168,9 +172,14 @@ pub fn train(agent: CraftAgent, o: &CraftTrainOpts, out: &mut impl Write) -> Res
     let mut low = None;
     let mut task = None;
     match agent {
-        CraftAgent::Low => low = Some(CraftLowTrainer::new(cfg.clone()).map_err(report)?),
+        CraftAgent::Low => {
+            let mut t = CraftLowTrainer::new(cfg.clone()).map_err(report)?;
+            t.learner.to_device(device);
+            low = Some(t)
+        }
         _ => {
             let mut t = task_trainer(&cfg).map_err(report)?;
+            t.learner.to_device(device);
             if cfg.schedule.eval_every > 0 && cfg.schedule.eval_episodes > 0 {
                 t.eval_env = Some(super::crafting::task_env(&cfg).map_err(report)?);
             }
@@ -337,10 +346,13 @@ pub struct CraftEvalOpts {
     pub open: bool,
     /// high, flat: print up to this many failed episodes step by step
     pub failures: u64,
+    /// `--device`: where the evaluated policy runs
+    pub device: DeviceChoice,
 }
 
 /// Runs `hal eval <agent> --world crafting`.
 pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Result<()> {
+    let device = super::cli::resolve(o.device)?;
     if !(0.0..=1.0).contains(&o.epsilon) {
         return Err(miette!("--epsilon {} must be in [0, 1]", o.epsilon));
     }
@@ -350,7 +362,8 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
                 .as_deref()
                 .ok_or_else(|| miette!("hal eval low --world crafting needs --checkpoint runs/<dir>"))?,
         );
-        let learnt = load_modules(&dir, o.epsilon).map_err(report)?;
+        let mut learnt = load_modules(&dir, o.epsilon).map_err(report)?;
+        learnt.learner.to_device(device);
         let l = sketch_success(&learnt, o.episodes, o.seed);
         let s = sketch_success(&ScriptedModules, o.episodes, o.seed);
         writeln!(out, "{:<8} {:>14} {:>16}", "task", "learnt modules", "scripted modules").into_diagnostic()?;
@@ -415,6 +428,7 @@ pub fn eval(agent: CraftAgent, o: &CraftEvalOpts, out: &mut impl Write) -> Resul
         return Err(miette!("{} is a crafting {} run, not a {agent} one", dir.display(), cfg.agent));
     }
     let mut t = task_trainer(&cfg).map_err(report)?;
+    t.learner.to_device(device);
     t.load_policy(&dir).map_err(report)?;
     // with --failures, the traced evaluation gives the figures too: its episodes are evaluated once
     let (traces, (ls, lr), (rs, rr)) = if o.failures > 0 {

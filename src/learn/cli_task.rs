@@ -67,6 +67,9 @@ pub struct TrainTaskArgs {
     /// run directory of a trained sentence generator (`hal train generator`); with --algo sac
     #[arg(long)]
     pub generator: Option<PathBuf>,
+    /// where the networks run: cpu, cuda (an error without a CUDA device) or auto
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub device: super::device::DeviceChoice,
 }
 
 /// Arguments of `hal eval high` and `hal eval flat`.
@@ -113,6 +116,9 @@ pub struct EvalTaskArgs {
     /// hold (push world) or what was held (crafting)
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub failures: u64,
+    /// where the networks run: cpu, cuda (an error without a CUDA device) or auto
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub device: super::device::DeviceChoice,
 }
 
 fn report(e: TrainError) -> miette::Report {
@@ -200,6 +206,9 @@ trait RowRun {
     fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError>;
     fn save(&self, dir: &Path) -> Result<(), TrainError>;
     fn load(&mut self, dir: &Path) -> Result<(), TrainError>;
+    /// moves the learner (not the frozen low level, nor the generator: they
+    /// act one state at a time, which the CPU does best) to `device`
+    fn to_device(&mut self, device: tch::Device);
     /// the closing line: the final policy against uniform random actions
     fn summary(&mut self, cfg: &TaskRunConfig, dir: &Path) -> Result<String, TrainError>;
 }
@@ -256,6 +265,9 @@ impl RowRun for TaskTrainer<AnyTaskEnv, Mlp> {
     fn load(&mut self, dir: &Path) -> Result<(), TrainError> {
         self.load_checkpoint(dir)
     }
+    fn to_device(&mut self, device: tch::Device) {
+        self.learner.to_device(device);
+    }
     fn summary(&mut self, cfg: &TaskRunConfig, dir: &Path) -> Result<String, TrainError> {
         let (n, seed) = (20, 7_000_000 + cfg.seed);
         let learned = evaluate(&mut self.env, &self.learner, n, cfg.schedule.eval_epsilon, seed)?;
@@ -307,6 +319,9 @@ impl RowRun for SacTrainer<AnySentenceEnv> {
     fn load(&mut self, dir: &Path) -> Result<(), TrainError> {
         self.load_checkpoint(dir)
     }
+    fn to_device(&mut self, device: tch::Device) {
+        self.agent.to_device(device);
+    }
     fn summary(&mut self, cfg: &TaskRunConfig, dir: &Path) -> Result<String, TrainError> {
         let (n, seed) = (20, 7_000_000 + cfg.seed);
         let (learned, lc) = evaluate_sac(&mut self.env, &self.agent, n, seed)?;
@@ -326,6 +341,7 @@ impl RowRun for SacTrainer<AnySentenceEnv> {
 
 /// Runs `hal train high` or `hal train flat`.
 pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) -> Result<()> {
+    let device = super::cli::resolve(args.device)?;
     let resume = args.out.as_ref().filter(|d| super::train::find_checkpoint(d).is_some()).cloned();
     let cfg = run_config(agent, args, resume.as_deref())?;
     if resume.is_some() {
@@ -361,6 +377,7 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
             Box::new(t)
         }
     };
+    trainer.to_device(device);
     std::fs::create_dir_all(&dir).into_diagnostic().map_err(|e| e.wrap_err(format!("creating {}", dir.display())))?;
     if resume.is_none() {
         let p = dir.join("config.toml");
@@ -373,7 +390,8 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
         trainer.load(&dir).map_err(report)?;
         truncate_task_metrics(&metrics, trainer.progress().rows).map_err(report)?;
     }
-    writeln!(out, "run {}: {}", dir.display(), trainer.describe(&cfg)).into_diagnostic()?;
+    writeln!(out, "run {}: {}, device {}", dir.display(), trainer.describe(&cfg), super::device::name(device))
+        .into_diagnostic()?;
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -503,6 +521,7 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
     }
     let t = std::time::Instant::now();
     let mut trainer = make_trainer(&cfg).map_err(report)?;
+    trainer.learner.to_device(super::cli::resolve(args.device)?);
     let learner = if args.random {
         None
     } else {
@@ -603,6 +622,7 @@ fn write_failures(env: &AnyTaskEnv, traces: &[EpisodeTrace<Check>], n: u64, out:
 fn eval_sac(cfg: &TaskRunConfig, dir: Option<&Path>, args: &EvalTaskArgs, out: &mut impl Write) -> Result<()> {
     let t = std::time::Instant::now();
     let mut trainer = make_sac_trainer(cfg).map_err(report)?;
+    trainer.agent.to_device(super::cli::resolve(args.device)?);
     let (what, (results, count)) = if args.random {
         ("uniform random latents", evaluate_random_latents(&mut trainer.env, args.episodes, args.seed).map_err(report)?)
     } else {

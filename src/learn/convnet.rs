@@ -229,7 +229,7 @@ impl ConvQNet {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::encoder::{GoalTexts, GruEncoder, DEVICE};
+    use crate::learn::encoder::{GoalTexts, GruEncoder, BUILD_DEVICE};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -249,7 +249,7 @@ mod tests {
 
     fn frames(b: i64, seed: i64) -> Tensor {
         tch::manual_seed(seed);
-        Tensor::randint(256, [b, FRAME, FRAME, CHANNELS], (Kind::Uint8, DEVICE))
+        Tensor::randint(256, [b, FRAME, FRAME, CHANNELS], (Kind::Uint8, BUILD_DEVICE))
     }
 
     #[test]
@@ -266,7 +266,7 @@ mod tests {
 
     #[test]
     fn the_reference_shapes_and_parameter_count() {
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let g = goals();
         let enc = GruEncoder::new(&(vs.root() / "enc"), &g, 8, 32);
         let encoder_params: i64 = vs.trainable_variables().iter().map(|t| t.numel() as i64).sum();
@@ -301,7 +301,7 @@ mod tests {
 
     #[test]
     fn the_first_layer_part_by_part_is_the_layer_on_the_concatenation() {
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let q = cpu_net(&vs);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let goals = q.encoder.prepare(&[0, 1, 1], &mut rng);
@@ -326,7 +326,7 @@ mod tests {
 
     #[test]
     fn evaluation_is_a_function_of_frame_and_instruction() {
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let q = cpu_net(&vs);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let f = frames(1, 1).repeat([2, 1, 1, 1]);
@@ -348,7 +348,7 @@ mod tests {
         // scaling one row of the mixing matrix moves exactly the actions that
         // read it: direction row 2 the block 200..=299, x-cell row 4 the
         // actions with i = 4 (tens digit), y-cell row 7 those with j = 7
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let q = cpu_net(&vs);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let g = q.encoder.prepare(&[0], &mut rng);

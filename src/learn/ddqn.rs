@@ -17,14 +17,15 @@
 //! The defaults of [`DqnConfig`] are the paper's Appendix B/F values.
 
 use super::adam::Adam;
-use super::encoder::{Prepared, DEVICE};
+use super::device::{as_indices, index_floats, upload};
+use super::encoder::{Prepared, BUILD_DEVICE};
 use super::qnet::LowNet;
 use super::replay::Batch;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::nn;
-use tch::{Kind, Tensor};
+use tch::{Device, Kind, Tensor};
 
 /// Double-DQN hyper-parameters (the `[dqn]` table).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -189,6 +190,8 @@ pub struct Agent {
     /// the target encoder's embedding of every prepared id (the target is
     /// fixed between Polyak updates, so this saves a GRU pass per update)
     target_table: Tensor,
+    /// where the networks run ([`Self::to_device`])
+    device: Device,
 }
 
 impl std::fmt::Debug for Agent {
@@ -201,17 +204,45 @@ impl Agent {
     /// An agent whose networks `build` makes (called twice, once per var
     /// store); the target starts as a copy of the online network.
     pub fn new<N: Into<LowNet>>(cfg: DqnConfig, build: impl Fn(&nn::Path) -> N) -> Result<Agent, tch::TchError> {
-        let online_vs = nn::VarStore::new(DEVICE);
+        let online_vs = nn::VarStore::new(BUILD_DEVICE);
         let online = build(&online_vs.root()).into();
-        let mut target_vs = nn::VarStore::new(DEVICE);
+        let mut target_vs = nn::VarStore::new(BUILD_DEVICE);
         let target = build(&target_vs.root()).into();
         target_vs.copy(&online_vs)?;
         let opt = Adam::new(&online_vs, cfg.lr);
         let epsilon = cfg.eps_start;
-        let target_table = Tensor::zeros([1], (Kind::Float, DEVICE));
-        let mut a = Agent { online_vs, target_vs, online, target, opt, cfg, epsilon, updates: 0, target_table };
+        let target_table = Tensor::zeros([1], (Kind::Float, BUILD_DEVICE));
+        let mut a = Agent {
+            online_vs,
+            target_vs,
+            online,
+            target,
+            opt,
+            cfg,
+            epsilon,
+            updates: 0,
+            target_table,
+            device: BUILD_DEVICE,
+        };
         a.refresh_target_table();
         Ok(a)
+    }
+
+    /// Moves both networks, their encoders' tables and Adam's moments to
+    /// `device` ([`super::device`]); acting and updates then run there.
+    pub fn to_device(&mut self, device: Device) {
+        self.online_vs.set_device(device);
+        self.target_vs.set_device(device);
+        self.online.encoder_mut().to_device(device);
+        self.target.encoder_mut().to_device(device);
+        self.opt.to_device(device);
+        self.device = device;
+        self.refresh_target_table();
+    }
+
+    /// Where the networks run.
+    pub fn device(&self) -> Device {
+        self.device
     }
 
     /// Recomputes the cached target goal embeddings (after the target
@@ -220,10 +251,10 @@ impl Agent {
     fn refresh_target_table(&mut self) {
         let rows = self.target.encoder().rows();
         self.target_table = if rows <= TARGET_CACHE_ROWS {
-            let ids = Tensor::arange(rows, (Kind::Int64, DEVICE));
+            let ids = Tensor::arange(rows, (Kind::Int64, self.device));
             tch::no_grad(|| self.target.encoder().forward(&Prepared(ids), false)).detach()
         } else {
-            Tensor::zeros([0], (Kind::Float, DEVICE))
+            Tensor::zeros([0], (Kind::Float, self.device))
         };
     }
 
@@ -264,7 +295,7 @@ impl Agent {
     fn greedy_prepared(&self, states: &[f32], goals: &Prepared) -> Vec<usize> {
         let b = goals.0.size()[0];
         tch::no_grad(|| {
-            let s = Tensor::from_slice(states).view([b, -1]);
+            let s = Tensor::from_slice(states).to_device(self.device).view([b, -1]);
             let q = self.online.forward(&s, goals, false);
             Vec::<i64>::try_from(q.argmax(1, false)).expect("int64 argmax").into_iter().map(|a| a as usize).collect()
         })
@@ -343,11 +374,20 @@ impl Agent {
         rng: &mut ChaCha8Rng,
     ) -> (UpdateStats, Vec<f32>) {
         let b = batch.len() as i64;
-        let s = Tensor::from_slice(&batch.states).view([b, -1]);
-        let s2 = Tensor::from_slice(&batch.next_states).view([b, -1]);
-        let a = Tensor::from_slice(&batch.actions.iter().map(|&a| a as i64).collect::<Vec<_>>()).view([b, 1]);
-        let r = Tensor::from_slice(&batch.rewards);
-        let done = Tensor::from_slice(&batch.terminated);
+        if let Some(w) = weights {
+            assert_eq!(w.len(), batch.len(), "one weight per tuple");
+        }
+        let actions = index_floats(&batch.actions);
+        let parts = [
+            &batch.states[..],
+            &batch.next_states[..],
+            &actions[..],
+            &batch.rewards[..],
+            &batch.terminated[..],
+            weights.unwrap_or(&[]),
+        ];
+        let [s, s2, a, r, done, w]: [Tensor; 6] = upload(&parts, self.device).try_into().expect("six parts");
+        let (s, s2, a) = (s.view([b, -1]), s2.view([b, -1]), as_indices(&a).view([b, 1]));
         let goals: Prepared = self.online.encoder().prepare(&batch.goals, rng);
         // one online encoder pass serves Q(s, ·) (with gradient) and the argmax at s′
         let g = self.online.encoder().forward(&goals, true);
@@ -360,10 +400,7 @@ impl Agent {
         let q = self.online.forward_embedded(&s, &g, true).gather(1, &a, false).squeeze_dim(1);
         let loss = match weights {
             None => q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta),
-            Some(w) => {
-                assert_eq!(w.len(), batch.len(), "one weight per tuple");
-                (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * Tensor::from_slice(w)).mean(Kind::Float)
-            }
+            Some(_) => (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * w).mean(Kind::Float),
         };
         self.opt.zero_grad();
         loss.backward();
@@ -505,8 +542,12 @@ mod tests {
             ];
             buf.push_step(&s, a, &s, false, &labels).unwrap();
         }
-        let run = |seed| {
+        // `moved`: through `to_device` (to the CPU, the device here) first
+        let run = |seed, moved: bool| {
             let mut ag = agent(seed);
+            if moved {
+                ag.to_device(tch::Device::Cpu);
+            }
             let mut rng = ChaCha8Rng::seed_from_u64(1);
             let mut losses = Vec::new();
             for i in 0..300 {
@@ -518,15 +559,17 @@ mod tests {
             }
             (ag, losses)
         };
-        let (ag, losses) = run(3);
+        let (ag, losses) = run(3, false);
         let first: f64 = losses[..20].iter().sum::<f64>() / 20.0;
         let last: f64 = losses[losses.len() - 20..].iter().sum::<f64>() / 20.0;
         assert!(last < first * 0.5, "loss {first} -> {last}");
         let s = [1.0f32, -0.2, -1.0, 0.0, 1.0, 0.5, -1.0, 0.3];
         assert_eq!(ag.greedy(&s, &[0, 1], &mut rng), vec![3, 12]);
         assert!(ag.epsilon < 1.0 && ag.epsilon >= 0.1);
-        // same seeds → bit-identical losses
-        assert_eq!(losses, run(3).1);
+        // same seeds → bit-identical losses, for a learner moved to its device too
+        let (moved, moved_losses) = run(3, true);
+        assert_eq!(moved.device(), tch::Device::Cpu);
+        assert_eq!(losses, moved_losses);
     }
 
     #[test]

@@ -29,6 +29,7 @@
 //! text. The tokenizer lower-cases, splits on white space and keeps `;` `,`
 //! `?` `.` as tokens of their own; the vocabulary is sorted, id 0 is padding.
 
+use super::device::indices;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
@@ -168,6 +169,11 @@ pub trait InstructionEncoder: std::fmt::Debug + Send {
     /// ([`TokenTable::restrict`]); encoders that do not read texts (one-hot)
     /// have nothing to restrict.
     fn restrict_texts(&mut self, allowed: &[bool]);
+    /// Moves the encoder's tensors that are not variables of its var store
+    /// (token tables, histograms) to `device`, where [`Self::prepare`] then
+    /// makes its inputs; the var store's own [`nn::VarStore::set_device`]
+    /// moves the weights ([`super::device`]).
+    fn to_device(&mut self, device: Device);
 }
 
 /// Which encoder, as given on the command line (`language`, `onehot:N`, `bow`, `autoencoder`).
@@ -319,6 +325,9 @@ impl TokenTable {
 #[derive(Debug)]
 pub struct GruEncoder {
     table: TokenTable,
+    /// `table.lengths` as a tensor on `device`
+    lengths: Tensor,
+    device: Device,
     embed: nn::Embedding,
     gru: nn::GRU,
     hidden: i64,
@@ -333,7 +342,8 @@ impl GruEncoder {
         let embed = nn::embedding(p / "embed", table.vocab, embed, Default::default());
         let gru =
             nn::gru(p / "gru", embed.ws.size()[1], hidden, nn::RNNConfig { batch_first: true, ..Default::default() });
-        GruEncoder { table, embed, gru, hidden, word_dropout: 0.0, gru_dropout: 0.0 }
+        let lengths = Tensor::from_slice(&table.lengths);
+        GruEncoder { table, lengths, device: Device::Cpu, embed, gru, hidden, word_dropout: 0.0, gru_dropout: 0.0 }
     }
 
     /// With dropout of probability `word` on the word embeddings and `gru`
@@ -362,10 +372,10 @@ impl InstructionEncoder for GruEncoder {
         self.hidden
     }
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
-        Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
+        Prepared(indices(&self.table.draw(goals, rng), self.device))
     }
     fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared {
-        Prepared(Tensor::from_slice(&self.table.held(goals, texts)))
+        Prepared(indices(&self.table.held(goals, texts), self.device))
     }
     fn restrict_texts(&mut self, allowed: &[bool]) {
         self.table.restrict(allowed);
@@ -373,7 +383,7 @@ impl InstructionEncoder for GruEncoder {
     fn forward(&self, input: &Prepared, train: bool) -> Tensor {
         let idx = &input.0;
         let tokens = self.table.tokens.index_select(0, idx);
-        let lengths = Tensor::from_slice(&self.table.lengths).index_select(0, idx);
+        let lengths = self.lengths.index_select(0, idx);
         // Run only as far as the longest text of the batch.
         let max = lengths.max().int64_value(&[]);
         let tokens = tokens.narrow(1, 0, max);
@@ -383,12 +393,18 @@ impl InstructionEncoder for GruEncoder {
         let at = (lengths - 1).view([-1, 1, 1]).expand([-1, 1, self.hidden], false);
         dropout(out.gather(1, &at, false).squeeze_dim(1), self.gru_dropout, train)
     }
+    fn to_device(&mut self, device: Device) {
+        self.table.tokens = self.table.tokens.to_device(device);
+        self.lengths = self.lengths.to_device(device);
+        self.device = device;
+    }
 }
 
 /// One-hot with `bins` bins per goal, then a 2-layer MLP.
 #[derive(Debug)]
 pub struct OneHotEncoder {
     bins: usize,
+    device: Device,
     embed: nn::Embedding,
     bias: Tensor,
     out: nn::Linear,
@@ -403,7 +419,7 @@ impl OneHotEncoder {
         let embed = nn::embedding(p / "onehot", (n_goals * bins) as i64, hidden, Default::default());
         let bias = p.zeros("bias", &[hidden]);
         let out = nn::linear(p / "out", hidden, hidden, Default::default());
-        Ok(OneHotEncoder { bins, embed, bias, out })
+        Ok(OneHotEncoder { bins, device: Device::Cpu, embed, bias, out })
     }
 }
 
@@ -422,16 +438,19 @@ impl InstructionEncoder for OneHotEncoder {
             .iter()
             .map(|&g| (g as usize * self.bins + if self.bins > 1 { rng.random_range(0..self.bins) } else { 0 }) as i64)
             .collect();
-        Prepared(Tensor::from_slice(&rows))
+        Prepared(indices(&rows, self.device))
     }
     fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared {
         assert_eq!(goals.len(), texts.len(), "one text per goal");
         let rows: Vec<i64> =
             goals.iter().zip(texts).map(|(&g, &t)| (g as usize * self.bins + t as usize % self.bins) as i64).collect();
-        Prepared(Tensor::from_slice(&rows))
+        Prepared(indices(&rows, self.device))
     }
     fn restrict_texts(&mut self, _allowed: &[bool]) {
         // one row per (goal, bin): no texts are read
+    }
+    fn to_device(&mut self, device: Device) {
+        self.device = device;
     }
     fn forward(&self, input: &Prepared, _train: bool) -> Tensor {
         (self.embed.forward(&input.0) + &self.bias).relu().apply(&self.out).relu()
@@ -442,6 +461,7 @@ impl InstructionEncoder for OneHotEncoder {
 #[derive(Debug)]
 pub struct BowEncoder {
     table: TokenTable,
+    device: Device,
     bow: Tensor,
     l1: nn::Linear,
     l2: nn::Linear,
@@ -464,7 +484,7 @@ impl BowEncoder {
         let bow = Tensor::from_slice(&bow).reshape([n as i64, v as i64]);
         let l1 = nn::linear(p / "l1", v as i64, hidden, Default::default());
         let l2 = nn::linear(p / "l2", hidden, hidden, Default::default());
-        BowEncoder { table, bow, l1, l2 }
+        BowEncoder { table, device: Device::Cpu, bow, l1, l2 }
     }
 }
 
@@ -479,16 +499,20 @@ impl InstructionEncoder for BowEncoder {
         self.l2.ws.size()[0]
     }
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
-        Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
+        Prepared(indices(&self.table.draw(goals, rng), self.device))
     }
     fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared {
-        Prepared(Tensor::from_slice(&self.table.held(goals, texts)))
+        Prepared(indices(&self.table.held(goals, texts), self.device))
     }
     fn restrict_texts(&mut self, allowed: &[bool]) {
         self.table.restrict(allowed);
     }
     fn forward(&self, input: &Prepared, _train: bool) -> Tensor {
         self.bow.index_select(0, &input.0).apply(&self.l1).relu().apply(&self.l2).relu()
+    }
+    fn to_device(&mut self, device: Device) {
+        self.bow = self.bow.to_device(device);
+        self.device = device;
     }
 }
 
@@ -497,6 +521,7 @@ impl InstructionEncoder for BowEncoder {
 #[derive(Debug)]
 pub struct LatentEncoder {
     table: TokenTable,
+    device: Device,
     latents: Tensor,
 }
 
@@ -508,7 +533,7 @@ impl LatentEncoder {
         let size = latents.size();
         let mut v = p.var("latents", &size, nn::Init::Const(0.0)).set_requires_grad(false);
         tch::no_grad(|| v.copy_(latents));
-        LatentEncoder { table, latents: v }
+        LatentEncoder { table, device: Device::Cpu, latents: v }
     }
 }
 
@@ -523,10 +548,10 @@ impl InstructionEncoder for LatentEncoder {
         self.latents.size()[1]
     }
     fn prepare(&self, goals: &[u32], rng: &mut ChaCha8Rng) -> Prepared {
-        Prepared(Tensor::from_slice(&self.table.draw(goals, rng)))
+        Prepared(indices(&self.table.draw(goals, rng), self.device))
     }
     fn prepare_texts(&self, goals: &[u32], texts: &[u32]) -> Prepared {
-        Prepared(Tensor::from_slice(&self.table.held(goals, texts)))
+        Prepared(indices(&self.table.held(goals, texts), self.device))
     }
     fn restrict_texts(&mut self, allowed: &[bool]) {
         self.table.restrict(allowed);
@@ -534,10 +559,15 @@ impl InstructionEncoder for LatentEncoder {
     fn forward(&self, input: &Prepared, _train: bool) -> Tensor {
         self.latents.index_select(0, &input.0).detach()
     }
+    fn to_device(&mut self, device: Device) {
+        // the latents are a variable of the var store, moved with it
+        self.device = device;
+    }
 }
 
-/// The device encoders and networks run on (CPU here).
-pub const DEVICE: Device = Device::Cpu;
+/// The device every network is built on: the CPU, whose generator initialises
+/// the weights; [`super::device`] moves a built learner to its `--device`.
+pub const BUILD_DEVICE: Device = Device::Cpu;
 /// The float kind of all networks.
 pub const KIND: Kind = Kind::Float;
 
@@ -577,7 +607,7 @@ mod tests {
     #[test]
     fn gru_reads_each_text_up_to_its_length() {
         tch::manual_seed(0);
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let g = goals();
         let enc = GruEncoder::new(&vs.root(), &g, 8, 16);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -600,7 +630,7 @@ mod tests {
     #[test]
     fn gru_dropout_is_on_in_training_and_off_in_evaluation() {
         tch::manual_seed(3);
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let enc = GruEncoder::new(&vs.root(), &goals(), 8, 32).with_dropout(0.5, 0.5);
         let input = Prepared(Tensor::from_slice(&[0i64, 1, 2, 3]));
         let diff = |a: &Tensor, b: &Tensor| (a - b).abs().max().double_value(&[]);
@@ -618,7 +648,7 @@ mod tests {
 
     #[test]
     fn held_texts_are_read_as_given() {
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let enc = GruEncoder::new(&vs.root(), &goals(), 8, 16);
         let idx: Vec<i64> = Vec::try_from(enc.prepare_texts(&[1, 1, 0, 2], &[2, 1, 0, 3]).0).unwrap();
         assert_eq!(idx, vec![2, 1, 0, 3]);
@@ -629,7 +659,7 @@ mod tests {
 
     #[test]
     fn onehot_bins_and_bow_shapes() {
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let enc = OneHotEncoder::new(&vs.root(), 3, 4, 64).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let rows: Vec<i64> = Vec::try_from(enc.prepare(&[2; 100], &mut rng).0).unwrap();

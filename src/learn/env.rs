@@ -1036,6 +1036,9 @@ mod tests {
         fn restrict_texts(&mut self, allowed: &[bool]) {
             self.inner.restrict_texts(allowed)
         }
+        fn to_device(&mut self, device: tch::Device) {
+            self.inner.to_device(device)
+        }
     }
 
     /// The texts the policy read at each step of one greedy episode, and the

@@ -73,7 +73,7 @@
 //! from generators seeded by (seed, step).
 
 use super::adam::Adam;
-use super::encoder::{tokenize, DEVICE};
+use super::encoder::{tokenize, BUILD_DEVICE};
 use super::train::{find_checkpoint, write_checkpoint, TrainError};
 use crate::family::{Family, InstructionSet};
 use crate::program::Program;
@@ -84,7 +84,7 @@ use std::collections::{HashMap, HashSet};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use tch::nn::{self, RNN};
-use tch::{Kind, Tensor};
+use tch::{Device, Kind, Tensor};
 
 /// The ⟨EOS⟩ token's id (also the padding of real sentences).
 pub const EOS: i64 = 0;
@@ -372,7 +372,7 @@ impl SnConv1d {
         let b = p.zeros("bias", &[cout]);
         let u = p.zeros_no_train("u", &[cout]);
         tch::no_grad(|| {
-            let r = Tensor::randn([cout], (Kind::Float, DEVICE));
+            let r = Tensor::randn([cout], (Kind::Float, BUILD_DEVICE));
             u.shallow_clone().copy_(&(&r / r.norm()));
         });
         SnConv1d { w, b, u, pad: k / 2 }
@@ -551,7 +551,7 @@ impl SentenceGenerator {
         let e = self.embedding();
         let b = latents.size()[0];
         let mut state = nn::GRUState(latents.apply(&self.init).tanh().unsqueeze(0));
-        let mut prev = Tensor::zeros([b, e.size()[1]], (Kind::Float, DEVICE));
+        let mut prev = Tensor::zeros([b, e.size()[1]], (Kind::Float, latents.device()));
         let (mut ids, mut rows, mut raw, mut snapped) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for _ in 0..self.length {
             state = self.cell.step(&Tensor::cat(&[latents, &prev], 1), &state);
@@ -656,7 +656,7 @@ impl Decoder {
         })?;
         let state = RunState::read(&ck)?;
         let set = family_set(&config.family)?;
-        let mut vs = nn::VarStore::new(DEVICE);
+        let mut vs = nn::VarStore::new(BUILD_DEVICE);
         let gen = SentenceGenerator::new(&vs.root(), &config, &state.vocab);
         vs.load(ck.join("generator.safetensors"))?;
         Ok(Decoder { by_tokens: by_tokens(&set, &state.vocab), config, vocab: state.vocab, set, gen, _vs: vs })
@@ -782,6 +782,7 @@ pub struct GeneratorTrainer {
     by_tokens: HashMap<Vec<i64>, usize>,
     /// progress
     pub state: RunState,
+    device: Device,
 }
 
 impl std::fmt::Debug for GeneratorTrainer {
@@ -807,15 +808,44 @@ impl GeneratorTrainer {
         }
         let data = Tensor::from_slice(&rows).view([cfg.sentences as i64, vocab.length]);
         tch::manual_seed(cfg.seed as i64);
-        let vs_g = nn::VarStore::new(DEVICE);
+        let vs_g = nn::VarStore::new(BUILD_DEVICE);
         let gen = SentenceGenerator::new(&vs_g.root(), &cfg, &vocab);
-        let vs_d = nn::VarStore::new(DEVICE);
+        let vs_d = nn::VarStore::new(BUILD_DEVICE);
         let critic = Critic::new(&vs_d.root(), &cfg, vocab.length);
         let adam_g = Adam::new(&vs_g, cfg.lr_g).with_betas(cfg.adam_beta1, 0.999);
         let adam_d = Adam::new(&vs_d, cfg.lr_d).with_betas(cfg.adam_beta1, 0.999);
         let by_tokens = by_tokens(&set, &vocab);
         let state = RunState { steps: 0, vocab: vocab.clone(), wall_s: 0.0 };
-        Ok(GeneratorTrainer { cfg, vocab, set, data, gen, critic, vs_g, vs_d, adam_g, adam_d, by_tokens, state })
+        Ok(GeneratorTrainer {
+            cfg,
+            vocab,
+            set,
+            data,
+            gen,
+            critic,
+            vs_g,
+            vs_d,
+            adam_g,
+            adam_d,
+            by_tokens,
+            state,
+            device: BUILD_DEVICE,
+        })
+    }
+
+    /// Moves G, E, D, Q, the data and the optimisers' moments to `device` ([`super::device`]).
+    pub fn to_device(&mut self, device: Device) {
+        self.vs_g.set_device(device);
+        self.vs_d.set_device(device);
+        self.adam_g.to_device(device);
+        self.adam_d.to_device(device);
+        self.data = self.data.to_device(device);
+        self.device = device;
+    }
+
+    /// Where the networks run.
+    pub fn device(&self) -> Device {
+        self.device
     }
 
     /// One discriminator step and one generator step.
@@ -824,9 +854,11 @@ impl GeneratorTrainer {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let n = self.data.size()[0];
         let rows: Vec<i64> = (0..self.cfg.batch).map(|_| rng.random_range(0..n)).collect();
-        let real_ids = self.data.index_select(0, &Tensor::from_slice(&rows));
+        let real_ids = self.data.index_select(0, &super::device::indices(&rows, self.device));
         let (lat_d, c_d) = sample_latents(&self.cfg, self.cfg.batch, rng.random());
         let (lat_g, c_g) = sample_latents(&self.cfg, self.cfg.batch, rng.random());
+        let on = |t: Tensor| t.to_device(self.device);
+        let (lat_d, c_d, lat_g, c_g) = (on(lat_d), on(c_d), on(lat_g), on(c_g));
 
         // D and Q
         let fake = tch::no_grad(|| self.gen.generate(&lat_d).rows);
@@ -863,7 +895,7 @@ impl GeneratorTrainer {
     /// Decodes `n` latents drawn with `seed` and counts what they are.
     pub fn evaluate(&self, n: usize, seed: u64) -> Stats {
         let (lat, _) = sample_latents(&self.cfg, n as i64, seed);
-        let ids = tch::no_grad(|| self.gen.generate(&lat).ids);
+        let ids = tch::no_grad(|| self.gen.generate(&lat.to_device(self.device)).ids);
         stats(&read_sentences(&ids, &self.vocab, &self.by_tokens), self.set.meanings().len())
     }
 
@@ -953,10 +985,12 @@ impl Best {
 pub const METRICS_HEADER: &str =
     "step,loss_d,loss_q,loss_g,loss_vq,d_real,d_fake,parse_rate,family_rate,programs,meanings,coverage,distinct,wall_s";
 
-/// Trains (or resumes) a generator in `dir`, writing metrics, curves and checkpoints.
+/// Trains (or resumes) a generator in `dir` on `device`, writing metrics,
+/// curves and checkpoints.
 pub fn train(
     cfg: GeneratorConfig,
     dir: &Path,
+    device: Device,
     quiet: bool,
     out: &mut impl Write,
 ) -> Result<GeneratorTrainer, TrainError> {
@@ -970,6 +1004,7 @@ pub fn train(
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let cfg_path = dir.join("config.toml");
     let mut t = GeneratorTrainer::new(cfg.clone())?;
+    t.to_device(device);
     let metrics = dir.join("metrics.csv");
     if find_checkpoint(dir).is_some() {
         let saved = GeneratorConfig::load(&cfg_path)?;
@@ -988,7 +1023,8 @@ pub fn train(
     }
     writeln!(
         out,
-        "generator {}: family {} ({} texts, {} meanings, {} tokens, sentences of {}), {} sentences drawn, {} steps",
+        "generator {}: family {} ({} texts, {} meanings, {} tokens, sentences of {}), {} sentences drawn, {} steps, \
+         device {}",
         dir.display(),
         cfg.family,
         t.set.len(),
@@ -996,7 +1032,8 @@ pub fn train(
         t.vocab.len(),
         t.vocab.length,
         cfg.sentences,
-        cfg.steps
+        cfg.steps,
+        super::device::name(device)
     )
     .map_err(io(dir))?;
     let mut best = Best::read(dir);
@@ -1110,6 +1147,9 @@ pub struct TrainGeneratorArgs {
     /// no progress bar (a line per metrics row instead)
     #[arg(long)]
     pub quiet: bool,
+    /// where the networks run
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub device: super::device::DeviceChoice,
 }
 
 /// Runs `hal train generator`.
@@ -1130,7 +1170,8 @@ pub fn train_cli(args: &TrainGeneratorArgs, out: &mut impl Write) -> miette::Res
     if let Some(s) = args.steps {
         cfg.steps = s;
     }
-    let t = train(cfg, &args.out, args.quiet, out)?;
+    let device = args.device.resolve().map_err(|e| miette::miette!("{e}"))?;
+    let t = train(cfg, &args.out, device, args.quiet, out)?;
     let st = t.evaluate(10_000, 7);
     writeln!(out, "{}", describe(&st)).map_err(|e| miette::miette!("{e}"))?;
     writeln!(out, "run directory {} ({:.0} s)", args.out.display(), t.state.wall_s)
@@ -1339,14 +1380,14 @@ mod tests {
         // D's final map over the pooled block output h [1, channels, m]: under
         // the mean, ∂D/∂h is the same at every position (W/m); under the
         // positions pool each position has its own weights.
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         tch::manual_seed(2);
         let base = GeneratorConfig { embed: 4, channels: 6, bottleneck: 3, code: 2, ..Default::default() };
         for pool in [Pool::Mean, Pool::Positions] {
             let c = Critic::new(&(vs.root() / format!("{pool:?}")), &GeneratorConfig { pool, ..base.clone() }, 9);
-            let (d, q) = c.forward(&Tensor::randn([3, 9, 4], (Kind::Float, DEVICE)), false);
+            let (d, q) = c.forward(&Tensor::randn([3, 9, 4], (Kind::Float, BUILD_DEVICE)), false);
             assert_eq!((d.size(), q.size()), (vec![3], vec![3, 2]));
-            let h = Tensor::randn([1, 6, 9], (Kind::Float, DEVICE)).set_requires_grad(true);
+            let h = Tensor::randn([1, 6, 9], (Kind::Float, BUILD_DEVICE)).set_requires_grad(true);
             c.d_out.forward(&c.reduce(&h), false).sum(Kind::Float).backward();
             let g = h.grad();
             let spread = (&g - g.narrow(2, 0, 1)).abs().max().double_value(&[]);
@@ -1361,12 +1402,12 @@ mod tests {
 
     #[test]
     fn the_window_convolution_equals_libtorchs() {
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         tch::manual_seed(5);
         for k in [1, 3] {
             let c = SnConv1d::new(vs.root() / format!("c{k}"), 4, 6, k);
-            tch::no_grad(|| c.b.shallow_clone().copy_(&Tensor::randn([6], (Kind::Float, DEVICE))));
-            let x = Tensor::randn([2, 4, 9], (Kind::Float, DEVICE));
+            tch::no_grad(|| c.b.shallow_clone().copy_(&Tensor::randn([6], (Kind::Float, BUILD_DEVICE))));
+            let x = Tensor::randn([2, 4, 9], (Kind::Float, BUILD_DEVICE));
             let ours = c.forward(&x, false);
             let theirs = x.conv1d(&c.weight(false), Some(&c.b), [1], [k / 2], [1], 1);
             assert_eq!(ours.size(), vec![2, 6, 9]);
@@ -1377,7 +1418,7 @@ mod tests {
 
     #[test]
     fn spectral_normalisation_brings_the_largest_singular_value_to_one() {
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         tch::manual_seed(3);
         let c = SnConv1d::new(vs.root() / "c", 5, 7, 3);
         let _ = tch::no_grad(|| c.w.shallow_clone().g_mul_scalar_(10.0));
@@ -1387,7 +1428,7 @@ mod tests {
         }
         // the largest singular value of the normalised weight, by 500 power iterations in f64
         let wm = w.view([7, -1]).to_kind(Kind::Double).detach();
-        let mut v = Tensor::ones([15], (Kind::Double, DEVICE));
+        let mut v = Tensor::ones([15], (Kind::Double, BUILD_DEVICE));
         for _ in 0..500 {
             let x = wm.tr().mv(&wm.mv(&v));
             v = &x / x.norm();
@@ -1434,10 +1475,10 @@ mod tests {
             eval_latents: 16,
             ..Default::default()
         };
-        let whole = train(cfg.clone(), &dir.path().join("a"), true, &mut Vec::new()).unwrap();
+        let whole = train(cfg.clone(), &dir.path().join("a"), Device::Cpu, true, &mut Vec::new()).unwrap();
         let half = GeneratorConfig { steps: 2, ..cfg.clone() };
-        train(half, &dir.path().join("b"), true, &mut Vec::new()).unwrap();
-        let resumed = train(cfg, &dir.path().join("b"), true, &mut Vec::new()).unwrap();
+        train(half, &dir.path().join("b"), Device::Cpu, true, &mut Vec::new()).unwrap();
+        let resumed = train(cfg, &dir.path().join("b"), Device::Cpu, true, &mut Vec::new()).unwrap();
         let (a, b) = (whole.gen.embedding(), resumed.gen.embedding());
         assert!(a.equal(&b), "the resumed run's embedding differs");
         let lat = sample_latents(&whole.cfg, 8, 5).0;

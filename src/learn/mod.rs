@@ -21,10 +21,12 @@
 //! | [`env`] | the low-level environment as a [`train::GoalEnv`], config, splits | §5.1 |
 //! | [`cli`] | `hal train low`, `hal eval low`, `hal train bench` | §5.1 |
 //! | [`bench`] | update throughput | — |
+//! | [`device`] | `--device cpu\|cuda\|auto`: moving a built learner, one copy per minibatch | — |
 //!
-//! Everything runs on the CPU; the random numbers come from ChaCha8 streams
-//! derived from the run's seed, and libtorch's own generator (weight
-//! initialisation) is seeded with it too, so a run is reproducible.
+//! Learners are built on the CPU and run there unless `--device` moves them
+//! ([`device`]); the random numbers come from ChaCha8 streams derived from
+//! the run's seed, and libtorch's own generator (weight initialisation) is
+//! seeded with it too, so a run on the CPU is reproducible bit for bit.
 //!
 //! ```no_run
 //! use hal::learn::{hir::{EpisodeStep, Relabel, store_episode}, replay::ReplayBuffer};
@@ -44,6 +46,7 @@ pub mod cli_task;
 pub mod convnet;
 pub mod crafting;
 pub mod ddqn;
+pub mod device;
 pub mod encoder;
 pub mod env;
 pub mod generator;

@@ -37,7 +37,8 @@
 
 use super::adam::Adam;
 use super::ddqn::double_dqn_target;
-use super::encoder::DEVICE;
+use super::device::{as_indices, index_floats, upload};
+use super::encoder::BUILD_DEVICE;
 use super::per::{PerConfig, Priorities};
 use super::replay::{Batch, Label, ReplayBuffer};
 use super::train::{cycle_rng, TrainError};
@@ -49,12 +50,15 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::nn::{self, Module};
-use tch::{Kind, Tensor};
+use tch::{Device, Kind, Tensor};
 
 /// Q(s, ·) for a batch of states, without goals.
 pub trait QFunction {
     /// Q-values `[B, A]` of states `[B, width]`.
     fn forward(&self, states: &Tensor) -> Tensor;
+    /// Moves tensors the network holds outside its var store to `device`
+    /// (none by default: [`nn::VarStore::set_device`] moves the weights).
+    fn to_device(&mut self, _device: Device) {}
 }
 
 /// A multi-layer perceptron with ReLU between layers.
@@ -303,6 +307,7 @@ pub struct DqnLearner<Q: QFunction> {
     clip: (f64, f64),
     /// updates done
     pub updates: u64,
+    device: Device,
 }
 
 impl<Q: QFunction> std::fmt::Debug for DqnLearner<Q> {
@@ -320,15 +325,30 @@ impl<Q: QFunction> DqnLearner<Q> {
         build: impl Fn(&nn::Path) -> Q,
     ) -> Result<DqnLearner<Q>, TrainError> {
         cfg.validate().map_err(TrainError::Config)?;
-        let online_vs = nn::VarStore::new(DEVICE);
+        let online_vs = nn::VarStore::new(BUILD_DEVICE);
         let online = build(&online_vs.root());
-        let mut target_vs = nn::VarStore::new(DEVICE);
+        let mut target_vs = nn::VarStore::new(BUILD_DEVICE);
         let target = build(&target_vs.root());
         target_vs.copy(&online_vs)?;
         let opt = Adam::new(&online_vs, cfg.lr);
         let h = 1.0 / (1.0 - cfg.gamma);
         let clip = (rewards.0.min(rewards.1).min(0.0) * h, rewards.0.max(rewards.1).max(0.0) * h);
-        Ok(DqnLearner { online_vs, target_vs, online, target, opt, cfg, clip, updates: 0 })
+        Ok(DqnLearner { online_vs, target_vs, online, target, opt, cfg, clip, updates: 0, device: BUILD_DEVICE })
+    }
+
+    /// Moves both networks and Adam's moments to `device` ([`super::device`]).
+    pub fn to_device(&mut self, device: Device) {
+        self.online_vs.set_device(device);
+        self.target_vs.set_device(device);
+        self.online.to_device(device);
+        self.target.to_device(device);
+        self.opt.to_device(device);
+        self.device = device;
+    }
+
+    /// Where the networks run.
+    pub fn device(&self) -> Device {
+        self.device
     }
 
     /// The configuration.
@@ -370,7 +390,9 @@ impl<Q: QFunction> DqnLearner<Q> {
 
     /// Q-values `[B, A]` of states (flat `[B·width]`).
     pub fn q_values(&self, states: &[f32], batch: usize) -> Tensor {
-        tch::no_grad(|| self.online.forward(&Tensor::from_slice(states).view([batch as i64, -1])))
+        tch::no_grad(|| {
+            self.online.forward(&Tensor::from_slice(states).to_device(self.device).view([batch as i64, -1]))
+        })
     }
 
     /// The greedy action of one state, among the actions `mask` allows (all
@@ -405,16 +427,23 @@ impl<Q: QFunction> DqnLearner<Q> {
         next_masks: Option<&[bool]>,
     ) -> (TaskUpdate, Vec<f32>) {
         let n = b.len() as i64;
-        let s = Tensor::from_slice(&b.states).view([n, -1]);
-        let s2 = Tensor::from_slice(&b.next_states).view([n, -1]);
-        let a = Tensor::from_slice(&b.actions.iter().map(|&a| a as i64).collect::<Vec<_>>()).view([n, 1]);
-        let r = Tensor::from_slice(&b.rewards);
-        let done = Tensor::from_slice(&b.terminated);
+        let actions = index_floats(&b.actions);
+        let masks: Vec<f32> = next_masks.map_or(Vec::new(), |m| m.iter().map(|&x| x as u8 as f32).collect());
+        let parts = [
+            &b.states[..],
+            &b.next_states[..],
+            &actions[..],
+            &b.rewards[..],
+            &b.terminated[..],
+            weights.unwrap_or(&[]),
+            &masks,
+        ];
+        let [s, s2, a, r, done, w, masks]: [Tensor; 7] = upload(&parts, self.device).try_into().expect("seven parts");
+        let (s, s2, a) = (s.view([n, -1]), s2.view([n, -1]), as_indices(&a).view([n, 1]));
         let y = tch::no_grad(|| {
             let mut on = self.online.forward(&s2);
-            if let Some(m) = next_masks {
-                let allowed = Tensor::from_slice(m).view([n, -1]);
-                on = on.masked_fill(&allowed.logical_not(), f64::NEG_INFINITY);
+            if next_masks.is_some() {
+                on = on.masked_fill(&masks.view([n, -1]).eq(0.0), f64::NEG_INFINITY);
             }
             let tg = self.target.forward(&s2);
             double_dqn_target(&r, &done, &on, &tg, self.cfg.gamma, self.clip)
@@ -422,9 +451,7 @@ impl<Q: QFunction> DqnLearner<Q> {
         let q = self.online.forward(&s).gather(1, &a, false).squeeze_dim(1);
         let loss = match weights {
             None => q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta),
-            Some(w) => {
-                (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * Tensor::from_slice(w)).mean(Kind::Float)
-            }
+            Some(_) => (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * w).mean(Kind::Float),
         };
         self.opt.zero_grad();
         loss.backward();

@@ -205,7 +205,7 @@ impl LowNet {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::encoder::{GoalTexts, GruEncoder, DEVICE};
+    use crate::learn::encoder::{GoalTexts, GruEncoder, BUILD_DEVICE};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -218,16 +218,16 @@ mod tests {
     #[test]
     fn any_number_of_objects_and_permutation_equivariance() {
         tch::manual_seed(1);
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let q = net(&vs, &NetConfig { pair: vec![16, 8], head: vec![16], gru_hidden: 12, ..NetConfig::default() });
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let goals = q.encoder.prepare(&[0, 1], &mut rng);
         for k in [1i64, 3, 5, 7] {
-            let s = Tensor::randn([2, k * 4], (Kind::Float, DEVICE));
+            let s = Tensor::randn([2, k * 4], (Kind::Float, BUILD_DEVICE));
             assert_eq!(q.forward(&s, &goals, false).size(), vec![2, 8 * k]);
         }
         // swapping objects 0 and 2 swaps their 8 action values
-        let s = Tensor::randn([2, 3, 4], (Kind::Float, DEVICE));
+        let s = Tensor::randn([2, 3, 4], (Kind::Float, BUILD_DEVICE));
         let perm = Tensor::from_slice(&[2i64, 1, 0]);
         let a = q.forward(&s.view([2, 12]), &goals, false).view([2, 3, 8]);
         let b = q.forward(&s.index_select(1, &perm).reshape([2, 12]), &goals, false).view([2, 3, 8]);
@@ -238,10 +238,10 @@ mod tests {
     #[test]
     fn the_goal_changes_the_values() {
         tch::manual_seed(2);
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let q = net(&vs, &NetConfig::default());
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let s = Tensor::randn([1, 20], (Kind::Float, DEVICE)).repeat([2, 1]);
+        let s = Tensor::randn([1, 20], (Kind::Float, BUILD_DEVICE)).repeat([2, 1]);
         let v = q.forward(&s, &q.encoder.prepare(&[0, 1], &mut rng), false);
         assert!((v.get(0) - v.get(1)).abs().max().double_value(&[]) > 1e-6);
     }

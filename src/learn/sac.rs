@@ -45,7 +45,8 @@
 //! buffer and its actions, so a resumed run continues bit for bit.
 
 use super::adam::Adam;
-use super::encoder::DEVICE;
+use super::device::upload;
+use super::encoder::BUILD_DEVICE;
 use super::generator::{Decoder, Sentence};
 use super::high::LearnedLow;
 use super::offpolicy::{summarize, EpisodeResult, Mlp, QFunction, TaskRunState, TaskSchedule};
@@ -65,7 +66,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tch::{nn, Kind, Tensor};
+use tch::{nn, Device, Kind, Tensor};
 
 /// SAC's hyper-parameters (the `[sac]` table of a high-level configuration).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -225,6 +226,7 @@ pub struct Sac {
     opt_alpha: Adam,
     /// updates done
     pub updates: u64,
+    device: Device,
 }
 
 impl std::fmt::Debug for Sac {
@@ -240,17 +242,17 @@ impl Sac {
     /// A fresh learner (weights from libtorch's generator: seed it first).
     pub fn new(cfg: SacConfig, width: i64, dim: i64) -> Result<Sac, TrainError> {
         cfg.validate().map_err(TrainError::Config)?;
-        let actor_vs = nn::VarStore::new(DEVICE);
+        let actor_vs = nn::VarStore::new(BUILD_DEVICE);
         let actor = Mlp::new(&(actor_vs.root() / "pi"), width, &cfg.hidden, 2 * dim);
-        let critic_vs = nn::VarStore::new(DEVICE);
+        let critic_vs = nn::VarStore::new(BUILD_DEVICE);
         let q1 = Mlp::new(&(critic_vs.root() / "q1"), width + dim, &cfg.hidden, 1);
         let q2 = Mlp::new(&(critic_vs.root() / "q2"), width + dim, &cfg.hidden, 1);
-        let mut target_vs = nn::VarStore::new(DEVICE);
+        let mut target_vs = nn::VarStore::new(BUILD_DEVICE);
         let q1_target = Mlp::new(&(target_vs.root() / "q1"), width + dim, &cfg.hidden, 1);
         let q2_target = Mlp::new(&(target_vs.root() / "q2"), width + dim, &cfg.hidden, 1);
         target_vs.copy(&critic_vs)?;
         target_vs.freeze();
-        let alpha_vs = nn::VarStore::new(DEVICE);
+        let alpha_vs = nn::VarStore::new(BUILD_DEVICE);
         let log_alpha = alpha_vs.root().var("log_alpha", &[1], nn::Init::Const(cfg.init_alpha.ln()));
         let opt_actor = Adam::new(&actor_vs, cfg.lr_actor);
         let opt_critic = Adam::new(&critic_vs, cfg.lr_critic);
@@ -272,7 +274,24 @@ impl Sac {
             opt_critic,
             opt_alpha,
             updates: 0,
+            device: BUILD_DEVICE,
         })
+    }
+
+    /// Moves the networks, α and the optimisers' moments to `device` ([`super::device`]).
+    pub fn to_device(&mut self, device: Device) {
+        for vs in [&mut self.actor_vs, &mut self.critic_vs, &mut self.target_vs, &mut self.alpha_vs] {
+            vs.set_device(device);
+        }
+        for opt in [&mut self.opt_actor, &mut self.opt_critic, &mut self.opt_alpha] {
+            opt.to_device(device);
+        }
+        self.device = device;
+    }
+
+    /// Where the networks run.
+    pub fn device(&self) -> Device {
+        self.device
     }
 
     /// The configuration.
@@ -315,13 +334,15 @@ impl Sac {
     }
 
     fn noise(&self, rows: usize, rng: &mut ChaCha8Rng) -> Tensor {
-        Tensor::from_slice(&standard_normals(rng, rows * self.dim as usize)).view([rows as i64, self.dim])
+        Tensor::from_slice(&standard_normals(rng, rows * self.dim as usize))
+            .to_device(self.device)
+            .view([rows as i64, self.dim])
     }
 
     /// The action for one state: a sample of π, or with `deterministic` its
     /// mode's image tanh(μ) (evaluations).
     pub fn act(&self, state: &[f32], deterministic: bool, rng: &mut ChaCha8Rng) -> Vec<f32> {
-        let s = Tensor::from_slice(state).view([1, -1]);
+        let s = Tensor::from_slice(state).to_device(self.device).view([1, -1]);
         let a = tch::no_grad(|| {
             if deterministic {
                 self.gaussian(&s).0.tanh()
@@ -343,12 +364,14 @@ impl Sac {
     /// reparameterisation noise drawn from `rng`; then the targets move by τ.
     pub fn update(&mut self, b: &SacBatch, rng: &mut ChaCha8Rng) -> SacUpdate {
         let n = b.len() as i64;
-        let s = Tensor::from_slice(&b.states).view([n, -1]);
-        let a = Tensor::from_slice(&b.actions).view([n, self.dim]);
-        let r = Tensor::from_slice(&b.rewards);
-        let done = Tensor::from_slice(&b.terminated);
-        let s2 = Tensor::from_slice(&b.next_states).view([n, -1]);
-        let (eps_next, eps_now) = (self.noise(b.len(), rng), self.noise(b.len(), rng));
+        let noise = b.len() * self.dim as usize;
+        let (eps_next, eps_now) = (standard_normals(rng, noise), standard_normals(rng, noise));
+        let parts =
+            [&b.states[..], &b.actions[..], &b.rewards[..], &b.terminated[..], &b.next_states[..], &eps_next, &eps_now];
+        let [s, a, r, done, s2, eps_next, eps_now]: [Tensor; 7] =
+            upload(&parts, self.device).try_into().expect("seven parts");
+        let (s, a, s2) = (s.view([n, -1]), a.view([n, self.dim]), s2.view([n, -1]));
+        let (eps_next, eps_now) = (eps_next.view([n, self.dim]), eps_now.view([n, self.dim]));
         let alpha = self.log_alpha.exp().detach();
         // the critics against the soft target of the twin minimum
         let y = tch::no_grad(|| {

@@ -170,3 +170,39 @@ fn the_image_low_level_trains_resumes_and_evaluates_from_the_cli() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("pixels"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `--device`: `auto` takes the CPU where libtorch sees no CUDA device and says
+/// so in the run's first line; `cuda` there is an error that names the flag,
+/// and leaves no run directory behind; a run trained on one device evaluates
+/// on another (the checkpoint holds no device).
+#[test]
+fn the_device_flag_resolves_names_itself_and_refuses_a_missing_gpu() {
+    use crate::common::{hal, stdout};
+    let dir = crate::common::tmp("learn-train", "device");
+    let (run, config) = (dir.join("run"), dir.join("tiny.toml"));
+    let tiny = "[env]\nmax_steps = 5\n[schedule]\ncycles = 2\nepisodes_per_cycle = 2\nupdates_per_episode = 2\n\
+                warmup_cycles = 1\ncheckpoint_every = 1\neval_episodes = 0\n[dqn]\nbatch_size = 4\n";
+    std::fs::write(&config, tiny).unwrap();
+    let (c, r) = (config.to_str().unwrap(), run.to_str().unwrap());
+    let auto = if tch::Cuda::is_available() { "device cuda:0" } else { "device cpu" };
+    let out = stdout(&hal(&["train", "low", "--config", c, "--device", "auto", "--out", r, "--quiet"]));
+    assert!(out.contains(auto), "{out}");
+    let out = stdout(&hal(&["eval", "low", "--checkpoint", r, "--episodes", "2", "--device", "cpu"]));
+    assert!(out.contains("goals per episode:"), "{out}");
+    if !tch::Cuda::is_available() {
+        let missing = dir.join("missing");
+        for args in [
+            vec!["train", "low", "--config", c, "--device", "cuda", "--out", missing.to_str().unwrap()],
+            vec!["eval", "low", "--checkpoint", r, "--episodes", "1", "--device", "cuda"],
+            vec!["train", "bench", "--device", "cuda"],
+        ] {
+            let o = hal(&args);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success() && err.contains("--device cuda") && err.contains("no CUDA device"), "{err}");
+        }
+        assert!(!missing.exists(), "a refused device leaves no run directory");
+    }
+    let o = hal(&["train", "low", "--device", "tpu", "--out", dir.join("bad").to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("tpu"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,5 +1,5 @@
 use super::*;
-use crate::learn::encoder::DEVICE;
+use crate::learn::encoder::BUILD_DEVICE;
 use rand::SeedableRng;
 use tch::Kind;
 
@@ -37,7 +37,7 @@ fn the_modules_targets_are_clipped_to_what_a_binary_reward_allows() {
 fn module_networks_have_the_right_shapes_and_keep_modules_apart() {
     for net in [ModuleNet::Separate, ModuleNet::Shared, ModuleNet::Heads] {
         tch::manual_seed(3);
-        let vs = nn::VarStore::new(DEVICE);
+        let vs = nn::VarStore::new(BUILD_DEVICE);
         let q = ModuleQ::new(&vs.root(), net, &[8]);
         let obs = vec![0.5f32; OBS_WIDTH];
         let x: Vec<f32> = (0..MODULES).flat_map(|m| module_input(&obs, m)).collect();
@@ -47,7 +47,7 @@ fn module_networks_have_the_right_shapes_and_keep_modules_apart() {
         assert!(d > 1e-6, "{net:?}: two modules, the same values");
     }
     // heads: module m's values are the m-th slice of the one network's outputs
-    let vs = nn::VarStore::new(DEVICE);
+    let vs = nn::VarStore::new(BUILD_DEVICE);
     let q = ModuleQ::new(&vs.root(), ModuleNet::Heads, &[8]);
     let obs: Vec<f32> = (0..OBS_WIDTH).map(|i| (i % 7) as f32 / 7.0).collect();
     let x: Vec<f32> = (0..MODULES).flat_map(|m| module_input(&obs, m)).collect();
@@ -56,7 +56,7 @@ fn module_networks_have_the_right_shapes_and_keep_modules_apart() {
     let all = n.forward(&Tensor::from_slice(&obs).view([1, OBS_WIDTH as i64])).view([MODULES as i64, ACTIONS as i64]);
     assert!(out.allclose(&all, 1e-6, 1e-6, false), "{out} vs {all}");
     // separate networks: a loss on module 2 moves only module 2's weights
-    let vs = nn::VarStore::new(DEVICE);
+    let vs = nn::VarStore::new(BUILD_DEVICE);
     let q = ModuleQ::new(&vs.root(), ModuleNet::Separate, &[8]);
     let x = Tensor::from_slice(&module_input(&vec![1.0; OBS_WIDTH], 2)).view([1, INPUT as i64]);
     q.forward(&x).sum(Kind::Float).backward();
