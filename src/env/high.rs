@@ -101,6 +101,13 @@ impl Default for OraclePolicy {
     }
 }
 
+impl OraclePolicy {
+    /// The oracle, its random pushes (where it sees no goal it understands) drawn from `seed`.
+    pub fn seeded(seed: u64) -> OraclePolicy {
+        OraclePolicy { rng: ChaCha8Rng::seed_from_u64(seed), ..OraclePolicy::default() }
+    }
+}
+
 impl<B: Backend> LowPolicy<B> for OraclePolicy {
     fn act(&mut self, env: &mut LowLevelEnv<B>) -> Result<usize, EnvError> {
         Ok(match env.oracle_action(&self.oracle) {

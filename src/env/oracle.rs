@@ -9,9 +9,15 @@
 //!
 //! Policy: lookahead on the real backend. For each action it pushes, reads
 //! the result and takes the push back ([`World::restore`]); an action after
-//! which the program holds wins, otherwise the one with the least potential;
+//! which the program holds wins, otherwise the one with the least potential,
+//! a push of a target before a push of the anchor (moving the anchor moves
+//! its other relations, which a task may need kept);
 //! when no single push lowers the potential (a local minimum, e.g. the target
-//! blocked by the anchor), it looks two pushes ahead. The potential of a goal is the planar distance from the nearest
+//! blocked by the anchor), it looks two pushes ahead. Once the program
+//! holds, it keeps it: of the pushes after which it still holds, the one that
+//! moves the objects least (a push against a wall moves nothing). A goal no
+//! push can meet (no unique anchor, no target besides it) gets no action at
+//! once, without a search. The potential of a goal is the planar distance from the nearest
 //! target object to the nearest point of a *slot*: points at 0.3–0.55 m from
 //! the anchor within ±30° of `R`'s axis that lie on the table. When the anchor
 //! is too close to the wall on `R`'s side for any slot point to exist, the
@@ -183,8 +189,11 @@ impl Oracle {
     }
 
     /// The best action for `program` in `world`'s current state, or `None`
-    /// when the program is not a conjunction of relation goals. The world is
-    /// left exactly as it was (positions restored, at rest).
+    /// when the program is not a conjunction of relation goals or one of its
+    /// goals can never be met (no unique anchor, no target besides it: no
+    /// push changes that). Where the program holds, the push that keeps it
+    /// holding and moves the objects least, found one push ahead. The world is left exactly as it was
+    /// (positions restored, at rest).
     pub fn choose<B: Backend>(&self, world: &mut World<B>, program: &Program) -> Option<usize> {
         let goals = RelationGoal::from_program(program)?;
         let parts: Vec<Program> = goals.iter().map(goal_program).collect();
@@ -200,19 +209,50 @@ impl Oracle {
                 .map(|(goal, _)| goal.potential(world.scene(), &g, &self.rule).unwrap_or(10.0))
                 .sum::<f64>()
         };
+        // the anchors, which stay put where a push of another object does as well
+        let anchors: Vec<usize> = {
+            let g = RelationGraph::new(world.scene(), &self.rule);
+            // a goal no push can ever meet (no unique anchor, no target): no action is better
+            if goals.iter().any(|goal| goal.potential(world.scene(), &g, &self.rule).is_none()) {
+                return None;
+            }
+            goals.iter().filter_map(|goal| RelationGoal::matching(&goal.anchor, &g).only()).collect()
+        };
         let now = score(world);
         let start = world.positions();
         let n = world.num_actions();
-        // one step ahead
+        // one step ahead; where the program holds, the push that keeps it
+        // holding and moves the objects least (the others' relations with it)
+        let holds = now < 0.0;
+        let moved = |world: &World<B>| -> f64 {
+            world.positions().iter().zip(&start).map(|(p, q)| (p.x - q.x).hypot(p.y - q.y)).sum()
+        };
         let mut best = (f64::MAX, 0);
+        let mut best_free = (f64::MAX, 0);
+        let mut keep = (f64::MAX, None);
         for a in 0..n {
-            if world.step(a).is_ok() {
+            if let Ok(out) = world.step(a) {
                 let s = score(world);
                 if s < best.0 {
                     best = (s, a);
                 }
+                if s < best_free.0 && !out.object.is_some_and(|o| anchors.contains(&o)) {
+                    best_free = (s, a);
+                }
+                if holds && s < 0.0 {
+                    let m = moved(world);
+                    if m < keep.0 {
+                        keep = (m, Some(a));
+                    }
+                }
                 world.restore(&start).expect("restoring the start positions");
             }
+        }
+        if let (_, Some(a)) = keep {
+            return Some(a);
+        }
+        if best_free.0 < now - 1e-3 {
+            return Some(best_free.1);
         }
         if best.0 < now - 1e-3 {
             return Some(best.1);

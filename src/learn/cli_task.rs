@@ -4,8 +4,8 @@
 
 use super::env::BackendKind;
 use super::high::{
-    make_sac_trainer, make_sentence_env, make_task_env, make_trainer, run_dir, AgentKind, Algo, AnyTaskEnv, TaskPreset,
-    TaskRunConfig,
+    make_sac_trainer, make_sentence_env, make_task_env, make_trainer, run_dir, AgentKind, Algo, AnyTaskEnv, LowKind,
+    TaskPreset, TaskRunConfig,
 };
 use super::offpolicy::{
     append_task_metrics, evaluate, evaluate_random, summarize, truncate_task_metrics, DqnLearner, EpisodeResult,
@@ -35,6 +35,10 @@ pub struct TrainTaskArgs {
     /// run directory of the frozen low level (`hal train low`); `hal train high` only
     #[arg(long)]
     pub low: Option<PathBuf>,
+    /// who carries out the instructions: learned (the network of --low) or oracle (the
+    /// scripted oracle over --low's instruction set, a diagnostic); `hal train high` only
+    #[arg(long, value_enum)]
+    pub low_policy: Option<LowKind>,
     /// standard (5 spheres) or diverse (5 of 15 kinds): the task must be set in
     /// it; without --task, the setting's first ordering task (object_ordering,
     /// color_ordering)
@@ -100,6 +104,10 @@ pub struct EvalTaskArgs {
     /// for --random without a checkpoint (HAL): the low level's run directory
     #[arg(long)]
     pub low: Option<PathBuf>,
+    /// HAL: who carries out the instructions (default: the run's `low_policy`, else
+    /// learned): learned, or oracle (the scripted oracle over the low level's instructions)
+    #[arg(long, value_enum)]
+    pub low_policy: Option<LowKind>,
     /// seed of the first episode
     #[arg(long, default_value_t = 1_000_000)]
     pub seed: u64,
@@ -173,6 +181,12 @@ fn run_config(agent: AgentKind, args: &TrainTaskArgs, resume: Option<&Path>) -> 
         }
         c.low = l.display().to_string();
     }
+    if let Some(k) = args.low_policy {
+        if agent == AgentKind::Flat {
+            return Err(miette!("--low-policy is for `hal train high`; the flat agent acts on pushes itself"));
+        }
+        c.low_policy = k;
+    }
     if let Some(b) = args.backend {
         c.backend = b;
     }
@@ -238,7 +252,13 @@ impl RowRun for TaskTrainer<AnyTaskEnv, Mlp> {
             self.env.num_actions(),
             self.env.state_width(),
             match cfg.agent {
-                AgentKind::High => format!("T′ = {}, low level {}", cfg.high.steps_per_instruction, cfg.low),
+                AgentKind::High => match cfg.low_policy {
+                    LowKind::Learned => format!("T′ = {}, low level {}", cfg.high.steps_per_instruction, cfg.low),
+                    LowKind::Oracle => format!(
+                        "T′ = {}, low level the scripted oracle over the instructions of {}",
+                        cfg.high.steps_per_instruction, cfg.low
+                    ),
+                },
                 AgentKind::Flat =>
                     format!("{} pushes per episode", cfg.high.max_steps * cfg.high.steps_per_instruction),
             },
@@ -512,6 +532,12 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
         }
         cfg.low_epsilon = e;
     }
+    if let Some(k) = args.low_policy {
+        if agent != AgentKind::High {
+            return Err(miette!("--low-policy is HAL's (`hal eval high`): a flat agent has no low level"));
+        }
+        cfg.low_policy = k;
+    }
     tch::set_num_threads(cfg.threads);
     if cfg.algo == Algo::Sac && agent == AgentKind::High {
         if args.failures > 0 {
@@ -546,7 +572,8 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
     let steps: u64 = results.iter().map(|e| e.steps).sum();
     let held = match agent {
         AgentKind::High => format!(
-            "; the low level (ε {}) reached {:.1} % of the instructions",
+            "; the {}low level (ε {}) reached {:.1} % of the instructions",
+            if cfg.low_policy == LowKind::Oracle { "oracle " } else { "" },
             cfg.low_epsilon,
             100.0 * results.iter().map(|e| e.instructions_held).sum::<u64>() as f64 / steps.max(1) as f64
         ),

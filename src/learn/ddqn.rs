@@ -17,7 +17,7 @@
 //! The defaults of [`DqnConfig`] are the paper's Appendix B/F values.
 
 use super::adam::Adam;
-use super::device::{as_indices, index_floats, upload};
+use super::device::{upload_batch, DeviceBatch};
 use super::encoder::{Prepared, BUILD_DEVICE};
 use super::qnet::LowNet;
 use super::replay::Batch;
@@ -373,21 +373,12 @@ impl Agent {
         weights: Option<&[f32]>,
         rng: &mut ChaCha8Rng,
     ) -> (UpdateStats, Vec<f32>) {
-        let b = batch.len() as i64;
         if let Some(w) = weights {
             assert_eq!(w.len(), batch.len(), "one weight per tuple");
         }
-        let actions = index_floats(&batch.actions);
-        let parts = [
-            &batch.states[..],
-            &batch.next_states[..],
-            &actions[..],
-            &batch.rewards[..],
-            &batch.terminated[..],
-            weights.unwrap_or(&[]),
-        ];
-        let [s, s2, a, r, done, w]: [Tensor; 6] = upload(&parts, self.device).try_into().expect("six parts");
-        let (s, s2, a) = (s.view([b, -1]), s2.view([b, -1]), as_indices(&a).view([b, 1]));
+        let DeviceBatch { states: s, next_states: s2, actions: a, rewards: r, terminated: done, extra } =
+            upload_batch(batch, &[weights.unwrap_or(&[])], self.device);
+        let [w]: [Tensor; 1] = extra.try_into().expect("the weights");
         let goals: Prepared = self.online.encoder().prepare(&batch.goals, rng);
         // one online encoder pass serves Q(s, ·) (with gradient) and the argmax at s′
         let g = self.online.encoder().forward(&goals, true);

@@ -23,6 +23,7 @@
 //! between runs in general, so the "same seed, same rollout" promise holds on
 //! the CPU; on CUDA a run is seeded the same way and close, not identical.
 
+use super::replay::Batch;
 use tch::{Device, Kind, Tensor};
 
 /// The `--device` choice.
@@ -90,6 +91,38 @@ pub fn upload(parts: &[&[f32]], device: Device) -> Vec<Tensor> {
     out
 }
 
+/// A state minibatch on the device, in one copy ([`upload`]).
+pub struct DeviceBatch {
+    /// `[B × width]` states
+    pub states: Tensor,
+    /// `[B × width]` next states
+    pub next_states: Tensor,
+    /// `[B × 1]` action indices (`Int64`)
+    pub actions: Tensor,
+    /// `[B]` rewards
+    pub rewards: Tensor,
+    /// `[B]` 1.0 where the next state is terminal
+    pub terminated: Tensor,
+    /// one 1-D tensor per slice of `extra`, in order (empty where the slice is)
+    pub extra: Vec<Tensor>,
+}
+
+/// The states, actions, rewards and ends of `batch`, and the `extra` slices
+/// (importance weights, masks), on `device` in one host-to-device copy.
+pub fn upload_batch(batch: &Batch, extra: &[&[f32]], device: Device) -> DeviceBatch {
+    let n = batch.len() as i64;
+    let actions = index_floats(&batch.actions);
+    let mut parts: Vec<&[f32]> = vec![&batch.states, &batch.next_states, &actions, &batch.rewards, &batch.terminated];
+    parts.extend_from_slice(extra);
+    let mut t = upload(&parts, device).into_iter();
+    let mut next = || t.next().expect("one tensor per part");
+    let (states, next_states) = (next().view([n, -1]), next().view([n, -1]));
+    let actions = as_indices(&next()).view([n, 1]);
+    let (rewards, terminated) = (next(), next());
+    let extra = t.collect();
+    DeviceBatch { states, next_states, actions, rewards, terminated, extra }
+}
+
 /// Action indices as `f32` for [`upload`] (exact below 2²⁴), and back to
 /// `Int64` on the device with [`as_indices`].
 pub fn index_floats(actions: &[u32]) -> Vec<f32> {
@@ -137,5 +170,23 @@ mod tests {
         assert_eq!(t[1].numel(), 0);
         assert_eq!(Vec::<i64>::try_from(as_indices(&t[2])).unwrap(), vec![7, 0, 16_777_215]);
         assert_eq!(Vec::<i64>::try_from(indices(&[3, -1], Device::Cpu)).unwrap(), vec![3, -1]);
+    }
+
+    #[test]
+    fn a_batch_arrives_in_its_shapes_with_its_extras() {
+        let mut b = Batch::with_capacity(2, 3);
+        let label = |goal, reward, terminated| super::super::replay::Label { goal, reward, terminated };
+        b.push(&[1.0, 2.0, 3.0], 4, &[5.0, 6.0, 7.0], false, label(0, -1.0, false));
+        b.push(&[8.0, 9.0, 10.0], 39, &[11.0, 12.0, 13.0], true, label(1, 0.0, true));
+        let d = upload_batch(&b, &[&[0.5, 0.25], &[]], Device::Cpu);
+        assert_eq!(d.states.size(), [2, 3]);
+        assert_eq!(Vec::<f32>::try_from(d.next_states.view([-1])).unwrap(), [5.0, 6.0, 7.0, 11.0, 12.0, 13.0]);
+        assert_eq!(d.actions.size(), [2, 1]);
+        assert_eq!(Vec::<i64>::try_from(d.actions.view([-1])).unwrap(), [4, 39]);
+        assert_eq!(Vec::<f32>::try_from(&d.rewards).unwrap(), [-1.0, 0.0]);
+        assert_eq!(Vec::<f32>::try_from(&d.terminated).unwrap(), [0.0, 1.0]);
+        assert_eq!(d.extra.len(), 2);
+        assert_eq!(Vec::<f32>::try_from(&d.extra[0]).unwrap(), [0.5, 0.25]);
+        assert_eq!(d.extra[1].numel(), 0);
     }
 }

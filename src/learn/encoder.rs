@@ -343,7 +343,7 @@ impl GruEncoder {
         let gru =
             nn::gru(p / "gru", embed.ws.size()[1], hidden, nn::RNNConfig { batch_first: true, ..Default::default() });
         let lengths = Tensor::from_slice(&table.lengths);
-        GruEncoder { table, lengths, device: Device::Cpu, embed, gru, hidden, word_dropout: 0.0, gru_dropout: 0.0 }
+        GruEncoder { table, lengths, device: BUILD_DEVICE, embed, gru, hidden, word_dropout: 0.0, gru_dropout: 0.0 }
     }
 
     /// With dropout of probability `word` on the word embeddings and `gru`
@@ -419,7 +419,7 @@ impl OneHotEncoder {
         let embed = nn::embedding(p / "onehot", (n_goals * bins) as i64, hidden, Default::default());
         let bias = p.zeros("bias", &[hidden]);
         let out = nn::linear(p / "out", hidden, hidden, Default::default());
-        Ok(OneHotEncoder { bins, device: Device::Cpu, embed, bias, out })
+        Ok(OneHotEncoder { bins, device: BUILD_DEVICE, embed, bias, out })
     }
 }
 
@@ -484,7 +484,7 @@ impl BowEncoder {
         let bow = Tensor::from_slice(&bow).reshape([n as i64, v as i64]);
         let l1 = nn::linear(p / "l1", v as i64, hidden, Default::default());
         let l2 = nn::linear(p / "l2", hidden, hidden, Default::default());
-        BowEncoder { table, device: Device::Cpu, bow, l1, l2 }
+        BowEncoder { table, device: BUILD_DEVICE, bow, l1, l2 }
     }
 }
 
@@ -533,7 +533,7 @@ impl LatentEncoder {
         let size = latents.size();
         let mut v = p.var("latents", &size, nn::Init::Const(0.0)).set_requires_grad(false);
         tch::no_grad(|| v.copy_(latents));
-        LatentEncoder { table, device: Device::Cpu, latents: v }
+        LatentEncoder { table, device: BUILD_DEVICE, latents: v }
     }
 }
 

@@ -17,6 +17,18 @@
 //! checkpoint): its encoder reads one text per meaning, the meaning's
 //! canonical sentence, and the embeddings of all of I are computed once, so
 //! a low-level action costs one attention-network pass.
+//!
+//! **The oracle low level** (`low_policy = "oracle"`, `--low-policy oracle`):
+//! the scripted oracle of [`crate::env::oracle`] carries out each
+//! instruction instead of the learned network, with the same I (the
+//! instruction set of the `low` run directory, so both high levels choose
+//! among the same actions) and the same `low_epsilon`. Why: it separates
+//! the two halves of the hierarchy. Where HAL fails over the learned low
+//! level, HAL over the oracle says whether a better low level would fix it
+//! (the high level learns over the oracle) or not (the high level is what
+//! fails); random instructions over the oracle are the matching baseline.
+//! It is a diagnostic, not the paper's agent: the oracle looks one or two
+//! pushes ahead on the real backend, which a learned policy cannot.
 
 use super::ddqn::Agent;
 use super::env::{self as lenv, BackendKind, LowConfig, Setup};
@@ -25,7 +37,8 @@ use super::per::PerConfig;
 use super::sac::{AnySentenceEnv, SacConfig, SacTrainer, SentenceEnv};
 use super::train::{TrainError, Trainer};
 use crate::env::high::{
-    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, ObjectOrder, PushTaskEnv, TaskEnv, TaskStep,
+    FlatEnv, HighLevelConfig, HighLevelEnv, InstructionMask, LowPolicy, ObjectOrder, OraclePolicy, PushTaskEnv,
+    TaskEnv, TaskStep,
 };
 use crate::env::{EnvError, LowLevelEnv};
 use crate::scene::Scene;
@@ -54,6 +67,26 @@ impl std::fmt::Display for AgentKind {
         f.write_str(match self {
             AgentKind::High => "high",
             AgentKind::Flat => "flat",
+        })
+    }
+}
+
+/// Who carries out HAL's instructions (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum LowKind {
+    /// the learned network of the `low` run directory (the paper's HAL)
+    #[default]
+    Learned,
+    /// the scripted oracle, over the instruction set of the `low` run directory
+    Oracle,
+}
+
+impl std::fmt::Display for LowKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LowKind::Learned => "learned",
+            LowKind::Oracle => "oracle",
         })
     }
 }
@@ -96,6 +129,9 @@ pub struct TaskRunConfig {
     pub low: String,
     /// ε of the low level's actions (paper: greedy, 0). Probability.
     pub low_epsilon: f64,
+    /// Who follows the instructions: `learned` (the network of `low`, the paper) or
+    /// `oracle` (the scripted oracle over `low`'s instruction set; module docs).
+    pub low_policy: LowKind,
     /// libtorch intra-op threads. Threads.
     pub threads: i32,
     /// The high-level environment: steps per episode, T′ (the flat agent gets max_steps × T′ pushes).
@@ -124,6 +160,7 @@ impl Default for TaskRunConfig {
             backend: BackendKind::Rapier,
             low: String::new(),
             low_epsilon: 0.0,
+            low_policy: LowKind::Learned,
             threads: 1,
             high: HighLevelConfig::default(),
             schedule: TaskSchedule::default(),
@@ -197,6 +234,9 @@ impl TaskRunConfig {
         self.high.validate().map_err(c)?;
         if self.agent == AgentKind::High && self.low.is_empty() {
             return Err(c("agent = high needs `low`, the run directory of a trained low level (--low)".into()));
+        }
+        if self.agent == AgentKind::Flat && self.low_policy == LowKind::Oracle {
+            return Err(c("low_policy = \"oracle\" is HAL's low level: a flat agent acts on pushes itself".into()));
         }
         if self.agent == AgentKind::Flat && self.high.order == ObjectOrder::Sorted {
             return Err(c(
@@ -309,12 +349,49 @@ impl<B: Backend> LowPolicy<B> for LearnedLow {
     }
 }
 
+/// HAL's frozen low level: the learned network or the scripted oracle
+/// (module docs), each ε-greedy with the run's `low_epsilon`.
+#[derive(Debug)]
+pub enum FrozenLow {
+    /// the network of a `hal train low` run
+    Learned(LearnedLow),
+    /// the scripted oracle; its ε-random pushes come from `rng`
+    Oracle {
+        /// the oracle
+        oracle: OraclePolicy,
+        /// probability of a uniformly random push
+        epsilon: f64,
+        /// the draws of ε
+        rng: ChaCha8Rng,
+    },
+}
+
+impl<B: Backend> LowPolicy<B> for FrozenLow {
+    fn act(&mut self, env: &mut LowLevelEnv<B>) -> Result<usize, EnvError> {
+        match self {
+            FrozenLow::Learned(l) => l.act(env),
+            FrozenLow::Oracle { oracle, epsilon, rng } => {
+                if *epsilon > 0.0 && rng.random::<f64>() < *epsilon {
+                    return Ok(rng.random_range(0..env.num_actions()));
+                }
+                LowPolicy::<B>::act(oracle, env)
+            }
+        }
+    }
+    fn name(&self) -> String {
+        match self {
+            FrozenLow::Learned(l) => LowPolicy::<B>::name(l),
+            FrozenLow::Oracle { .. } => "the scripted oracle".into(),
+        }
+    }
+}
+
 /// A task environment of either agent on either backend.
 pub enum AnyTaskEnv {
     /// HAL on the kinematic backend
-    HighKinematic(Box<HighLevelEnv<KinematicBackend, LearnedLow>>),
+    HighKinematic(Box<HighLevelEnv<KinematicBackend, FrozenLow>>),
     /// HAL on rapier
-    HighRapier(Box<HighLevelEnv<RapierBackend, LearnedLow>>),
+    HighRapier(Box<HighLevelEnv<RapierBackend, FrozenLow>>),
     /// flat on the kinematic backend
     FlatKinematic(Box<FlatEnv<KinematicBackend>>),
     /// flat on rapier
@@ -373,9 +450,10 @@ impl AnyTaskEnv {
     }
 }
 
-/// The frozen low level of `cfg.low` and its instruction set; it must have
-/// been trained in the task's setting.
-fn load_low(cfg: &TaskRunConfig, task: &Task) -> Result<(LearnedLow, crate::family::InstructionSet), TrainError> {
+/// The frozen low level of `cfg.low` (or the oracle over its instruction
+/// set, with `low_policy = "oracle"`) and that set; it must have been trained
+/// in the task's setting.
+fn load_low(cfg: &TaskRunConfig, task: &Task) -> Result<(FrozenLow, crate::family::InstructionSet), TrainError> {
     let (low, low_cfg, setup) = LearnedLow::load(Path::new(&cfg.low), cfg.low_epsilon, cfg.seed)?;
     if low_cfg.setting != task.setting {
         return Err(TrainError::Config(format!(
@@ -383,6 +461,14 @@ fn load_low(cfg: &TaskRunConfig, task: &Task) -> Result<(LearnedLow, crate::fami
             task.name, task.setting, cfg.low, low_cfg.setting
         )));
     }
+    let low = match cfg.low_policy {
+        LowKind::Learned => FrozenLow::Learned(low),
+        LowKind::Oracle => FrozenLow::Oracle {
+            oracle: OraclePolicy::seeded(cfg.seed ^ 0x0AC1E),
+            epsilon: cfg.low_epsilon,
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x10E),
+        },
+    };
     Ok((low, setup.set))
 }
 

@@ -37,7 +37,7 @@
 
 use super::adam::Adam;
 use super::ddqn::double_dqn_target;
-use super::device::{as_indices, index_floats, upload};
+use super::device::{upload_batch, DeviceBatch};
 use super::encoder::BUILD_DEVICE;
 use super::per::{PerConfig, Priorities};
 use super::replay::{Batch, Label, ReplayBuffer};
@@ -427,19 +427,10 @@ impl<Q: QFunction> DqnLearner<Q> {
         next_masks: Option<&[bool]>,
     ) -> (TaskUpdate, Vec<f32>) {
         let n = b.len() as i64;
-        let actions = index_floats(&b.actions);
         let masks: Vec<f32> = next_masks.map_or(Vec::new(), |m| m.iter().map(|&x| x as u8 as f32).collect());
-        let parts = [
-            &b.states[..],
-            &b.next_states[..],
-            &actions[..],
-            &b.rewards[..],
-            &b.terminated[..],
-            weights.unwrap_or(&[]),
-            &masks,
-        ];
-        let [s, s2, a, r, done, w, masks]: [Tensor; 7] = upload(&parts, self.device).try_into().expect("seven parts");
-        let (s, s2, a) = (s.view([n, -1]), s2.view([n, -1]), as_indices(&a).view([n, 1]));
+        let DeviceBatch { states: s, next_states: s2, actions: a, rewards: r, terminated: done, extra } =
+            upload_batch(b, &[weights.unwrap_or(&[]), &masks], self.device);
+        let [w, masks]: [Tensor; 2] = extra.try_into().expect("the weights and masks");
         let y = tch::no_grad(|| {
             let mut on = self.online.forward(&s2);
             if next_masks.is_some() {

@@ -48,7 +48,7 @@ use super::adam::Adam;
 use super::device::upload;
 use super::encoder::BUILD_DEVICE;
 use super::generator::{Decoder, Sentence};
-use super::high::LearnedLow;
+use super::high::FrozenLow;
 use super::offpolicy::{summarize, EpisodeResult, Mlp, QFunction, TaskRunState, TaskSchedule};
 use super::replay::{Label, ReplayBuffer};
 use super::train::{cycle_rng, standard_normals, TrainError};
@@ -699,9 +699,9 @@ impl<B: Backend, P: LowPolicy<B>> LatentTaskEnv for SentenceEnv<B, P> {
 #[derive(Debug)]
 pub enum AnySentenceEnv {
     /// on the kinematic backend
-    Kinematic(Box<SentenceEnv<KinematicBackend, LearnedLow>>),
+    Kinematic(Box<SentenceEnv<KinematicBackend, FrozenLow>>),
     /// on rapier
-    Rapier(Box<SentenceEnv<RapierBackend, LearnedLow>>),
+    Rapier(Box<SentenceEnv<RapierBackend, FrozenLow>>),
 }
 
 macro_rules! each {

@@ -289,6 +289,54 @@ fn the_diverse_tasks_train_over_a_diverse_low_level() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// HAL over the scripted oracle (`--low-policy oracle`): random
+/// instructions are carried out more often than by the learned low level
+/// of the same instruction set, a high level trains over the oracle, its
+/// configuration keeps the choice, and its evaluation uses the oracle again.
+#[cfg(feature = "learn")]
+#[test]
+fn a_high_level_trains_and_evaluates_over_the_oracle() {
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/low-protocol-rapier-s1");
+    let reached = |e: &str| -> f64 {
+        e.split(") reached ")
+            .nth(1)
+            .and_then(|t| t.split_whitespace().next())
+            .and_then(|t| t.parse().ok())
+            .unwrap_or_else(|| panic!("{e}"))
+    };
+    let random = ["eval", "high", "--random", "--task", "object_sorting", "--low", model, "--backend", "kinematic"];
+    let mut args = random.to_vec();
+    args.extend(["--episodes", "3"]);
+    let learned = stdout(&hal(&args));
+    args.extend(["--low-policy", "oracle"]);
+    let oracle = stdout(&hal(&args));
+    assert!(oracle.contains("the oracle low level (ε 0) reached"), "{oracle}");
+    assert!(!learned.contains("oracle"), "{learned}");
+    assert!(
+        reached(&oracle) > reached(&learned),
+        "the oracle reaches more random instructions than the learned low level:\n{oracle}\n{learned}"
+    );
+    let d = tmp("oracle");
+    let h = d.join("high");
+    let hs = h.to_str().unwrap();
+    let mut args = vec!["train", "high", "--preset", "quick", "--task", "object_sorting", "--low", model];
+    args.extend(["--low-policy", "oracle", "--backend", "kinematic", "--steps", "300", "--out", hs, "--quiet"]);
+    let out = stdout(&hal(&args));
+    assert!(out.contains("low level the scripted oracle over the instructions of"), "{out}");
+    let cfg = std::fs::read_to_string(h.join("config.toml")).unwrap();
+    assert!(cfg.contains("low_policy = \"oracle\""), "{cfg}");
+    let out = stdout(&hal(&["train", "high", "--out", hs, "--steps", "400", "--quiet"]));
+    assert!(out.starts_with("resuming") && out.contains("scripted oracle"), "{out}");
+    let e = stdout(&hal(&["eval", "high", "--checkpoint", hs, "--episodes", "2"]));
+    assert!(e.contains("the oracle low level"), "{e}");
+    // the flat agent has no low level to replace
+    let f = d.join("flat");
+    let o = hal(&["train", "flat", "--preset", "quick", "--low-policy", "oracle", "--out", f.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--low-policy is for `hal train high`"), "{o:?}");
+    assert!(!f.exists(), "a refused run leaves no run directory");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 /// SAC over a sentence generator, through every command: a generator of a
 /// few steps on the standard family, SAC over the shipped low level, a
 /// resume, the deterministic policy and random latents evaluated, and a

@@ -177,7 +177,7 @@ fn naming_the_open_constraints_beats_random_instructions() {
             }
         }
     }
-    assert!(scripted >= 2 && scripted > random, "named: {scripted} of 8, random: {random} of 8");
+    assert!(scripted >= 5 && scripted > random, "named: {scripted} of 8, random: {random} of 8");
 }
 
 /// With `mask = "open"` the high level is offered exactly the instructions
