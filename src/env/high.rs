@@ -87,8 +87,9 @@ pub trait LowPolicy<B: Backend> {
     fn name(&self) -> String;
 }
 
-/// The scripted oracle ([`Oracle`]) as a low-level policy; a uniformly random
-/// push when the goal is not a relation goal it understands.
+/// The scripted oracle ([`Oracle`]), sparing the anchor, as a low-level
+/// policy; a uniformly random push when the goal is not a relation goal it
+/// understands or one no push can meet.
 #[derive(Debug, Clone)]
 pub struct OraclePolicy {
     oracle: Oracle,
@@ -97,7 +98,10 @@ pub struct OraclePolicy {
 
 impl Default for OraclePolicy {
     fn default() -> Self {
-        OraclePolicy { oracle: Oracle::new(RelationRule::default()), rng: ChaCha8Rng::seed_from_u64(0) }
+        OraclePolicy {
+            oracle: Oracle::new(RelationRule::default()).sparing_the_anchor(),
+            rng: ChaCha8Rng::seed_from_u64(0),
+        }
     }
 }
 

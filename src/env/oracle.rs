@@ -9,9 +9,7 @@
 //!
 //! Policy: lookahead on the real backend. For each action it pushes, reads
 //! the result and takes the push back ([`World::restore`]); an action after
-//! which the program holds wins, otherwise the one with the least potential,
-//! a push of a target before a push of the anchor (moving the anchor moves
-//! its other relations, which a task may need kept);
+//! which the program holds wins, otherwise the one with the least potential;
 //! when no single push lowers the potential (a local minimum, e.g. the target
 //! blocked by the anchor), it looks two pushes ahead. Once the program
 //! holds, it keeps it: of the pushes after which it still holds, the one that
@@ -24,6 +22,16 @@
 //! potential is 1 m plus how far the anchor must move away from that wall.
 //! On the kinematic backend a decision costs 40 pushes (≈ 10 µs); on rapier
 //! about 10 ms (and 40× that when it has to look two pushes ahead).
+//!
+//! [`Oracle::sparing_the_anchor`] makes a second oracle, for goals inside a
+//! larger arrangement (a high-level task, [`crate::env::high::OraclePolicy`]):
+//! of the pushes that help, it takes one of a target object before one of
+//! the anchor, since moving the anchor moves all its other relations. On
+//! object_sorting, naming the first unmet constraint at each high-level step
+//! solves 29 of 40 episodes of 100 steps over it and none over the plain
+//! oracle, which pushes whichever object is quickest (kinematic); on single
+//! goals the plain oracle is the faster, 36.6 goals per rapier episode of
+//! `hal rollout` against 29.4.
 
 use crate::program::{Op, Program};
 use crate::scene::{AttrValue, ObjSet, Relation, RelationGraph, RelationRule, Scene};
@@ -180,12 +188,18 @@ pub fn axis(r: Relation) -> (f64, f64) {
 #[derive(Debug, Clone, Default)]
 pub struct Oracle {
     rule: RelationRule,
+    spare_anchor: bool,
 }
 
 impl Oracle {
     /// An oracle judging relations by `rule` (the supervisor's).
     pub fn new(rule: RelationRule) -> Oracle {
-        Oracle { rule }
+        Oracle { rule, spare_anchor: false }
+    }
+
+    /// This oracle, pushing a target before the anchor where both help (module docs).
+    pub fn sparing_the_anchor(self) -> Oracle {
+        Oracle { spare_anchor: true, ..self }
     }
 
     /// The best action for `program` in `world`'s current state, or `None`
@@ -209,14 +223,19 @@ impl Oracle {
                 .map(|(goal, _)| goal.potential(world.scene(), &g, &self.rule).unwrap_or(10.0))
                 .sum::<f64>()
         };
-        // the anchors, which stay put where a push of another object does as well
+        // the anchors, which stay put where a push of another object does as well (sparing_the_anchor)
         let anchors: Vec<usize> = {
             let g = RelationGraph::new(world.scene(), &self.rule);
             // a goal no push can ever meet (no unique anchor, no target): no action is better
             if goals.iter().any(|goal| goal.potential(world.scene(), &g, &self.rule).is_none()) {
                 return None;
             }
-            goals.iter().filter_map(|goal| RelationGoal::matching(&goal.anchor, &g).only()).collect()
+            let anchors = goals.iter().filter_map(|goal| RelationGoal::matching(&goal.anchor, &g).only());
+            if self.spare_anchor {
+                anchors.collect()
+            } else {
+                Vec::new()
+            }
         };
         let now = score(world);
         let start = world.positions();
