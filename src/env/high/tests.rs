@@ -136,6 +136,33 @@ fn a_pass_leaves_the_world_as_it_is_and_counts_the_step() {
     assert!(env.pass().unwrap_err().to_string().contains("episode is over"));
 }
 
+/// Episodes of seeds 0..8 solved by a high level that picks `named(env, rng)`
+/// and by one that picks uniformly random instructions, the two taking turns
+/// on each seed and drawing from the one `rng`.
+fn solved_named_and_random<P: LowPolicy<KinematicBackend>>(
+    env: &mut HighLevelEnv<KinematicBackend, P>,
+    rng: &mut ChaCha8Rng,
+    mut named: impl FnMut(&HighLevelEnv<KinematicBackend, P>, &mut ChaCha8Rng) -> usize,
+) -> (usize, usize) {
+    let (mut scripted, mut random) = (0, 0);
+    for seed in 0..8 {
+        for by_name in [true, false] {
+            env.reset(seed).unwrap();
+            loop {
+                let a = if by_name { named(env, rng) } else { rng.random_range(0..env.num_actions()) };
+                let s = env.step(a).unwrap();
+                if s.terminated {
+                    *(if by_name { &mut scripted } else { &mut random }) += 1;
+                }
+                if s.terminated || s.truncated {
+                    break;
+                }
+            }
+        }
+    }
+    (scripted, random)
+}
+
 /// With the scripted oracle as the low level, a high level that names the
 /// first unsatisfied constraint at every step solves object_sorting more
 /// often than one that names random instructions: the environment, the task
@@ -157,26 +184,9 @@ fn naming_the_open_constraints_beats_random_instructions() {
     let cfg = HighLevelConfig { max_steps: 40, ..HighLevelConfig::default() };
     let mut env = HighLevelEnv::new(kinematic(), set, task, OraclePolicy::default(), cfg).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let (mut scripted, mut random) = (0, 0);
-    for seed in 0..8 {
-        for named in [true, false] {
-            env.reset(seed).unwrap();
-            loop {
-                let a = if named {
-                    meaning_of[env.check().constraints().iter().position(|&h| !h).unwrap_or(0)]
-                } else {
-                    rng.random_range(0..80)
-                };
-                let s = env.step(a).unwrap();
-                if s.terminated {
-                    *(if named { &mut scripted } else { &mut random }) += 1;
-                }
-                if s.terminated || s.truncated {
-                    break;
-                }
-            }
-        }
-    }
+    let (scripted, random) = solved_named_and_random(&mut env, &mut rng, |env, _| {
+        meaning_of[env.check().constraints().iter().position(|&h| !h).unwrap_or(0)]
+    });
     assert!(scripted >= 5 && scripted > random, "named: {scripted} of 8, random: {random} of 8");
 }
 
@@ -311,52 +321,32 @@ fn naming_the_first_unordered_pair_solves_color_ordering() {
     let action_of: std::collections::HashMap<usize, usize> =
         env.instructions().iter().enumerate().map(|(a, &m)| (m, a)).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let (mut scripted, mut random) = (0, 0);
-    for seed in 0..8 {
-        for named in [true, false] {
-            env.reset(seed).unwrap();
-            loop {
-                let a = if named {
-                    let scene = env.low().world().scene();
-                    let mut objs: Vec<_> = scene.objects.iter().collect();
-                    objs.sort_by(|p, q| {
-                        (rank(p.color), p.position.x).partial_cmp(&(rank(q.color), q.position.x)).unwrap()
-                    });
-                    let unordered = objs.windows(2).find(|w| {
-                        w[0].color != w[1].color
-                            && !(w[1].position.x > w[0].position.x + 0.01
-                                && (w[1].position.y - w[0].position.y).abs() < 0.4)
-                    });
-                    match unordered {
-                        Some(w) => {
-                            let text = format!(
-                                "There is a large {} rubber {}; are there any large {} rubber objects right it?",
-                                w[0].color.name(),
-                                w[0].shape.name(),
-                                w[1].color.name()
-                            );
-                            let p = crate::lang::parse(&text).unwrap();
-                            let m = env.low().supervisor().instructions().meaning_of(&p).expect(&text);
-                            if env.low().supervisor().truth().contains(m) {
-                                rng.random_range(0..env.num_actions())
-                            } else {
-                                action_of[&m]
-                            }
-                        }
-                        None => rng.random_range(0..env.num_actions()),
-                    }
-                } else {
+    let (scripted, random) = solved_named_and_random(&mut env, &mut rng, |env, rng| {
+        let scene = env.low().world().scene();
+        let mut objs: Vec<_> = scene.objects.iter().collect();
+        objs.sort_by(|p, q| (rank(p.color), p.position.x).partial_cmp(&(rank(q.color), q.position.x)).unwrap());
+        let unordered = objs.windows(2).find(|w| {
+            w[0].color != w[1].color
+                && !(w[1].position.x > w[0].position.x + 0.01 && (w[1].position.y - w[0].position.y).abs() < 0.4)
+        });
+        match unordered {
+            Some(w) => {
+                let text = format!(
+                    "There is a large {} rubber {}; are there any large {} rubber objects right it?",
+                    w[0].color.name(),
+                    w[0].shape.name(),
+                    w[1].color.name()
+                );
+                let p = crate::lang::parse(&text).unwrap();
+                let m = env.low().supervisor().instructions().meaning_of(&p).expect(&text);
+                if env.low().supervisor().truth().contains(m) {
                     rng.random_range(0..env.num_actions())
-                };
-                let s = env.step(a).unwrap();
-                if s.terminated {
-                    *(if named { &mut scripted } else { &mut random }) += 1;
-                }
-                if s.terminated || s.truncated {
-                    break;
+                } else {
+                    action_of[&m]
                 }
             }
+            None => rng.random_range(0..env.num_actions()),
         }
-    }
+    });
     assert!(scripted >= 4 && scripted > random, "named: {scripted} of 8, random: {random} of 8");
 }
