@@ -15,8 +15,8 @@
 //! holds, it keeps it: of the pushes after which it still holds, the one that
 //! moves the objects least (a push against a wall moves nothing). A goal no
 //! push can meet (no unique anchor, no target besides it) gets no action at
-//! once, without a search. The potential of a goal is the planar distance from the nearest
-//! target object to the nearest point of a *slot*: points at 0.3–0.55 m from
+//! once, without a search. The potential of a goal is the planar distance
+//! from the nearest target object to the nearest point of a *slot*: points at 0.3–0.55 m from
 //! the anchor within ±30° of `R`'s axis that lie on the table. When the anchor
 //! is too close to the wall on `R`'s side for any slot point to exist, the
 //! potential is 1 m plus how far the anchor must move away from that wall.
@@ -206,8 +206,8 @@ impl Oracle {
     /// when the program is not a conjunction of relation goals or one of its
     /// goals can never be met (no unique anchor, no target besides it: no
     /// push changes that). Where the program holds, the push that keeps it
-    /// holding and moves the objects least, found one push ahead. The world is left exactly as it was
-    /// (positions restored, at rest).
+    /// holding and moves the objects least, found one push ahead. The world
+    /// is left exactly as it was (positions restored, at rest).
     pub fn choose<B: Backend>(&self, world: &mut World<B>, program: &Program) -> Option<usize> {
         let goals = RelationGoal::from_program(program)?;
         let parts: Vec<Program> = goals.iter().map(goal_program).collect();
