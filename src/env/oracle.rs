@@ -211,33 +211,30 @@ impl Oracle {
     pub fn choose<B: Backend>(&self, world: &mut World<B>, program: &Program) -> Option<usize> {
         let goals = RelationGoal::from_program(program)?;
         let parts: Vec<Program> = goals.iter().map(goal_program).collect();
-        let score = |world: &World<B>| {
-            let g = RelationGraph::new(world.scene(), &self.rule);
-            if program.holds(&g) {
+        let score_in = |scene: &Scene, g: &RelationGraph| {
+            if program.holds(g) {
                 return -1.0;
             }
             goals
                 .iter()
                 .zip(&parts)
-                .filter(|(_, part)| !part.holds(&g))
-                .map(|(goal, _)| goal.potential(world.scene(), &g, &self.rule).unwrap_or(10.0))
+                .filter(|(_, part)| !part.holds(g))
+                .map(|(goal, _)| goal.potential(scene, g, &self.rule).unwrap_or(10.0))
                 .sum::<f64>()
         };
+        let score = |world: &World<B>| score_in(world.scene(), &RelationGraph::new(world.scene(), &self.rule));
+        let g = RelationGraph::new(world.scene(), &self.rule);
+        // a goal no push can ever meet (no unique anchor, no target): no action is better
+        if goals.iter().any(|goal| goal.potential(world.scene(), &g, &self.rule).is_none()) {
+            return None;
+        }
         // the anchors, which stay put where a push of another object does as well (sparing_the_anchor)
-        let anchors: Vec<usize> = {
-            let g = RelationGraph::new(world.scene(), &self.rule);
-            // a goal no push can ever meet (no unique anchor, no target): no action is better
-            if goals.iter().any(|goal| goal.potential(world.scene(), &g, &self.rule).is_none()) {
-                return None;
-            }
-            let anchors = goals.iter().filter_map(|goal| RelationGoal::matching(&goal.anchor, &g).only());
-            if self.spare_anchor {
-                anchors.collect()
-            } else {
-                Vec::new()
-            }
+        let anchors: Vec<usize> = if self.spare_anchor {
+            goals.iter().filter_map(|goal| RelationGoal::matching(&goal.anchor, &g).only()).collect()
+        } else {
+            Vec::new()
         };
-        let now = score(world);
+        let now = score_in(world.scene(), &g);
         let start = world.positions();
         let n = world.num_actions();
         // one step ahead; where the program holds, the push that keeps it
