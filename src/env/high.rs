@@ -46,6 +46,20 @@
 //! docs/results/high.md): the row order was not what held the diverse tasks
 //! back, and the paper's default stays.
 //!
+//! **Kind-keyed objects** ([`ObjectOrder::Kinds`], off by default). With it,
+//! the high level's state has one slot per (colour, shape) kind of the
+//! observation's one-hots ([`KIND_SLOTS`] = 24), each (present, x, y): the
+//! object of that kind, or zeros. Why: sorting fixes where a kind's row
+//! lands only up to which other kinds are present (a red cube is row 0 or
+//! row 2), so each of the 240 instructions, which names its objects by kind,
+//! still reads a different row from one scene to the next. Over the slots an
+//! instruction's anchor and its targets sit at the same inputs in every
+//! scene, and an MLP can read "the red cube is right of the green objects"
+//! at fixed places. It needs objects of distinct kinds (the diverse setting
+//! draws them so, the standard one has five colours of one shape): a scene
+//! with two objects of one kind is refused at reset, with the kind named.
+//! Only HAL reads it, as with sorted rows.
+//!
 //! The high level sees the low level only through [`LowPolicy`]: act on the
 //! low-level environment's observation and goal. The learned policy of
 //! `hal train low` implements it in `learn`; [`OraclePolicy`] (the scripted
@@ -70,7 +84,7 @@
 use super::oracle::Oracle;
 use super::{EnvError, LowLevelConfig, LowLevelEnv, Observation};
 use crate::family::InstructionSet;
-use crate::scene::{RelationGraph, RelationRule, Scene};
+use crate::scene::{Color, RelationGraph, RelationRule, Scene, Shape};
 use crate::supervisor::Supervisor;
 use crate::task::{Check, Task};
 use crate::world::{World, WorldConfig};
@@ -206,6 +220,8 @@ pub enum ObjectOrder {
     Scene,
     /// sorted by colour, then shape, then scene order (module docs)
     Sorted,
+    /// one slot per (colour, shape) kind, present or not (module docs)
+    Kinds,
 }
 
 /// Parameters of the high-level environment (defaults: the paper's App. C–D).
@@ -220,7 +236,7 @@ pub struct HighLevelConfig {
     pub stop_early: bool,
     /// which instructions may be picked: "all" (paper) or "open" (module docs)
     pub mask: InstructionMask,
-    /// the order of the object rows in the high level's state: "scene" (paper) or "sorted" (module docs)
+    /// the object rows of the high level's state: "scene" (paper), "sorted" or "kinds" (module docs)
     pub order: ObjectOrder,
 }
 
@@ -259,6 +275,46 @@ pub fn sorted_rows(state: &[f32]) -> Vec<f32> {
     let mut rows: Vec<&[f32]> = state.chunks_exact(super::FEATURES).collect();
     rows.sort_by_key(|r| key(r));
     rows.concat()
+}
+
+/// Slots of the kind-keyed state ([`ObjectOrder::Kinds`]): one per (colour, shape) of the observation's one-hots.
+pub const KIND_SLOTS: usize = 8 * 3;
+
+/// Numbers per slot of the kind-keyed state: present (0 or 1), x, y.
+pub const SLOT_FEATURES: usize = 3;
+
+/// The kind of an observation row ([`super::FEATURES`] numbers: x, y, the
+/// colour one-hot, the shape one-hot) as its slot of the kind-keyed state,
+/// colour-major (`colour · 3 + shape`, in the order of `Color::ALL` and
+/// `Shape::ALL`); `None` for a row without both one-hots.
+fn kind_slot(row: &[f32]) -> Option<usize> {
+    let hot = |r: &[f32]| r.iter().position(|&v| v > 0.5);
+    Some(hot(&row[2..10])? * 3 + hot(&row[10..13])?)
+}
+
+/// The kind-keyed state of an observation: [`KIND_SLOTS`] slots of
+/// [`SLOT_FEATURES`] numbers, slot `colour · 3 + shape` holding (1, x, y) of
+/// the object of that kind and zeros where the scene has none. Errs, naming
+/// the kind, when two objects share one (the slots could not tell them
+/// apart) or a row has no kind.
+pub fn kind_slots(state: &[f32]) -> Result<Vec<f32>, EnvError> {
+    let mut out = vec![0.0; KIND_SLOTS * SLOT_FEATURES];
+    for (i, row) in state.chunks_exact(super::FEATURES).enumerate() {
+        let k = kind_slot(row).ok_or_else(|| {
+            EnvError::Config(format!("high.order = \"kinds\": object {i} of the observation has no colour and shape"))
+        })?;
+        let slot = &mut out[k * SLOT_FEATURES..(k + 1) * SLOT_FEATURES];
+        if slot[0] != 0.0 {
+            let (c, s) = (Color::ALL[k / 3], Shape::ALL[k % 3]);
+            return Err(EnvError::Config(format!(
+                "high.order = \"kinds\" needs objects of distinct kinds, and this scene has two {} {}s: use order = \"scene\" or \"sorted\"",
+                c.name(),
+                s.name()
+            )));
+        }
+        slot.copy_from_slice(&[1.0, row[0], row[1]]);
+    }
+    Ok(out)
 }
 
 /// Draws initial scenes by the task's reset rule: `draw(k)` loads the k-th
@@ -385,6 +441,8 @@ impl<B: Backend, P: LowPolicy<B>> HighLevelEnv<B, P> {
         match self.config.order {
             ObjectOrder::Scene => obs.state.clone(),
             ObjectOrder::Sorted => sorted_rows(&obs.state),
+            // kinds never change within an episode, and `reset` checked them
+            ObjectOrder::Kinds => kind_slots(&obs.state).unwrap_or_else(|_| vec![0.0; KIND_SLOTS * SLOT_FEATURES]),
         }
     }
 
@@ -497,7 +555,10 @@ impl<B: Backend, P: LowPolicy<B>> TaskEnv for HighLevelEnv<B, P> {
         self.instructions.len()
     }
     fn state_width(&self) -> usize {
-        self.low.observation().state.len()
+        match self.config.order {
+            ObjectOrder::Kinds => KIND_SLOTS * SLOT_FEATURES,
+            _ => self.low.observation().state.len(),
+        }
     }
     fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
         let (low, task) = (&mut self.low, &self.task);
@@ -505,6 +566,9 @@ impl<B: Backend, P: LowPolicy<B>> TaskEnv for HighLevelEnv<B, P> {
             low.reset(candidate_seed(seed, k));
             Ok(task.check_graph(low.world().scene(), low.graph()))
         })?;
+        if self.config.order == ObjectOrder::Kinds {
+            kind_slots(&self.low.observation().state)?;
+        }
         self.t = 0;
         self.done = false;
         self.refresh_open(true);

@@ -3,13 +3,14 @@
 //! progress bar, as `hal train low` has them.
 
 use super::env::BackendKind;
+use super::grounded::TaskQ;
 use super::high::{
     make_sac_trainer, make_sentence_env, make_task_env, make_trainer, run_dir, AgentKind, Algo, AnyTaskEnv, LowKind,
     TaskPreset, TaskRunConfig,
 };
 use super::offpolicy::{
     append_task_metrics, evaluate, evaluate_random, summarize, truncate_task_metrics, DqnLearner, EpisodeResult,
-    EpisodeTrace, Mlp, TaskTrainer, Tracing,
+    EpisodeTrace, TaskTrainer, Tracing,
 };
 use super::sac::{
     append_sac_metrics, evaluate_random_latents, evaluate_sac, AnySentenceEnv, LatentTaskEnv, SacTrainer,
@@ -239,7 +240,7 @@ fn totals(s: &super::offpolicy::TaskRunState, dir: &Path) -> String {
     )
 }
 
-impl RowRun for TaskTrainer<AnyTaskEnv, Mlp> {
+impl RowRun for TaskTrainer<AnyTaskEnv, TaskQ> {
     fn describe(&self, cfg: &TaskRunConfig) -> String {
         let task = self.env.task();
         format!(
@@ -602,7 +603,7 @@ pub fn eval_task(agent: AgentKind, args: &EvalTaskArgs, out: &mut impl Write) ->
 /// `--epsilon`, or uniform random actions without a learner.
 fn run_evaluation<E: TaskEnv>(
     env: &mut E,
-    learner: Option<&DqnLearner<Mlp>>,
+    learner: Option<&DqnLearner<TaskQ>>,
     args: &EvalTaskArgs,
 ) -> Result<Vec<EpisodeResult>, TrainError> {
     match learner {

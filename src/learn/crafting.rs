@@ -527,6 +527,11 @@ impl CraftRunConfig {
     pub fn validate(&self) -> Result<(), TrainError> {
         self.dqn.validate().map_err(TrainError::Config)?;
         self.schedule.validate().map_err(TrainError::Config)?;
+        if self.dqn.net != super::offpolicy::QNet::Mlp {
+            return Err(TrainError::Config(
+                "dqn.net = \"grounded\" reads relation instructions in a CLEVR scene; the Crafting learners take `net` at the top level".into(),
+            ));
+        }
         if self.agent != CraftAgent::Low {
             self.task()?;
         }

@@ -32,7 +32,8 @@
 
 use super::ddqn::Agent;
 use super::env::{self as lenv, BackendKind, LowConfig, Setup};
-use super::offpolicy::{DqnLearner, Mlp, TaskDqnConfig, TaskSchedule, TaskTrainer};
+use super::grounded::{GroundedQ, TaskQ};
+use super::offpolicy::{DqnLearner, Mlp, QNet, TaskDqnConfig, TaskSchedule, TaskTrainer};
 use super::per::PerConfig;
 use super::sac::{AnySentenceEnv, SacConfig, SacTrainer, SentenceEnv};
 use super::train::{TrainError, Trainer};
@@ -41,6 +42,7 @@ use crate::env::high::{
     TaskEnv, TaskStep,
 };
 use crate::env::{EnvError, LowLevelEnv};
+use crate::program::Program;
 use crate::scene::Scene;
 use crate::task::Task;
 use hal_kinematic::KinematicBackend;
@@ -238,10 +240,23 @@ impl TaskRunConfig {
         if self.agent == AgentKind::Flat && self.low_policy == LowKind::Oracle {
             return Err(c("low_policy = \"oracle\" is HAL's low level: a flat agent acts on pushes itself".into()));
         }
-        if self.agent == AgentKind::Flat && self.high.order == ObjectOrder::Sorted {
-            return Err(c(
-                "high.order = \"sorted\" is for HAL: a flat agent's pushes name objects by their row, so its rows keep the scene's order".into(),
-            ));
+        if self.agent == AgentKind::Flat && self.high.order != ObjectOrder::Scene {
+            return Err(c(format!(
+                "high.order = \"{}\" is for HAL: a flat agent's pushes name objects by their row, so its rows keep the scene's order",
+                if self.high.order == ObjectOrder::Sorted { "sorted" } else { "kinds" }
+            )));
+        }
+        if self.dqn.net == QNet::Grounded {
+            if self.agent != AgentKind::High {
+                return Err(c(
+                    "dqn.net = \"grounded\" is HAL's: a flat agent's actions are pushes, not instructions".into()
+                ));
+            }
+            if self.high.order == ObjectOrder::Kinds {
+                return Err(c(
+                    "dqn.net = \"grounded\" reads the object rows (it builds the kind slots itself): use high.order = \"scene\" or \"sorted\"".into(),
+                ));
+            }
         }
         if self.algo == Algo::Sac {
             if self.agent != AgentKind::High {
@@ -437,6 +452,19 @@ impl PushTaskEnv for AnyTaskEnv {
 }
 
 impl AnyTaskEnv {
+    /// HAL's instructions, in action order, with their texts (`None` for the flat agent).
+    pub fn instruction_programs(&self) -> Option<Vec<(Program, String)>> {
+        fn of<B: Backend>(e: &HighLevelEnv<B, FrozenLow>) -> Vec<(Program, String)> {
+            let set = e.low().supervisor().instructions();
+            e.instructions().iter().map(|&m| (set.meanings()[m].program.clone(), set.text_of(m).to_string())).collect()
+        }
+        match self {
+            AnyTaskEnv::HighKinematic(e) => Some(of(e)),
+            AnyTaskEnv::HighRapier(e) => Some(of(e)),
+            AnyTaskEnv::FlatKinematic(_) | AnyTaskEnv::FlatRapier(_) => None,
+        }
+    }
+
     /// The text of action `a`: the instruction for HAL, the push for flat.
     pub fn action_text(&self, a: usize) -> String {
         match self {
@@ -530,17 +558,31 @@ pub fn make_sac_trainer(cfg: &TaskRunConfig) -> Result<SacTrainer<AnySentenceEnv
 }
 
 /// The learner of `cfg` for an environment.
-pub fn make_learner(cfg: &TaskRunConfig, env: &impl PushTaskEnv) -> Result<DqnLearner<Mlp>, TrainError> {
+pub fn make_learner(cfg: &TaskRunConfig, env: &AnyTaskEnv) -> Result<DqnLearner<TaskQ>, TrainError> {
     tch::manual_seed(cfg.seed as i64);
     let t = env.task();
     let rewards = (t.reward_otherwise as f64, t.reward_success as f64);
     let (w, n) = (env.state_width() as i64, env.num_actions() as i64);
     let hidden = cfg.dqn.hidden.clone();
-    DqnLearner::new(cfg.dqn.clone(), rewards, |p| Mlp::new(&(p / "q"), w, &hidden, n))
+    match cfg.dqn.net {
+        QNet::Mlp => DqnLearner::new(cfg.dqn.clone(), rewards, |p| TaskQ::Mlp(Mlp::new(&(p / "q"), w, &hidden, n))),
+        QNet::Grounded => {
+            let programs = env.instruction_programs().ok_or_else(|| {
+                TrainError::Config("dqn.net = \"grounded\" is HAL's: a flat agent's actions are pushes".into())
+            })?;
+            let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
+            let objects = env.state_width() / crate::env::FEATURES;
+            let pair = cfg.dqn.pair_hidden.clone();
+            let build = |p: &tch::nn::Path| GroundedQ::new(&(p / "q"), &named, objects, &hidden, &pair);
+            // build once outside the learner to report a bad instruction as an error
+            build(&tch::nn::VarStore::new(tch::Device::Cpu).root()).map_err(TrainError::Config)?;
+            DqnLearner::new(cfg.dqn.clone(), rewards, |p| TaskQ::Grounded(build(p).expect("checked above")))
+        }
+    }
 }
 
 /// A trainer for `cfg`, resumed from `dir` when it holds a checkpoint.
-pub fn make_trainer(cfg: &TaskRunConfig) -> Result<TaskTrainer<AnyTaskEnv, Mlp>, TrainError> {
+pub fn make_trainer(cfg: &TaskRunConfig) -> Result<TaskTrainer<AnyTaskEnv, TaskQ>, TrainError> {
     let env = make_task_env(cfg)?;
     let learner = make_learner(cfg, &env)?;
     TaskTrainer::new(env, learner, cfg.schedule.clone(), &cfg.replay, cfg.seed)
@@ -665,6 +707,10 @@ mod tests {
         assert!(e.contains("high.order") && e.contains("flat"), "{e}");
         TaskRunConfig { high: sorted, ..c }.validate().unwrap();
         assert!(TaskRunConfig::parse("[high]\norder = \"sorted\"\n").is_ok());
+        let kinds = HighLevelConfig { order: ObjectOrder::Kinds, ..HighLevelConfig::default() };
+        let e = TaskRunConfig { high: kinds, ..flat.clone() }.validate().unwrap_err().to_string();
+        assert!(e.contains("\"kinds\"") && e.contains("flat"), "{e}");
+        assert!(TaskRunConfig::parse("[high]\norder = \"kinds\"\n").is_ok());
         let e = TaskRunConfig::parse("[high]\norder = \"by_colour\"\n").unwrap_err();
         assert!(e.contains("by_colour"), "{e}");
         let bad = TaskRunConfig { dqn: TaskDqnConfig { eps_fraction: 2.0, ..TaskDqnConfig::default() }, ..flat };

@@ -50,6 +50,7 @@ pub mod device;
 pub mod encoder;
 pub mod env;
 pub mod generator;
+pub mod grounded;
 pub mod high;
 pub mod hir;
 pub mod offpolicy;

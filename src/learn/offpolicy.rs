@@ -56,6 +56,23 @@ use tch::{Device, Kind, Tensor};
 pub trait QFunction {
     /// Q-values `[B, A]` of states `[B, width]`.
     fn forward(&self, states: &Tensor) -> Tensor;
+    /// Q(s, a) `[B]` of states `[B, width]` and actions `[B, 1]` (int64):
+    /// the Q-values the loss needs. By default a gather from [`Self::forward`];
+    /// a network whose actions cost a pass each computes only these.
+    fn forward_at(&self, states: &Tensor, actions: &Tensor) -> Tensor {
+        self.forward(states).gather(1, actions, false).squeeze_dim(1)
+    }
+    /// Q(s_rows[p], actions[p]) `[P]` for pairs of state rows and actions
+    /// (`[P]` int64 each). By default read off [`Self::forward`].
+    fn forward_pairs(&self, states: &Tensor, rows: &Tensor, actions: &Tensor) -> Tensor {
+        self.forward(states).index(&[Some(rows), Some(actions)])
+    }
+    /// Whether the learner should ask for the (state, action) pairs it needs
+    /// ([`Self::forward_pairs`]) rather than every Q-value: true for a
+    /// network whose cost grows with the actions it evaluates.
+    fn by_pairs(&self) -> bool {
+        false
+    }
     /// Moves tensors the network holds outside its var store to `device`
     /// (none by default: [`nn::VarStore::set_device`] moves the weights).
     fn to_device(&mut self, _device: Device) {}
@@ -122,8 +139,25 @@ pub struct TaskDqnConfig {
     pub eps_fraction: f64,
     /// Clip the global gradient norm to this (0: off; baselines: 10). Gradient units.
     pub grad_clip_norm: f64,
-    /// Hidden layer widths of the MLP (App. H.4: 512, 512). Units.
+    /// Hidden layer widths of the MLP (App. H.4: 512, 512); of the scene code
+    /// with `net = "grounded"`. Units.
     pub hidden: Vec<i64>,
+    /// The Q-network: `mlp` (the paper's: state → one Q per action) or
+    /// `grounded` (HAL only: [`super::grounded`]).
+    pub net: QNet,
+    /// Widths of the grounded network's pair layers (`net = "grounded"`). Units.
+    pub pair_hidden: Vec<i64>,
+}
+
+/// Which Q-network a task learner uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum QNet {
+    /// an MLP from the state to one Q-value per action (paper)
+    #[default]
+    Mlp,
+    /// one function of the scene and each instruction's grounding ([`super::grounded`])
+    Grounded,
 }
 
 impl Default for TaskDqnConfig {
@@ -141,6 +175,8 @@ impl Default for TaskDqnConfig {
             eps_fraction: 0.15,
             grad_clip_norm: 10.0,
             hidden: vec![512, 512],
+            net: QNet::Mlp,
+            pair_hidden: vec![64],
         }
     }
 }
@@ -187,6 +223,12 @@ impl TaskDqnConfig {
         }
         if self.hidden.iter().any(|&h| h < 1) {
             return Err("dqn.hidden: every width must be at least 1".into());
+        }
+        if self.pair_hidden.iter().any(|&h| h < 1) {
+            return Err("dqn.pair_hidden: every width must be at least 1".into());
+        }
+        if self.net == QNet::Grounded && (self.hidden.is_empty() || self.pair_hidden.is_empty()) {
+            return Err("dqn.net = \"grounded\" needs dqn.hidden and dqn.pair_hidden of at least one layer each".into());
         }
         Ok(())
     }
@@ -432,6 +474,19 @@ impl<Q: QFunction> DqnLearner<Q> {
             upload_batch(b, &[weights.unwrap_or(&[]), &masks], self.device);
         let [w, masks]: [Tensor; 2] = extra.try_into().expect("the weights and masks");
         let y = tch::no_grad(|| {
+            if next_masks.is_some() && self.online.by_pairs() {
+                // the online network at the actions s′ offered only, the target at their argmax
+                let offered = masks.view([n, -1]).ne(0.0);
+                let pairs = offered.nonzero();
+                let (rows, acts) = (pairs.select(1, 0), pairs.select(1, 1));
+                let mut on = Tensor::full(offered.size(), f64::NEG_INFINITY, (Kind::Float, self.device));
+                let _ =
+                    on.index_put_(&[Some(&rows), Some(&acts)], &self.online.forward_pairs(&s2, &rows, &acts), false);
+                let best = on.argmax(1, true);
+                let not_done: Tensor = 1.0 - &done;
+                let q = self.target.forward_at(&s2, &best);
+                return (&r + not_done * q * self.cfg.gamma).clamp(self.clip.0, self.clip.1);
+            }
             let mut on = self.online.forward(&s2);
             if next_masks.is_some() {
                 on = on.masked_fill(&masks.view([n, -1]).eq(0.0), f64::NEG_INFINITY);
@@ -439,7 +494,7 @@ impl<Q: QFunction> DqnLearner<Q> {
             let tg = self.target.forward(&s2);
             double_dqn_target(&r, &done, &on, &tg, self.cfg.gamma, self.clip)
         });
-        let q = self.online.forward(&s).gather(1, &a, false).squeeze_dim(1);
+        let q = self.online.forward_at(&s, &a);
         let loss = match weights {
             None => q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta),
             Some(_) => (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * w).mean(Kind::Float),

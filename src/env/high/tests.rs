@@ -300,6 +300,48 @@ fn sorted_order_sorts_the_rows_by_kind_and_changes_nothing_else() {
     assert!(reordered > 0, "some scene was drawn out of order");
 }
 
+/// With `order = "kinds"` the state has a slot per (colour, shape) kind:
+/// (1, x, y) of the object of that kind, zeros for kinds the scene lacks;
+/// the episode is the scene order's, and two objects of one kind are refused
+/// with the kind named.
+#[test]
+fn kind_slots_hold_each_object_at_its_kind() {
+    let set = || Family::shipped("clevr_diverse_colors").unwrap().instructions().unwrap();
+    let task = Task::shipped("color_ordering").unwrap().clone();
+    let kinds = HighLevelConfig { order: ObjectOrder::Kinds, ..HighLevelConfig::default() };
+    let policy = || RandomPolicy(ChaCha8Rng::seed_from_u64(1));
+    let mut a = HighLevelEnv::new(kinematic(), set(), task.clone(), policy(), kinds).unwrap();
+    let mut b = HighLevelEnv::new(kinematic(), set(), task, policy(), HighLevelConfig::default()).unwrap();
+    assert_eq!(a.state_width(), 72);
+    for seed in 0..4 {
+        let (sa, sb) = (a.reset(seed).unwrap(), b.reset(seed).unwrap());
+        assert_eq!(sa, kind_slots(&sb).unwrap());
+        assert_eq!(sa.chunks_exact(3).filter(|s| s[0] == 1.0).count(), 5, "five kinds present");
+        for o in &a.low().world().scene().objects {
+            let k = o.color.index() * 3 + o.shape.index();
+            assert_eq!(&sa[k * 3..k * 3 + 3], &[1.0, o.position.x as f32, o.position.y as f32], "{o:?}");
+        }
+        let (ta, tb) = (a.step(3).unwrap(), b.step(3).unwrap());
+        assert_eq!((ta.reward, ta.success, &ta.pushes), (tb.reward, tb.success, &tb.pushes));
+        assert_eq!(ta.state, kind_slots(&tb.state).unwrap());
+    }
+    // the standard setting: five colours of one shape
+    let mut std = high("object_sorting", policy(), kinds);
+    let s = std.reset(2).unwrap();
+    assert_eq!(s.chunks_exact(3).filter(|s| s[0] == 1.0).count(), 5);
+    // two red spheres
+    let f = crate::env::FEATURES;
+    let mut twins = vec![0.0; 2 * f];
+    for r in 0..2 {
+        twins[r * f + 2 + crate::scene::Color::Red.index()] = 1.0;
+        twins[r * f + 10 + crate::scene::Shape::Sphere.index()] = 1.0;
+    }
+    let e = kind_slots(&twins).unwrap_err().to_string();
+    assert!(e.contains("two red spheres") && e.contains("kinds"), "{e}");
+    let e = kind_slots(&vec![0.0; f]).unwrap_err().to_string();
+    assert!(e.contains("object 0") && e.contains("no colour"), "{e}");
+}
+
 /// The 240 diverse instructions (anchor (colour, shape) × relation × other
 /// colour) can order the colours: over the scripted oracle, a high level that
 /// at each step names the first adjacent pair of distinct colours that is out
