@@ -41,9 +41,8 @@
 //! the scene code once per state, so the learner asks for the pairs it
 //! needs ([`QFunction::by_pairs`]): the loss the taken action's, the
 //! double-DQN target the online network at the instructions s′ offers (the
-//! open mask: about a fifth of I in the diverse setting) and the target
-//! network at their argmax. All 240 at a batch of 256 would cost about 40
-//! ms per pass on one core.
+//! open mask: 42 of the 240 on average over random color_ordering steps)
+//! and the target network at their argmax.
 
 use super::offpolicy::{Mlp, QFunction};
 use crate::env::oracle::RelationGoal;

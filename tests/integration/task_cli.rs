@@ -337,6 +337,49 @@ fn a_high_level_trains_and_evaluates_over_the_oracle() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// The grounded Q-network through the commands: a config with `net =
+/// "grounded"` over the diverse oracle trains (with updates), resumes from
+/// its checkpoint and evaluates; a flat agent is refused it.
+#[cfg(feature = "learn")]
+#[test]
+fn the_grounded_network_trains_resumes_and_evaluates() {
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/low-diverse-protocol-rapier-s0");
+    let shipped =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/high_diverse_oracle_grounded.toml"));
+    let small = shipped
+        .unwrap()
+        .replace("learning_starts = 20", "learning_starts = 1")
+        .replace("batch_size = 256", "batch_size = 16")
+        .replace("log_every = 20", "log_every = 2")
+        .replace("checkpoint_every = 100", "checkpoint_every = 2");
+    assert!(small.contains("net = \"grounded\"") && small.contains("learning_starts = 1"), "{small}");
+    let d = tmp("grounded");
+    let cfg = d.join("grounded.toml");
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(&cfg, &small).unwrap();
+    let h = d.join("high");
+    let hs = h.to_str().unwrap();
+    let args =
+        ["train", "high", "--config", cfg.to_str().unwrap(), "--low", model, "--steps", "250", "--out", hs, "--quiet"];
+    let out = stdout(&hal(&args));
+    assert!(out.contains("final: success"), "{out}");
+    let metrics = std::fs::read_to_string(h.join("metrics.csv")).unwrap();
+    let updates: Vec<u64> = metrics.lines().skip(1).map(|l| l.split(',').nth(4).unwrap().parse().unwrap()).collect();
+    assert!(updates.last().copied().unwrap_or(0) > 0, "it learned: {metrics}");
+    assert!(h.join("checkpoint/online.safetensors").exists());
+    let out = stdout(&hal(&["train", "high", "--out", hs, "--steps", "450", "--quiet"]));
+    assert!(out.starts_with("resuming") && out.contains("final: success"), "{out}");
+    let e = stdout(&hal(&["eval", "high", "--checkpoint", hs, "--episodes", "2"]));
+    assert!(e.contains("success rate") && e.contains("the trained policy"), "{e}");
+    let flat = small.replace("agent = \"high\"", "agent = \"flat\"").replace("low_policy = \"oracle\"", "");
+    std::fs::write(&cfg, flat).unwrap();
+    let f = d.join("flat");
+    let o = hal(&["train", "flat", "--config", cfg.to_str().unwrap(), "--out", f.to_str().unwrap(), "--quiet"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("grounded"), "{err}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 /// SAC over a sentence generator, through every command: a generator of a
 /// few steps on the standard family, SAC over the shipped low level, a
 /// resume, the deterministic policy and random latents evaluated, and a
