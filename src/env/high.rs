@@ -58,7 +58,11 @@
 //! at fixed places. It needs objects of distinct kinds (the diverse setting
 //! draws them so, the standard one has five colours of one shape): a scene
 //! with two objects of one kind is refused at reset, with the kind named.
-//! Only HAL reads it, as with sorted rows.
+//! Only HAL reads it, as with sorted rows. Measured over the oracle, it did
+//! not help the MLP (color_ordering 3 %, as over scene rows;
+//! docs/results/high.md); a network that shares one function across the
+//! instructions did (src/learn/grounded.rs reads these slots as its
+//! scene code).
 //!
 //! The high level sees the low level only through [`LowPolicy`]: act on the
 //! low-level environment's observation and goal. The learned policy of

@@ -12,7 +12,11 @@
 //! instructions after 300,000 steps (docs/results/high.md), while a scripted
 //! high level over the same 240 instructions solves color_ordering in most
 //! episodes. This network shares one function across the instructions and
-//! hands it what the instruction refers to in this scene.
+//! hands it what the instruction refers to in this scene. Measured
+//! (docs/results/high.md): over the oracle it solves color_ordering in
+//! 43–49 % of the episodes where the MLP solves 1 %, and over the learned
+//! diverse low level 63–99 % in two seeds of three (random instructions:
+//! 28–30 %).
 //!
 //! **What it computes**, for a state s (rows of [`FEATURES`]: x, y, the
 //! colour one-hot, the shape one-hot, in any order) and an instruction g
