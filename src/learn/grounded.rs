@@ -51,6 +51,7 @@
 use super::offpolicy::{Mlp, QFunction};
 use crate::env::oracle::RelationGoal;
 use crate::env::FEATURES;
+use crate::family::InstructionSet;
 use crate::program::Program;
 use crate::scene::{AttrValue, Color, Relation, Shape};
 use tch::nn::{self, Module};
@@ -75,6 +76,12 @@ fn columns(values: &[AttrValue]) -> Vec<f32> {
         }
     }
     m
+}
+
+/// The programs and texts of meanings `meanings` of `set`, in that order:
+/// the instructions [`GroundedQ::new`] reads.
+pub fn programs_of(set: &InstructionSet, meanings: impl IntoIterator<Item = usize>) -> Vec<(Program, String)> {
+    meanings.into_iter().map(|m| (set.meanings()[m].program.clone(), set.text_of(m).to_string())).collect()
 }
 
 /// The grounded Q-network (module docs).

@@ -32,7 +32,7 @@
 
 use super::ddqn::Agent;
 use super::env::{self as lenv, BackendKind, LowConfig, Setup};
-use super::grounded::{GroundedQ, TaskQ};
+use super::grounded::{programs_of, GroundedQ, TaskQ};
 use super::offpolicy::{DqnLearner, Mlp, QNet, TaskDqnConfig, TaskSchedule, TaskTrainer};
 use super::per::PerConfig;
 use super::sac::{AnySentenceEnv, SacConfig, SacTrainer, SentenceEnv};
@@ -455,8 +455,7 @@ impl AnyTaskEnv {
     /// HAL's instructions, in action order, with their texts (`None` for the flat agent).
     pub fn instruction_programs(&self) -> Option<Vec<(Program, String)>> {
         fn of<B: Backend>(e: &HighLevelEnv<B, FrozenLow>) -> Vec<(Program, String)> {
-            let set = e.low().supervisor().instructions();
-            e.instructions().iter().map(|&m| (set.meanings()[m].program.clone(), set.text_of(m).to_string())).collect()
+            programs_of(e.low().supervisor().instructions(), e.instructions().iter().copied())
         }
         match self {
             AnyTaskEnv::HighKinematic(e) => Some(of(e)),
@@ -647,30 +646,63 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
     let mut fk = FlatEnv::new(kin(), task.clone(), 500).map_err(err)?;
     let mut fr = FlatEnv::new(RapierBackend::default(), task, 500).map_err(err)?;
     let fig = |name, timing, target| Figure { name, timing, reference: "—", target };
+    // a batch of 256 transitions of states `state()` over `actions` actions
+    let batch_of = |actions: u32, state: &mut dyn FnMut() -> Vec<f32>| {
+        let n = TaskDqnConfig::default().batch_size;
+        let mut draw = |_| state();
+        super::replay::Batch {
+            states: (0..n).flat_map(&mut draw).collect(),
+            next_states: (0..n).flat_map(&mut draw).collect(),
+            actions: (0..n).map(|i| (i as u32 * 7) % actions).collect(),
+            goals: vec![0; n],
+            rewards: (0..n).map(|i| if i % 9 == 0 { 0.0 } else { -10.0 }).collect(),
+            terminated: (0..n).map(|i| if i % 9 == 0 { 1.0 } else { 0.0 }).collect(),
+            truncated: vec![0.0; n],
+        }
+    };
     let updating = |hidden: Vec<i64>, actions: i64| -> Result<crate::bench::Timing, TrainError> {
         tch::manual_seed(0);
         let width = (5 * crate::env::FEATURES) as i64;
         let cfg = TaskDqnConfig { hidden: hidden.clone(), ..TaskDqnConfig::default() };
         let mut learner = DqnLearner::new(cfg, (-10.0, 0.0), |p| Mlp::new(p, width, &hidden, actions))?;
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let n = learner.config().batch_size;
-        let mut f = |len: usize| (0..len).map(|_| rng.random_range(-0.5f32..0.5)).collect::<Vec<_>>();
-        let (states, next_states) = (f(n * width as usize), f(n * width as usize));
-        let batch = super::replay::Batch {
-            states,
-            next_states,
-            actions: (0..n).map(|i| (i as u32 * 7) % actions as u32).collect(),
-            goals: vec![0; n],
-            rewards: (0..n).map(|i| if i % 9 == 0 { 0.0 } else { -10.0 }).collect(),
-            terminated: (0..n).map(|i| if i % 9 == 0 { 1.0 } else { 0.0 }).collect(),
-            truncated: vec![0.0; n],
-        };
+        let batch =
+            batch_of(actions as u32, &mut || (0..width).map(|_| rng.random_range(-0.5f32..0.5)).collect::<Vec<_>>());
         Ok(measure(seconds, |_| {
             learner.update(&batch, None, None);
         }))
     };
     let high_update = updating(vec![128, 128], 80)?;
     let flat_update = updating(vec![512, 512], 40)?;
+    // the grounded network over the 240 diverse instructions, with the open
+    // instructions' share of the next states' masks (42 of 240) or without masks
+    let grounded_updating = |masked: bool| -> Result<crate::bench::Timing, TrainError> {
+        tch::manual_seed(0);
+        let set = crate::family::Family::shipped("clevr_diverse_colors").expect("ships").instructions().expect("valid");
+        let programs = programs_of(&set, 0..set.meanings().len());
+        let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
+        let cfg = TaskDqnConfig { hidden: vec![128, 128], ..TaskDqnConfig::default() };
+        let build = |p: &tch::nn::Path| GroundedQ::new(p, &named, 5, &[128, 128], &[64]).expect("one-hop instructions");
+        let mut learner = DqnLearner::new(cfg, (-10.0, 0.0), build)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let a = named.len();
+        let batch = batch_of(a as u32, &mut || {
+            let mut rows = vec![0.0f32; 5 * crate::env::FEATURES];
+            for r in rows.chunks_exact_mut(crate::env::FEATURES) {
+                r[0] = rng.random_range(-0.5..0.5);
+                r[1] = rng.random_range(-0.5..0.5);
+                r[2 + rng.random_range(0..8)] = 1.0;
+                r[10 + rng.random_range(0..3)] = 1.0;
+            }
+            rows
+        });
+        let masks: Vec<bool> = (0..batch.actions.len() * a).map(|_| rng.random_range(0..240) < 42).collect();
+        Ok(measure(seconds, |_| {
+            learner.update(&batch, None, masked.then_some(&masks[..]));
+        }))
+    };
+    let grounded_pairs = grounded_updating(true)?;
+    let grounded_all = grounded_updating(false)?;
     Ok(Report {
         figures: vec![
             fig("HAL step, kinematic (5 low-level passes + 5 pushes)", stepping(&mut hk, seconds), "—"),
@@ -684,6 +716,12 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
             fig("flat step, rapier (1 push + the task's check)", stepping(&mut fr, seconds), "—"),
             fig("high-level DQN update (batch 256, MLP 128-128, 80 actions)", high_update, "—"),
             fig("flat DQN update (batch 256, MLP 512-512, 40 actions)", flat_update, "—"),
+            fig(
+                "grounded DQN update (batch 256, 240 instructions, 42 open at s′: the pairs it needs)",
+                grounded_pairs,
+                "—",
+            ),
+            fig("grounded DQN update, every Q-value (the same, no masks)", grounded_all, "—"),
         ],
     })
 }

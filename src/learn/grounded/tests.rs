@@ -5,7 +5,7 @@ use crate::scene::{Color, Shape};
 /// I of the diverse low level: the 240 one-hop instructions of `clevr_diverse_colors`.
 fn diverse() -> Vec<(Program, String)> {
     let set = Family::shipped("clevr_diverse_colors").unwrap().instructions().unwrap();
-    (0..set.meanings().len()).map(|m| (set.meanings()[m].program.clone(), set.text_of(m).to_string())).collect()
+    programs_of(&set, 0..set.meanings().len())
 }
 
 fn net(vs: &nn::VarStore, programs: &[(Program, String)]) -> GroundedQ {
@@ -154,8 +154,7 @@ fn a_double_dqn_over_it_learns_which_grounded_instruction_pays() {
 #[test]
 fn an_instruction_that_is_not_one_hop_is_refused_by_its_text() {
     let set = Family::shipped("clevr_standard").unwrap().instructions().unwrap();
-    let mut programs: Vec<(Program, String)> =
-        (0..3).map(|m| (set.meanings()[m].program.clone(), set.text_of(m).to_string())).collect();
+    let mut programs = programs_of(&set, 0..3);
     let text = "Is there a red ball?";
     programs.push((crate::lang::parse(text).unwrap(), text.to_string()));
     let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
