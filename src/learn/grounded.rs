@@ -49,6 +49,7 @@
 //! and the target network at their argmax.
 
 use super::offpolicy::{Mlp, QFunction};
+use crate::env::high::{KIND_SLOTS, SLOT_FEATURES};
 use crate::env::oracle::RelationGoal;
 use crate::env::FEATURES;
 use crate::family::InstructionSet;
@@ -61,8 +62,8 @@ use tch::{Device, Kind, Tensor};
 const ATTRS: usize = 8 + 3;
 /// Numbers of the grounding φ(s, g).
 pub const GROUNDING: usize = 8;
-/// Kind-keyed slots the scene code reads: (colour, shape) pairs.
-const SLOTS: i64 = 8 * 3;
+/// Kind-keyed slots the scene code reads: (colour, shape) pairs, as the environment's.
+const SLOTS: i64 = KIND_SLOTS as i64;
 
 /// The attribute one-hot columns (of [`ATTRS`]) that `values` require; a
 /// size or a material is not in the observation and requires nothing.
@@ -142,13 +143,12 @@ impl GroundedQ {
         let code = (2 * ATTRS + Relation::ALL.len()) as i64;
         let t = |v: &[f32], w: i64| Tensor::from_slice(v).view([g, w]).to_device(p.device());
         let no_bias = nn::LinearConfig { bias: false, ..Default::default() };
-        let (n, widths) = (hidden.len(), hidden);
         let mut pair_layers = Vec::new();
         for (i, w) in pair.windows(2).enumerate() {
             pair_layers.push(nn::linear(p / format!("pair{}", i + 1), w[0], w[1], Default::default()));
         }
         Ok(GroundedQ {
-            scene: Mlp::new(&(p / "scene"), SLOTS * 3, &widths[..n - 1], code_width),
+            scene: Mlp::new(&(p / "scene"), SLOTS * SLOT_FEATURES as i64, &hidden[..hidden.len() - 1], code_width),
             from_scene: nn::linear(p / "from_scene", code_width, first, Default::default()),
             from_grounding: nn::linear(p / "from_grounding", GROUNDING as i64, first, no_bias),
             from_instruction: nn::linear(p / "from_instruction", code, first, no_bias),
@@ -203,7 +203,7 @@ impl GroundedQ {
         let kind = (colour * shape).view([b, self.objects, SLOTS]); // [B, K, 24]
         let one = Tensor::ones([b, self.objects, 1], (Kind::Float, states.device()));
         let feats = Tensor::cat(&[one, rows.narrow(2, 0, 2)], 2); // [B, K, 3]
-        kind.transpose(1, 2).matmul(&feats).view([b, SLOTS * 3])
+        kind.transpose(1, 2).matmul(&feats).view([b, SLOTS * SLOT_FEATURES as i64])
     }
 
     /// The first pair layer's input from the scene code, `[B, P]`.
