@@ -9,8 +9,8 @@ use super::high::{
     TaskPreset, TaskRunConfig,
 };
 use super::offpolicy::{
-    append_task_metrics, evaluate, evaluate_random, summarize, truncate_task_metrics, DqnLearner, EpisodeResult,
-    EpisodeTrace, TaskTrainer, Tracing,
+    append_task_metrics, evaluate, evaluate_random, summarize, truncate_task_metrics, BestCheck, DqnLearner,
+    EpisodeResult, EpisodeTrace, TaskTrainer, Tracing,
 };
 use super::sac::{
     append_sac_metrics, evaluate_random_latents, evaluate_sac, AnySentenceEnv, LatentTaskEnv, SacTrainer,
@@ -217,15 +217,30 @@ trait RowRun {
     fn finished(&self) -> bool;
     /// steps, rows and totals so far
     fn progress(&self) -> &super::offpolicy::TaskRunState;
-    /// one metrics row, appended to `metrics`; returns its progress line
-    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError>;
+    /// one metrics row, appended to `metrics`
+    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<RowOut, TrainError>;
     fn save(&self, dir: &Path) -> Result<(), TrainError>;
+    /// the policy without its replay, into `dir/checkpoint/` (the run's `best/`)
+    fn save_policy(&self, dir: &Path) -> Result<(), TrainError>;
     fn load(&mut self, dir: &Path) -> Result<(), TrainError>;
     /// moves the learner (not the frozen low level, nor the generator: they
     /// act one state at a time, which the CPU does best) to `device`
     fn to_device(&mut self, device: tch::Device);
     /// the closing line: the final policy against uniform random actions
     fn summary(&mut self, cfg: &TaskRunConfig, dir: &Path) -> Result<String, TrainError>;
+}
+
+/// What a metrics row reports to the row loop.
+struct RowOut {
+    /// the progress line
+    line: String,
+    /// the greedy check's success rate and mean return, when one ran
+    check: Option<(f64, f64)>,
+}
+
+/// The check of a row, when one ran (its figures are NaN otherwise).
+fn check_of(success_rate: f64, ret: f64) -> Option<(f64, f64)> {
+    (!success_rate.is_nan()).then_some((success_rate, ret))
 }
 
 fn totals(s: &super::offpolicy::TaskRunState, dir: &Path) -> String {
@@ -272,16 +287,20 @@ impl RowRun for TaskTrainer<AnyTaskEnv, TaskQ> {
     fn progress(&self) -> &super::offpolicy::TaskRunState {
         &self.state
     }
-    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError> {
+    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<RowOut, TrainError> {
         let m = self.run_row(on_episode)?;
         append_task_metrics(metrics, &m)?;
-        Ok(format!(
+        let line = format!(
             "row {:>4}  episodes {:>6}  low steps {:>9}  success {:>5.1} %  return {:>7.1}  eval {:>5.1} %  ε {:.3}  loss {:.4}  Q {:.2}  {:.0} steps/s",
             m.row, m.episodes, m.low_steps, 100.0 * m.success_rate, m.ret, 100.0 * m.eval_success_rate, m.epsilon, m.loss, m.q_mean, m.steps_per_s
-        ))
+        );
+        Ok(RowOut { line, check: check_of(m.eval_success_rate, m.eval_return) })
     }
     fn save(&self, dir: &Path) -> Result<(), TrainError> {
         self.save_checkpoint(dir)
+    }
+    fn save_policy(&self, dir: &Path) -> Result<(), TrainError> {
+        TaskTrainer::save_policy(self, dir)
     }
     fn load(&mut self, dir: &Path) -> Result<(), TrainError> {
         self.load_checkpoint(dir)
@@ -326,16 +345,20 @@ impl RowRun for SacTrainer<AnySentenceEnv> {
     fn progress(&self) -> &super::offpolicy::TaskRunState {
         &self.state
     }
-    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<String, TrainError> {
+    fn row(&mut self, metrics: &Path, on_episode: &mut dyn FnMut(&EpisodeResult)) -> Result<RowOut, TrainError> {
         let m = self.run_row(on_episode)?;
         append_sac_metrics(metrics, &m)?;
-        Ok(format!(
+        let line = format!(
             "row {:>4}  episodes {:>6}  low steps {:>9}  success {:>5.1} %  return {:>7.1}  eval {:>5.1} %  goals {:>5.1} % ({} kinds)  α {:.4}  H {:.2}  critic {:.4}  Q {:.2}  {:.0} steps/s",
             m.row, m.episodes, m.low_steps, 100.0 * m.success_rate, m.ret, 100.0 * m.eval_success_rate, 100.0 * m.goal_rate, m.meanings, m.alpha, m.entropy, m.critic_loss, m.q_mean, m.steps_per_s
-        ))
+        );
+        Ok(RowOut { line, check: check_of(m.eval_success_rate, m.eval_return) })
     }
     fn save(&self, dir: &Path) -> Result<(), TrainError> {
         self.save_checkpoint(dir)
+    }
+    fn save_policy(&self, dir: &Path) -> Result<(), TrainError> {
+        SacTrainer::save_policy(self, dir)
     }
     fn load(&mut self, dir: &Path) -> Result<(), TrainError> {
         self.load_checkpoint(dir)
@@ -426,9 +449,10 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
     let rows_per_ck = cfg.schedule.checkpoint_every.div_ceil(cfg.schedule.log_every).max(1);
     let task_name = cfg.load_task().map_err(report)?.name;
     let mut trained = false;
+    let mut best = BestCheck::read(&dir);
     while !trainer.finished() {
         let (mut succ, mut n) = (0u64, 0u64);
-        let line = trainer
+        let RowOut { line, check } = trainer
             .row(&metrics, &mut |r: &EpisodeResult| {
                 succ += r.success as u64;
                 n += 1;
@@ -442,6 +466,15 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
         } else {
             bar.println(line);
         }
+        if let Some((success_rate, ret)) = check {
+            let p = trainer.progress();
+            let row = p.rows - 1;
+            let this = BestCheck { row, steps: p.steps, low_steps: p.low_steps, success_rate, ret };
+            if this.beats(best.as_ref()) {
+                save_best(trainer.as_ref(), &cfg, &dir, &this).map_err(report)?;
+                best = Some(this);
+            }
+        }
         if trainer.progress().rows.is_multiple_of(rows_per_ck) || trainer.finished() {
             trainer.save(&dir).map_err(report)?;
             let what = if cfg.algo == Algo::Sac { "high (SAC)".to_string() } else { agent.to_string() };
@@ -454,11 +487,34 @@ pub fn train_task(agent: AgentKind, args: &TrainTaskArgs, out: &mut impl Write) 
     if trained {
         let line = trainer.summary(&cfg, &dir).map_err(report)?;
         writeln!(out, "{line}").into_diagnostic()?;
+        if let Some(b) = best {
+            writeln!(
+                out,
+                "best greedy check: {:.0} %, return {:.1}, at {} agent steps ({} low-level steps), kept in {}",
+                100.0 * b.success_rate,
+                b.ret,
+                b.steps,
+                b.low_steps,
+                dir.join("best").display()
+            )
+            .into_diagnostic()?;
+        }
     } else {
         writeln!(out, "nothing to do: all {} steps are done in {}", cfg.schedule.total_steps, dir.display())
             .into_diagnostic()?;
     }
     Ok(())
+}
+
+/// Keeps `check`'s policy as `dir/best/`, a run directory of its own
+/// ([`BestCheck`]): the run's frozen config, the policy, then `best.json`.
+fn save_best(trainer: &dyn RowRun, cfg: &TaskRunConfig, dir: &Path, check: &BestCheck) -> Result<(), TrainError> {
+    let best = dir.join("best");
+    std::fs::create_dir_all(&best).map_err(super::train::io_err(&best))?;
+    trainer.save_policy(&best)?;
+    let p = best.join("config.toml");
+    std::fs::write(&p, cfg.to_toml()).map_err(super::train::io_err(&p))?;
+    check.write(&best)
 }
 
 /// The frozen configuration and directory of a `hal train high|flat` run

@@ -31,7 +31,14 @@
 //!   position, the number of T's objects other than it, their mean position,
 //!   and the mean offset from A to them (zeros where either is missing). The
 //!   objects are matched by the colour and shape one-hots; a size or
-//!   material in A or T is not in the observation and is not matched;
+//!   material in A or T is not in the observation and is not matched. With
+//!   `dqn.grounding = "attributes"` ([`Grounding::Attributes`]) φ also holds
+//!   the mean colour and shape one-hots of A's object and of T's objects
+//!   (22 more numbers): what the instruction refers to, beyond what it says.
+//!   "Are there any blue objects right of the red sphere?" names no shape
+//!   for its target, and shape_ordering is about shapes: with positions
+//!   alone the network must find the blue object's shape in the scene code;
+//!   with attributes φ says it is a cube;
 //! - the *instruction code* of g, fixed: A's and T's attribute one-hots and
 //!   R's one-hot (26 numbers);
 //! - Q(s, g) = MLP_pair(ReLU(W_h h(s) + W_φ φ(s, g) + W_g code(g) + c)),
@@ -60,8 +67,29 @@ use tch::{Device, Kind, Tensor};
 
 /// One-hot attribute columns of an observation row (after x, y): 8 colours, 3 shapes.
 const ATTRS: usize = 8 + 3;
-/// Numbers of the grounding φ(s, g).
+/// Numbers of the grounding φ(s, g) of positions ([`Grounding::Positions`]).
 pub const GROUNDING: usize = 8;
+
+/// What the grounding φ(s, g) holds (`dqn.grounding`; module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Grounding {
+    /// the anchor's and the targets' presence and positions ([`GROUNDING`] numbers)
+    #[default]
+    Positions,
+    /// those and the matched objects' mean colour and shape one-hots (`GROUNDING + 2·11`)
+    Attributes,
+}
+
+impl Grounding {
+    /// The numbers of φ.
+    pub fn width(self) -> usize {
+        match self {
+            Grounding::Positions => GROUNDING,
+            Grounding::Attributes => GROUNDING + 2 * ATTRS,
+        }
+    }
+}
 /// Kind-keyed slots the scene code reads: (colour, shape) pairs, as the environment's.
 const SLOTS: i64 = KIND_SLOTS as i64;
 
@@ -103,18 +131,21 @@ pub struct GroundedQ {
     /// `[G, 2·ATTRS + 4]` the instruction codes
     codes: Tensor,
     objects: i64,
+    grounding: Grounding,
 }
 
 impl GroundedQ {
     /// The network for instructions `programs` (I, in action order; each
     /// with its text, for errors) over states of `objects` rows. `hidden`:
-    /// the scene code's widths (at least one); `pair`: the pair layers'.
+    /// the scene code's widths (at least one); `pair`: the pair layers';
+    /// `grounding`: what φ holds.
     pub fn new(
         p: &nn::Path,
         programs: &[(&Program, &str)],
         objects: usize,
         hidden: &[i64],
         pair: &[i64],
+        grounding: Grounding,
     ) -> Result<GroundedQ, String> {
         let (Some(&code_width), Some(&first)) = (hidden.last(), pair.first()) else {
             return Err("dqn.net = \"grounded\" needs dqn.hidden and dqn.pair_hidden of at least one layer each".into());
@@ -150,7 +181,7 @@ impl GroundedQ {
         Ok(GroundedQ {
             scene: Mlp::new(&(p / "scene"), SLOTS * SLOT_FEATURES as i64, &hidden[..hidden.len() - 1], code_width),
             from_scene: nn::linear(p / "from_scene", code_width, first, Default::default()),
-            from_grounding: nn::linear(p / "from_grounding", GROUNDING as i64, first, no_bias),
+            from_grounding: nn::linear(p / "from_grounding", grounding.width() as i64, first, no_bias),
             from_instruction: nn::linear(p / "from_instruction", code, first, no_bias),
             pair: pair_layers,
             out: nn::linear(p / "out", *pair.last().expect("a pair layer"), 1, Default::default()),
@@ -160,10 +191,11 @@ impl GroundedQ {
             target_n: Tensor::from_slice(&target_n).to_device(p.device()),
             codes: t(&codes, code),
             objects: objects as i64,
+            grounding,
         })
     }
 
-    /// The grounding φ `[B, G′, GROUNDING]` of the instructions `sel`
+    /// The grounding φ `[B, G′, width]` of the instructions `sel`
     /// (`[B, 1]` action indices; all of I in order when `None`) in states `[B, width]`.
     pub fn grounding(&self, states: &Tensor, sel: Option<&Tensor>) -> Tensor {
         let b = states.size()[0];
@@ -189,7 +221,13 @@ impl GroundedQ {
         let pt = mt.matmul(&pos) / nt.clamp_min(1.0);
         let both = na.gt(0.0).logical_and(&nt.gt(0.0)).to_kind(Kind::Float);
         let offset = (&pt - &pa) * both;
-        Tensor::cat(&[na.clamp_max(1.0), pa, nt, pt, offset], 2)
+        let mut parts = vec![na.clamp_max(1.0), pa, nt.shallow_clone(), pt, offset];
+        if self.grounding == Grounding::Attributes {
+            let attrs = rows.narrow(2, 2, ATTRS as i64); // [B, K, ATTRS]
+            parts.push(ma.matmul(&attrs) / na.clamp_min(1.0));
+            parts.push(mt.matmul(&attrs) / nt.clamp_min(1.0));
+        }
+        Tensor::cat(&parts, 2)
     }
 
     /// The kind-keyed slots `[B, 72]` of states `[B, width]`: per (colour,

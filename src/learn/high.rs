@@ -32,7 +32,7 @@
 
 use super::ddqn::Agent;
 use super::env::{self as lenv, BackendKind, LowConfig, Setup};
-use super::grounded::{programs_of, GroundedQ, TaskQ};
+use super::grounded::{programs_of, GroundedQ, Grounding, TaskQ};
 use super::offpolicy::{DqnLearner, Mlp, QNet, TaskDqnConfig, TaskSchedule, TaskTrainer};
 use super::per::PerConfig;
 use super::sac::{AnySentenceEnv, SacConfig, SacTrainer, SentenceEnv};
@@ -571,8 +571,8 @@ pub fn make_learner(cfg: &TaskRunConfig, env: &AnyTaskEnv) -> Result<DqnLearner<
             })?;
             let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
             let objects = env.state_width() / crate::env::FEATURES;
-            let pair = cfg.dqn.pair_hidden.clone();
-            let build = |p: &tch::nn::Path| GroundedQ::new(&(p / "q"), &named, objects, &hidden, &pair);
+            let (pair, grounding) = (cfg.dqn.pair_hidden.clone(), cfg.dqn.grounding);
+            let build = |p: &tch::nn::Path| GroundedQ::new(&(p / "q"), &named, objects, &hidden, &pair, grounding);
             // build once outside the learner to report a bad instruction as an error
             build(&tch::nn::VarStore::new(tch::Device::Cpu).root()).map_err(TrainError::Config)?;
             DqnLearner::new(cfg.dqn.clone(), rewards, |p| TaskQ::Grounded(build(p).expect("checked above")))
@@ -682,7 +682,9 @@ pub fn bench(seconds: f64) -> Result<crate::bench::Report, TrainError> {
         let programs = programs_of(&set, 0..set.meanings().len());
         let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
         let cfg = TaskDqnConfig { hidden: vec![128, 128], ..TaskDqnConfig::default() };
-        let build = |p: &tch::nn::Path| GroundedQ::new(p, &named, 5, &[128, 128], &[64]).expect("one-hop instructions");
+        let build = |p: &tch::nn::Path| {
+            GroundedQ::new(p, &named, 5, &[128, 128], &[64], Grounding::Positions).expect("one-hop")
+        };
         let mut learner = DqnLearner::new(cfg, (-10.0, 0.0), build)?;
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let a = named.len();

@@ -147,6 +147,10 @@ pub struct TaskDqnConfig {
     pub net: QNet,
     /// Widths of the grounded network's pair layers (`net = "grounded"`). Units.
     pub pair_hidden: Vec<i64>,
+    /// What the grounded network's φ(s, g) holds (`net = "grounded"`):
+    /// `positions` (where the instruction's objects are) or `attributes`
+    /// (and what they are). See [`super::grounded::Grounding`].
+    pub grounding: super::grounded::Grounding,
 }
 
 /// Which Q-network a task learner uses.
@@ -177,6 +181,7 @@ impl Default for TaskDqnConfig {
             hidden: vec![512, 512],
             net: QNet::Mlp,
             pair_hidden: vec![64],
+            grounding: super::grounded::Grounding::Positions,
         }
     }
 }
@@ -226,6 +231,9 @@ impl TaskDqnConfig {
         }
         if self.pair_hidden.iter().any(|&h| h < 1) {
             return Err("dqn.pair_hidden: every width must be at least 1".into());
+        }
+        if self.net != QNet::Grounded && self.grounding != super::grounded::Grounding::Positions {
+            return Err("dqn.grounding is the grounded network's: set dqn.net = \"grounded\" too".into());
         }
         if self.net == QNet::Grounded && (self.hidden.is_empty() || self.pair_hidden.is_empty()) {
             return Err("dqn.net = \"grounded\" needs dqn.hidden and dqn.pair_hidden of at least one layer each".into());
@@ -854,6 +862,51 @@ pub struct TaskRunState {
     pub wall_s: f64,
 }
 
+/// The best greedy check of a run so far, kept as a run directory of its
+/// own in `<run>/best/` (`config.toml`, `checkpoint/` without the replay,
+/// `best.json`), so that `hal eval high --checkpoint <run>/best` and `hal
+/// rollout` read it like any run. Double DQN over a task can learn it and
+/// then lose it (`docs/results/high.md`: a seed at 80 % of its checks by
+/// 24,000 steps and at 20 % by 100,000), so the last step is not the
+/// only policy worth keeping. Best is the highest success rate of a check,
+/// then the highest return. The checks use their own episode seeds
+/// ([`TaskSchedule::eval_seed`]), not the ones `hal eval` starts from, so a
+/// 100-episode evaluation of the kept policy is not the one that chose it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BestCheck {
+    /// the metrics row the check ended
+    pub row: u64,
+    /// agent steps at the check
+    pub steps: u64,
+    /// low-level steps at the check
+    pub low_steps: u64,
+    /// the check's success rate
+    pub success_rate: f64,
+    /// the check's mean return
+    pub ret: f64,
+}
+
+impl BestCheck {
+    /// Whether this check is better than `best` (none: always).
+    pub fn beats(&self, best: Option<&BestCheck>) -> bool {
+        best.is_none_or(|b| (self.success_rate, self.ret) > (b.success_rate, b.ret))
+    }
+
+    /// The best check recorded in `run/best/best.json`, if any.
+    pub fn read(run: &Path) -> Option<BestCheck> {
+        let text = std::fs::read_to_string(run.join("best").join("best.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    /// Writes `best.json` into `best_dir` (after its checkpoint and config:
+    /// a kill before it leaves the previous check's record, never a better one).
+    pub fn write(&self, best_dir: &Path) -> Result<(), TrainError> {
+        let p = best_dir.join("best.json");
+        std::fs::write(&p, serde_json::to_string_pretty(self).expect("serializes"))
+            .map_err(|error| TrainError::Io { path: p.display().to_string(), error })
+    }
+}
+
 /// One metrics row: `log_every` episodes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskMetrics {
@@ -1090,6 +1143,18 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             if let Some(ring) = &self.masks {
                 ring.save(&new.join("masks.bin"))?;
             }
+            let sp = new.join("state.json");
+            std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
+                .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
+        })
+    }
+
+    /// Writes what acting needs to `dir/checkpoint/` atomically: the weights
+    /// (with Adam's moments) and the progress, not the replay. A run
+    /// directory's `best/` holds one ([`Self::load_policy`] reads it).
+    pub fn save_policy(&self, dir: &Path) -> Result<(), TrainError> {
+        super::train::write_checkpoint(dir, |new| {
+            self.learner.save(new)?;
             let sp = new.join("state.json");
             std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
                 .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })

@@ -1044,6 +1044,17 @@ impl<E: LatentTaskEnv> SacTrainer<E> {
         })
     }
 
+    /// Writes the agent and the progress, not the replay, to
+    /// `dir/checkpoint/` atomically (a run directory's `best/`; [`Self::load_agent`] reads it).
+    pub fn save_policy(&self, dir: &Path) -> Result<(), TrainError> {
+        super::train::write_checkpoint(dir, |new| {
+            self.agent.save(new)?;
+            let sp = new.join("state.json");
+            std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
+                .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
+        })
+    }
+
     /// The checkpoint directory of a run, if one was written.
     pub fn checkpoint_dir(dir: &Path) -> Option<PathBuf> {
         super::train::find_checkpoint(dir)

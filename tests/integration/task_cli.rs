@@ -65,6 +65,15 @@ fn a_bad_task_file_is_located() {
 }
 
 #[cfg(feature = "learn")]
+/// The (success rate, return) of every greedy check in a task run's metrics.
+fn metrics_checks(p: &std::path::Path) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(p).unwrap();
+    let col = |name: &str| text.lines().next().unwrap().split(',').position(|c| c == name).unwrap();
+    let (s, r) = (col("charts/eval_success_rate"), col("charts/eval_return"));
+    let rows = text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect::<Vec<_>>());
+    rows.filter(|v| !v[s].is_nan()).map(|v| (v[s], v[r])).collect()
+}
+
 fn lines_of(p: &std::path::Path) -> usize {
     std::fs::read_to_string(p).unwrap().lines().count()
 }
@@ -351,8 +360,10 @@ fn the_grounded_network_trains_resumes_and_evaluates() {
         .replace("learning_starts = 20", "learning_starts = 1")
         .replace("batch_size = 256", "batch_size = 16")
         .replace("log_every = 20", "log_every = 2")
-        .replace("checkpoint_every = 100", "checkpoint_every = 2");
-    assert!(small.contains("net = \"grounded\"") && small.contains("learning_starts = 1"), "{small}");
+        .replace("checkpoint_every = 100", "checkpoint_every = 2")
+        .replace("eval_every = 100", "eval_every = 2")
+        .replace("eval_episodes = 10", "eval_episodes = 1");
+    assert!(small.contains("net = \"grounded\"") && small.contains("eval_every = 2"), "{small}");
     let d = tmp("grounded");
     let cfg = d.join("grounded.toml");
     std::fs::create_dir_all(&d).unwrap();
@@ -370,6 +381,18 @@ fn the_grounded_network_trains_resumes_and_evaluates() {
     let out = stdout(&hal(&["train", "high", "--out", hs, "--steps", "450", "--quiet"]));
     assert!(out.starts_with("resuming") && out.contains("final: success"), "{out}");
     let e = stdout(&hal(&["eval", "high", "--checkpoint", hs, "--episodes", "2"]));
+    assert!(e.contains("success rate") && e.contains("the trained policy"), "{e}");
+    // the best greedy check is kept as a run directory without its replay, and evaluates
+    assert!(out.contains("best greedy check:"), "{out}");
+    let best: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(h.join("best/best.json")).unwrap()).unwrap();
+    let checks: Vec<(f64, f64)> = metrics_checks(&h.join("metrics.csv"));
+    assert!(!checks.is_empty(), "the config evaluates");
+    let top = checks.iter().map(|c| c.0).fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(best["success_rate"].as_f64().unwrap(), top, "{checks:?}");
+    assert!(h.join("best/checkpoint/online.safetensors").exists() && !h.join("best/checkpoint/replay.bin").exists());
+    let bs = h.join("best");
+    let e = stdout(&hal(&["eval", "high", "--checkpoint", bs.to_str().unwrap(), "--episodes", "2"]));
     assert!(e.contains("success rate") && e.contains("the trained policy"), "{e}");
     let flat = small.replace("agent = \"high\"", "agent = \"flat\"").replace("low_policy = \"oracle\"", "");
     std::fs::write(&cfg, flat).unwrap();

@@ -10,7 +10,7 @@ fn diverse() -> Vec<(Program, String)> {
 
 fn net(vs: &nn::VarStore, programs: &[(Program, String)]) -> GroundedQ {
     let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
-    GroundedQ::new(&vs.root(), &named, 5, &[32, 16], &[16, 8]).unwrap()
+    GroundedQ::new(&vs.root(), &named, 5, &[32, 16], &[16, 8], Grounding::Positions).unwrap()
 }
 
 /// A state row: x, y, the colour and shape one-hots.
@@ -64,6 +64,47 @@ fn the_grounding_finds_the_anchor_and_the_targets() {
     // a green anchor: its own colour is not among its targets (the family never asks it)
     let cyan = action(&programs, "There is a large cyan rubber cube; are there any large red rubber objects left it?");
     assert!(close(&at(cyan), &[1.0, -0.2, -0.6, 1.0, -0.5, 0.1, -0.3, 0.7]), "{:?}", at(cyan));
+}
+
+/// With `grounding = "attributes"`, φ continues with the mean colour and
+/// shape one-hots of the anchor's object and of the targets: "green
+/// objects" in the scene of [`scene`] are a sphere and a cylinder.
+#[test]
+fn the_attribute_grounding_says_what_the_targets_are() {
+    let programs = diverse();
+    let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
+    let vs = nn::VarStore::new(Device::Cpu);
+    let q = GroundedQ::new(&vs.root(), &named, 5, &[16], &[8], Grounding::Attributes).unwrap();
+    let plain = net(&nn::VarStore::new(Device::Cpu), &programs);
+    let s = Tensor::from_slice(&scene().concat()).view([1, -1]);
+    let phi = q.grounding(&s, None);
+    assert_eq!(phi.size(), [1, 240, Grounding::Attributes.width() as i64]);
+    assert_eq!(Grounding::Attributes.width(), GROUNDING + 22);
+    let red_cube =
+        action(&programs, "There is a large red rubber cube; are there any large green rubber objects right it?");
+    let g = Vec::<f32>::try_from(phi.get(0).get(red_cube as i64)).unwrap();
+    let p = Vec::<f32>::try_from(plain.grounding(&s, None).get(0).get(red_cube as i64)).unwrap();
+    assert_eq!(&g[..GROUNDING], &p[..], "the positions come first, as without attributes");
+    let (nc, ns) = (Color::ALL.len(), Shape::ALL.len());
+    let (anchor, targets) = (&g[GROUNDING..GROUNDING + nc + ns], &g[GROUNDING + nc + ns..]);
+    let mut want_a = vec![0.0; nc + ns];
+    want_a[Color::Red.index()] = 1.0;
+    want_a[nc + Shape::Cube.index()] = 1.0;
+    assert_eq!(anchor, &want_a[..], "the red cube");
+    let mut want_t = vec![0.0; nc + ns];
+    want_t[Color::Green.index()] = 1.0;
+    want_t[nc + Shape::Sphere.index()] = 0.5;
+    want_t[nc + Shape::Cylinder.index()] = 0.5;
+    assert_eq!(targets, &want_t[..], "one green sphere and one green cylinder");
+    // an absent anchor has no attributes; the targets keep theirs
+    let absent =
+        action(&programs, "There is a large purple rubber sphere; are there any large green rubber objects right it?");
+    let g = Vec::<f32>::try_from(phi.get(0).get(absent as i64)).unwrap();
+    assert!(g[GROUNDING..GROUNDING + nc + ns].iter().all(|&x| x == 0.0), "{g:?}");
+    assert_eq!(&g[GROUNDING + nc + ns..], &want_t[..]);
+    // and the Q-values are finite at every instruction
+    let qs = Vec::<f32>::try_from(q.forward(&s).view([-1])).unwrap();
+    assert!(qs.len() == 240 && qs.iter().all(|x| x.is_finite()));
 }
 
 /// The network reads a set of objects: permuting the rows leaves every
@@ -128,7 +169,10 @@ fn a_double_dqn_over_it_learns_which_grounded_instruction_pays() {
     tch::manual_seed(0);
     let cfg = TaskDqnConfig { gamma: 0.0, batch_size: 32, lr: 3e-3, target_every: 1, ..TaskDqnConfig::default() };
     let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
-    let mut l = DqnLearner::new(cfg, (-10.0, 0.0), |p| GroundedQ::new(p, &named, 5, &[32], &[32]).unwrap()).unwrap();
+    let mut l = DqnLearner::new(cfg, (-10.0, 0.0), |p| {
+        GroundedQ::new(p, &named, 5, &[32], &[32], Grounding::Positions).unwrap()
+    })
+    .unwrap();
     let width = 5 * FEATURES;
     let mut buf = ReplayBuffer::new(4096, width).unwrap();
     let states = [first.concat(), second.concat()];
@@ -159,9 +203,9 @@ fn an_instruction_that_is_not_one_hop_is_refused_by_its_text() {
     programs.push((crate::lang::parse(text).unwrap(), text.to_string()));
     let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
     let vs = nn::VarStore::new(Device::Cpu);
-    let e = GroundedQ::new(&vs.root(), &named, 5, &[8], &[8]).unwrap_err();
+    let e = GroundedQ::new(&vs.root(), &named, 5, &[8], &[8], Grounding::Positions).unwrap_err();
     assert!(e.contains(text) && e.contains("one-hop"), "{e}");
-    let e = GroundedQ::new(&vs.root(), &named[..3], 5, &[], &[8]).unwrap_err();
+    let e = GroundedQ::new(&vs.root(), &named[..3], 5, &[], &[8], Grounding::Positions).unwrap_err();
     assert!(e.contains("dqn.hidden"), "{e}");
 }
 
@@ -183,7 +227,7 @@ fn the_pair_path_updates_as_the_full_path_does() {
     let programs = diverse();
     let named: Vec<(&Program, &str)> = programs.iter().map(|(p, t)| (p, t.as_str())).collect();
     let cfg = TaskDqnConfig { gamma: 0.9, batch_size: 8, lr: 1e-3, ..TaskDqnConfig::default() };
-    let build = |p: &nn::Path| GroundedQ::new(p, &named, 5, &[16], &[16]).unwrap();
+    let build = |p: &nn::Path| GroundedQ::new(p, &named, 5, &[16], &[16], Grounding::Positions).unwrap();
     tch::manual_seed(4);
     let mut pairs = DqnLearner::new(cfg.clone(), (-10.0, 0.0), build).unwrap();
     let mut full = DqnLearner::new(cfg, (-10.0, 0.0), |p| Full(build(p))).unwrap();

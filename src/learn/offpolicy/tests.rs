@@ -301,3 +301,33 @@ fn a_resumed_masked_run_continues_bit_for_bit() {
     assert!(e.contains("masks.bin") || e.contains("action masks"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_better_check_beats_the_best_by_success_then_return() {
+    let c = |success_rate, ret| BestCheck { row: 4, steps: 500, low_steps: 2500, success_rate, ret };
+    assert!(c(0.1, -900.0).beats(None), "the first check is the best so far");
+    assert!(c(0.5, -900.0).beats(Some(&c(0.4, -100.0))), "success first");
+    assert!(c(0.5, -100.0).beats(Some(&c(0.5, -200.0))), "then return");
+    assert!(!c(0.5, -200.0).beats(Some(&c(0.5, -200.0))), "a tie keeps the earlier one");
+    assert!(!c(0.3, 0.0).beats(Some(&c(0.5, -990.0))));
+    let d = tempfile::tempdir().unwrap();
+    let best = d.path().join("best");
+    std::fs::create_dir_all(&best).unwrap();
+    assert_eq!(BestCheck::read(d.path()), None);
+    c(0.5, -120.5).write(&best).unwrap();
+    assert_eq!(BestCheck::read(d.path()), Some(c(0.5, -120.5)));
+}
+
+#[test]
+fn the_grounding_is_read_from_toml_and_belongs_to_the_grounded_network() {
+    use super::super::grounded::Grounding;
+    let t: TaskDqnConfig = toml::from_str("net = \"grounded\"\ngrounding = \"attributes\"").unwrap();
+    assert_eq!((t.net, t.grounding), (QNet::Grounded, Grounding::Attributes));
+    assert!(t.validate().is_ok());
+    let old: TaskDqnConfig = toml::from_str("net = \"grounded\"").unwrap();
+    assert_eq!(old.grounding, Grounding::Positions, "a config without the key keeps its meaning");
+    let mlp = TaskDqnConfig { grounding: Grounding::Attributes, ..TaskDqnConfig::default() };
+    assert!(mlp.validate().unwrap_err().contains("dqn.net = \"grounded\""));
+    let e = toml::from_str::<TaskDqnConfig>("grounding = \"shapes\"").unwrap_err().to_string();
+    assert!(e.contains("shapes") && e.contains("attributes"), "{e}");
+}
