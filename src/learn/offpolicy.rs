@@ -901,9 +901,7 @@ impl BestCheck {
     /// Writes `best.json` into `best_dir` (after its checkpoint and config:
     /// a kill before it leaves the previous check's record, never a better one).
     pub fn write(&self, best_dir: &Path) -> Result<(), TrainError> {
-        let p = best_dir.join("best.json");
-        std::fs::write(&p, serde_json::to_string_pretty(self).expect("serializes"))
-            .map_err(|error| TrainError::Io { path: p.display().to_string(), error })
+        super::train::write_json(&best_dir.join("best.json"), self)
     }
 }
 
@@ -1143,9 +1141,7 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             if let Some(ring) = &self.masks {
                 ring.save(&new.join("masks.bin"))?;
             }
-            let sp = new.join("state.json");
-            std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
-                .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
+            super::train::write_json(&new.join("state.json"), &self.state)
         })
     }
 
@@ -1155,9 +1151,7 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
     pub fn save_policy(&self, dir: &Path) -> Result<(), TrainError> {
         super::train::write_checkpoint(dir, |new| {
             self.learner.save(new)?;
-            let sp = new.join("state.json");
-            std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
-                .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
+            super::train::write_json(&new.join("state.json"), &self.state)
         })
     }
 

@@ -1038,9 +1038,7 @@ impl<E: LatentTaskEnv> SacTrainer<E> {
             self.agent.save(new)?;
             self.buffer.save(&new.join("replay.bin"))?;
             self.actions.save(&new.join("actions.bin"))?;
-            let sp = new.join("state.json");
-            std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
-                .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
+            super::train::write_json(&new.join("state.json"), &self.state)
         })
     }
 
@@ -1049,9 +1047,7 @@ impl<E: LatentTaskEnv> SacTrainer<E> {
     pub fn save_policy(&self, dir: &Path) -> Result<(), TrainError> {
         super::train::write_checkpoint(dir, |new| {
             self.agent.save(new)?;
-            let sp = new.join("state.json");
-            std::fs::write(&sp, serde_json::to_string_pretty(&self.state).expect("state serializes"))
-                .map_err(|error| TrainError::Io { path: sp.display().to_string(), error })
+            super::train::write_json(&new.join("state.json"), &self.state)
         })
     }
 

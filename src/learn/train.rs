@@ -176,6 +176,11 @@ pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError +
     move |error| TrainError::Io { path: path.display().to_string(), error }
 }
 
+/// Writes `value` as pretty JSON to `path` (a checkpoint's `state.json`, a `best.json`).
+pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
+    std::fs::write(path, serde_json::to_string_pretty(value).expect("a JSON value")).map_err(io_err(path))
+}
+
 /// The random stream of one cycle (`stream` separates uses).
 pub fn cycle_rng(seed: u64, stream: u64, cycle: u64) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
