@@ -16,7 +16,9 @@
 //! (docs/results/high.md): over the oracle it solves color_ordering in
 //! 43–49 % of the episodes where the MLP solves 1 %, and over the learned
 //! diverse low level 63–99 % in two seeds of three (random instructions:
-//! 28–30 %).
+//! 28–30 %). With [`Grounding::Attributes`] it solves shape_ordering in
+//! 36–52 % of the episodes in two seeds of three (random instructions 31 %,
+//! positions alone 21–29 %).
 //!
 //! **What it computes**, for a state s (rows of [`FEATURES`]: x, y, the
 //! colour one-hot, the shape one-hot, in any order) and an instruction g
