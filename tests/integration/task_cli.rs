@@ -64,8 +64,8 @@ fn a_bad_task_file_is_located() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
-#[cfg(feature = "learn")]
 /// The (success rate, return) of every greedy check in a task run's metrics.
+#[cfg(feature = "learn")]
 fn metrics_checks(p: &std::path::Path) -> Vec<(f64, f64)> {
     let text = std::fs::read_to_string(p).unwrap();
     let col = |name: &str| text.lines().next().unwrap().split(',').position(|c| c == name).unwrap();
@@ -74,6 +74,7 @@ fn metrics_checks(p: &std::path::Path) -> Vec<(f64, f64)> {
     rows.filter(|v| !v[s].is_nan()).map(|v| (v[s], v[r])).collect()
 }
 
+#[cfg(feature = "learn")]
 fn lines_of(p: &std::path::Path) -> usize {
     std::fs::read_to_string(p).unwrap().lines().count()
 }
@@ -363,7 +364,12 @@ fn the_grounded_network_trains_resumes_and_evaluates() {
         .replace("checkpoint_every = 100", "checkpoint_every = 2")
         .replace("eval_every = 100", "eval_every = 2")
         .replace("eval_episodes = 10", "eval_episodes = 1");
-    assert!(small.contains("net = \"grounded\"") && small.contains("eval_every = 2"), "{small}");
+    assert!(
+        small.contains("net = \"grounded\"")
+            && small.contains("learning_starts = 1")
+            && small.contains("eval_every = 2"),
+        "{small}"
+    );
     let d = tmp("grounded");
     let cfg = d.join("grounded.toml");
     std::fs::create_dir_all(&d).unwrap();
