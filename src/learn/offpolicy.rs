@@ -46,6 +46,7 @@ use crate::env::high::{TaskEnv, TaskStep};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -151,6 +152,40 @@ pub struct TaskDqnConfig {
     /// `positions` (where the instruction's objects are) or `attributes`
     /// (and what they are). See [`super::grounded::Grounding`].
     pub grounding: super::grounded::Grounding,
+    /// Where the Q-values start: `zero` (the network's own output at
+    /// initialisation, near 0) or `floor` (a constant offset of the target
+    /// clip's lower end, r_min/(1 − γ), added to every output). See
+    /// [`QStart`].
+    pub q_start: QStart,
+    /// Steps of reward in each stored transition: 1 (the paper's one-step
+    /// target) or n, the target r_t + γ r_{t+1} + … + γⁿ⁻¹ r_{t+n−1} +
+    /// γⁿ Q(s_{t+n}, ·). See [`TaskTrainer`]. Steps.
+    pub n_step: usize,
+}
+
+/// Where a task learner's Q-values start.
+///
+/// A task's reward is −10 at every step until it is solved, so the value of
+/// a state the policy does not solve is near r_min/(1 − γ) (−500 at γ 0.98),
+/// and a network that starts near 0 is optimistic by that much. The target
+/// network pulls the values down by a factor of γ per target update, so at γ
+/// 0.98 and a copy every 500 updates they take about 160 copies (80,000
+/// updates) to reach the floor; until then an action the policy has taken
+/// less often keeps a higher value than the ones it has learnt about, and
+/// the greedy policy moves to it. With `floor` the network learns Q −
+/// r_min/(1 − γ) instead: the values start where an unsolved state's are,
+/// and what the updates carry is how much closer to success an action
+/// brings, back from the solved states. The constant changes no argmax, so
+/// acting is the same function of the network's output; only the update's
+/// targets see it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum QStart {
+    /// the network's output is the Q-value
+    #[default]
+    Zero,
+    /// the Q-value is the network's output plus the floor r_min/(1 − γ)
+    Floor,
 }
 
 /// Which Q-network a task learner uses.
@@ -182,6 +217,8 @@ impl Default for TaskDqnConfig {
             net: QNet::Mlp,
             pair_hidden: vec![64],
             grounding: super::grounded::Grounding::Positions,
+            q_start: QStart::Zero,
+            n_step: 1,
         }
     }
 }
@@ -232,6 +269,9 @@ impl TaskDqnConfig {
         if self.pair_hidden.iter().any(|&h| h < 1) {
             return Err("dqn.pair_hidden: every width must be at least 1".into());
         }
+        if self.n_step == 0 || self.n_step > 100 {
+            return Err(format!("dqn.n_step = {} must be in 1..=100", self.n_step));
+        }
         if self.net != QNet::Grounded && self.grounding != super::grounded::Grounding::Positions {
             return Err("dqn.grounding is the grounded network's: set dqn.net = \"grounded\" too".into());
         }
@@ -244,6 +284,12 @@ impl TaskDqnConfig {
     /// The learning rate at agent step `t` (`lr`, then the schedule's steps).
     pub fn lr_at(&self, t: u64) -> f64 {
         super::ddqn::scheduled_lr(self.lr, &self.lr_schedule, t)
+    }
+
+    /// The discount of the bootstrapped value in a stored transition: γⁿ
+    /// for n-step transitions (γ for the paper's one-step ones).
+    pub fn bootstrap_discount(&self) -> f64 {
+        self.gamma.powi(self.n_step as i32)
     }
 
     /// ε at step `t` of `total`: linear from `eps_start` to `eps_end` over
@@ -411,6 +457,15 @@ impl<Q: QFunction> DqnLearner<Q> {
         self.clip
     }
 
+    /// The constant the Q-values add to the network's output
+    /// ([`QStart`]): 0, or the target clip's lower end.
+    pub fn q_offset(&self) -> f64 {
+        match self.cfg.q_start {
+            QStart::Zero => 0.0,
+            QStart::Floor => self.clip.0,
+        }
+    }
+
     /// Sets Adam's learning rate to the schedule's at agent step `step`
     /// ([`TaskDqnConfig::lr_at`]); the trainers call it before each update,
     /// so a resumed run picks the schedule up where it was.
@@ -442,6 +497,7 @@ impl<Q: QFunction> DqnLearner<Q> {
     pub fn q_values(&self, states: &[f32], batch: usize) -> Tensor {
         tch::no_grad(|| {
             self.online.forward(&Tensor::from_slice(states).to_device(self.device).view([batch as i64, -1]))
+                + self.q_offset()
         })
     }
 
@@ -481,6 +537,8 @@ impl<Q: QFunction> DqnLearner<Q> {
         let DeviceBatch { states: s, next_states: s2, actions: a, rewards: r, terminated: done, extra } =
             upload_batch(b, &[weights.unwrap_or(&[]), &masks], self.device);
         let [w, masks]: [Tensor; 2] = extra.try_into().expect("the weights and masks");
+        let offset = self.q_offset();
+        let discount = self.cfg.bootstrap_discount();
         let y = tch::no_grad(|| {
             if next_masks.is_some() && self.online.by_pairs() {
                 // the online network at the actions s′ offered only, the target at their argmax
@@ -492,17 +550,17 @@ impl<Q: QFunction> DqnLearner<Q> {
                     on.index_put_(&[Some(&rows), Some(&acts)], &self.online.forward_pairs(&s2, &rows, &acts), false);
                 let best = on.argmax(1, true);
                 let not_done: Tensor = 1.0 - &done;
-                let q = self.target.forward_at(&s2, &best);
-                return (&r + not_done * q * self.cfg.gamma).clamp(self.clip.0, self.clip.1);
+                let q = self.target.forward_at(&s2, &best) + offset;
+                return (&r + not_done * q * discount).clamp(self.clip.0, self.clip.1);
             }
             let mut on = self.online.forward(&s2);
             if next_masks.is_some() {
                 on = on.masked_fill(&masks.view([n, -1]).eq(0.0), f64::NEG_INFINITY);
             }
-            let tg = self.target.forward(&s2);
-            double_dqn_target(&r, &done, &on, &tg, self.cfg.gamma, self.clip)
+            let tg = self.target.forward(&s2) + offset;
+            double_dqn_target(&r, &done, &on, &tg, discount, self.clip)
         });
-        let q = self.online.forward_at(&s, &a);
+        let q = self.online.forward_at(&s, &a) + offset;
         let loss = match weights {
             None => q.huber_loss(&y, tch::Reduction::Mean, self.cfg.huber_delta),
             Some(_) => (q.huber_loss(&y, tch::Reduction::None, self.cfg.huber_delta) * w).mean(Kind::Float),
@@ -987,6 +1045,9 @@ pub struct TaskTrainer<E: TaskEnv, Q: QFunction> {
     pub state: TaskRunState,
     /// a second environment for evaluations (else the training one)
     pub eval_env: Option<E>,
+    /// the episode's last steps not yet stored, with `dqn.n_step` > 1:
+    /// (state, action, reward)
+    pending: VecDeque<(Vec<f32>, usize, f32)>,
 }
 
 impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
@@ -1005,7 +1066,8 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             replay.prioritized.then(|| (replay.clone(), Priorities::new(schedule.buffer_capacity, replay)));
         let masks = env.action_mask().map(|_| MaskRing::new(schedule.buffer_capacity, env.num_actions()));
         let state = TaskRunState { episodes: 0, steps: 0, low_steps: 0, updates: 0, rows: 0, wall_s: 0.0 };
-        Ok(TaskTrainer { env, learner, buffer, priorities, masks, schedule, seed, state, eval_env: None })
+        let pending = VecDeque::new();
+        Ok(TaskTrainer { env, learner, buffer, priorities, masks, schedule, seed, state, eval_env: None, pending })
     }
 
     /// Whether the step budget is spent.
@@ -1089,11 +1151,51 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         Ok(m)
     }
 
-    /// Stores a transition (no relabeling: a task has no goals to relabel with).
+    /// Counts a step and stores what it completes (no relabeling: a task has
+    /// no goals to relabel with).
+    ///
+    /// With `dqn.n_step` = n > 1 a step waits until n − 1 more have followed
+    /// it and is stored with their discounted rewards and the state after
+    /// them, so every stored transition that bootstraps does so after exactly
+    /// n steps (γⁿ, [`TaskDqnConfig::bootstrap_discount`]). At a success the
+    /// waiting steps are stored with the rewards they have, as terminal: no
+    /// value follows. At the step limit the last n − 1 steps are dropped,
+    /// since their bootstrap would be after fewer than n steps (4 % of the
+    /// steps of a failed 100-step episode at n = 5). Episodes end inside a
+    /// metrics row, so nothing waits at a checkpoint.
     fn store(&mut self, state: &[f32], a: usize, s: &TaskStep) -> Result<(), TrainError> {
         self.state.steps += 1;
         self.state.low_steps += s.low_steps as u64;
-        let label = Label { goal: 0, reward: s.reward, terminated: s.terminated };
+        let n = self.learner.config().n_step;
+        if n == 1 {
+            return self.push(state, a, s.reward, s);
+        }
+        let gamma = self.learner.config().gamma;
+        self.pending.push_back((state.to_vec(), a, s.reward));
+        let ret = |p: &VecDeque<(Vec<f32>, usize, f32)>| {
+            p.iter().rev().fold(0.0f64, |acc, &(_, _, r)| f64::from(r) + gamma * acc) as f32
+        };
+        if self.pending.len() == n {
+            let r = ret(&self.pending);
+            let (s0, a0, _) = self.pending.pop_front().expect("n steps wait");
+            self.push(&s0, a0, r, s)?;
+        }
+        if s.terminated {
+            while !self.pending.is_empty() {
+                let r = ret(&self.pending);
+                let (s0, a0, _) = self.pending.pop_front().expect("a step waits");
+                self.push(&s0, a0, r, s)?;
+            }
+        } else if s.truncated {
+            self.pending.clear();
+        }
+        Ok(())
+    }
+
+    /// Stores one transition from `state` by `a`, with return `reward`, to the
+    /// state after `s`, and the action mask there.
+    fn push(&mut self, state: &[f32], a: usize, reward: f32, s: &TaskStep) -> Result<(), TrainError> {
+        let label = Label { goal: 0, reward, terminated: s.terminated };
         self.buffer.push_step(state, a as u32, &s.state, s.truncated, &[label])?;
         let slot = self.buffer.last_slots(1);
         if let Some((_, pr)) = &mut self.priorities {

@@ -331,3 +331,143 @@ fn the_grounding_is_read_from_toml_and_belongs_to_the_grounded_network() {
     let e = toml::from_str::<TaskDqnConfig>("grounding = \"shapes\"").unwrap_err().to_string();
     assert!(e.contains("shapes") && e.contains("attributes"), "{e}");
 }
+
+/// `q_start = "floor"` adds r_min/(1 − γ) to every Q-value: the same
+/// network's actions stay the same, and the update's target and loss see the
+/// offset on both sides.
+#[test]
+fn a_floor_start_offsets_the_values_and_not_the_actions() {
+    let env = one_instruction_env();
+    let (w, n) = (env.state_width(), env.num_actions());
+    let make = |q_start| {
+        tch::manual_seed(11);
+        let cfg = TaskDqnConfig { q_start, ..small_dqn() };
+        DqnLearner::new(cfg, (-10.0, 0.0), |p| Mlp::new(&(p / "q"), w as i64, &[64, 64], n as i64)).unwrap()
+    };
+    let (mut zero, mut floor) = (make(QStart::Zero), make(QStart::Floor));
+    assert!(zero.q_offset() == 0.0 && (floor.q_offset() + 100.0).abs() < 1e-9, "{}", floor.q_offset());
+    let s = vec![0.25; w];
+    let qz = Vec::<f32>::try_from(zero.q_values(&s, 1).view([-1])).unwrap();
+    let qf = Vec::<f32>::try_from(floor.q_values(&s, 1).view([-1])).unwrap();
+    for (a, b) in qz.iter().zip(&qf) {
+        assert!((b - a + 100.0).abs() < 1e-3, "{a} {b}");
+    }
+    assert_eq!(zero.greedy(&s, None), floor.greedy(&s, None));
+    // one tuple: y = −10 + 0.9·Q_target(s′, a*) with Q = f + b; the loss is Huber(q − y)
+    let b = super::super::replay::Batch {
+        states: s.clone(),
+        next_states: vec![0.5; w],
+        actions: vec![2],
+        goals: vec![0],
+        rewards: vec![-10.0],
+        terminated: vec![0.0],
+        truncated: vec![0.0],
+    };
+    let huber = |d: f64| if d.abs() <= 1.0 { 0.5 * d * d } else { d.abs() - 0.5 };
+    let expected = |l: &DqnLearner<Mlp>| {
+        let next = Vec::<f32>::try_from(l.q_values(&b.next_states, 1).view([-1])).unwrap();
+        let a = masked_argmax(&next, &vec![true; n]);
+        let tg = tch::no_grad(|| l.target.forward(&Tensor::from_slice(&b.next_states).view([1, -1])));
+        let tg = f64::from(Vec::<f32>::try_from(tg.view([-1])).unwrap()[a]) + l.q_offset();
+        let q = f64::from(Vec::<f32>::try_from(l.q_values(&b.states, 1).view([-1])).unwrap()[2]);
+        huber(q - (-10.0 + 0.9 * tg).clamp(-100.0, 0.0))
+    };
+    let (hz, hf) = (expected(&zero), expected(&floor));
+    let (uz, uf) = (zero.update(&b, None, None).0, floor.update(&b, None, None).0);
+    assert!((uz.loss - hz).abs() < 1e-3 && (uf.loss - hf).abs() < 1e-3, "{uz:?} {hz} {uf:?} {hf}");
+    assert!(uf.q_mean < -90.0 && uz.q_mean > -10.0, "q_mean is in the task's units: {uz:?} {uf:?}");
+    // a fresh network's f is near 0: the zero start is about 10 from its target (−10 + 0.9·f′),
+    // the floor start about f − 0.9·f′ from its own (−100 + 0.9·f′)
+    assert!(hz > 5.0 && hf < 2.0, "{hz} {hf}");
+    let t: TaskDqnConfig = toml::from_str("q_start = \"floor\"").unwrap();
+    assert_eq!(t.q_start, QStart::Floor);
+    let e = toml::from_str::<TaskDqnConfig>("q_start = \"one\"").unwrap_err().to_string();
+    assert!(e.contains("one") && e.contains("floor"), "{e}");
+}
+
+/// A scripted task: the state is the step count; episode seeds that are even
+/// succeed at their 4th step, odd ones end at the step limit of 6. The
+/// reward of step t (from 1) is −t, and 0 at the success.
+struct Chain {
+    t: usize,
+    succeeds: bool,
+}
+
+impl TaskEnv for Chain {
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn state_width(&self) -> usize {
+        1
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, crate::env::EnvError> {
+        (self.t, self.succeeds) = (0, seed.is_multiple_of(2));
+        Ok(vec![0.0])
+    }
+    fn step(&mut self, _action: usize) -> Result<TaskStep, crate::env::EnvError> {
+        self.t += 1;
+        let success = self.succeeds && self.t == 4;
+        Ok(TaskStep {
+            state: vec![self.t as f32],
+            reward: if success { 0.0 } else { -(self.t as f32) },
+            terminated: success,
+            truncated: !success && self.t == 6,
+            success,
+            check: Default::default(),
+            low_steps: 1,
+            pushes: Vec::new(),
+            instruction_holds: None,
+        })
+    }
+    fn action_mask(&self) -> Option<&[bool]> {
+        None
+    }
+}
+
+/// With `n_step` = 3 every bootstrapped transition spans 3 steps, the ones
+/// a success ends are stored short and terminal, and the tail of an episode
+/// that reaches the step limit is dropped.
+#[test]
+fn n_step_transitions_carry_n_rewards_and_end_at_a_success() {
+    let stored = |n_step: usize, episode_seed: u64| {
+        let cfg = TaskDqnConfig { n_step, gamma: 0.5, ..small_dqn() };
+        let learner = DqnLearner::new(cfg, (-10.0, 0.0), |p| Mlp::new(&(p / "q"), 1, &[8], 2)).unwrap();
+        let mut sched = schedule(1000);
+        sched.learning_starts = 1000;
+        sched.log_every = 1;
+        let mut t =
+            TaskTrainer::new(Chain { t: 0, succeeds: false }, learner, sched, &PerConfig::default(), 0).unwrap();
+        t.state.episodes = (0..)
+            .find(|&e| TaskSchedule::episode_seed(0, e).is_multiple_of(2) == episode_seed.is_multiple_of(2))
+            .unwrap();
+        t.run_row(|_| {}).unwrap();
+        let b = t.buffer.gather(&(0..t.buffer.len()).collect::<Vec<_>>());
+        assert_eq!(t.state.steps, if episode_seed.is_multiple_of(2) { 4 } else { 6 }, "every step is counted");
+        (0..b.len()).map(|i| (b.states[i], b.rewards[i], b.next_states[i], b.terminated[i] != 0.0)).collect::<Vec<_>>()
+    };
+    // success at step 4: rewards −1, −2, −3, 0
+    assert_eq!(
+        stored(3, 0),
+        vec![
+            (0.0, -1.0 + 0.5 * -2.0 + 0.25 * -3.0, 3.0, false),
+            (1.0, -2.0 + 0.5 * -3.0, 4.0, true),
+            (2.0, -3.0, 4.0, true),
+            (3.0, 0.0, 4.0, true),
+        ]
+    );
+    // the step limit at 6: rewards −1 … −6; the steps from 4 and 5 would bootstrap early
+    assert_eq!(
+        stored(3, 1),
+        vec![
+            (0.0, -1.0 - 1.0 - 0.75, 3.0, false),
+            (1.0, -2.0 - 1.5 - 1.0, 4.0, false),
+            (2.0, -3.0 - 2.0 - 1.25, 5.0, false),
+            (3.0, -4.0 - 2.5 - 1.5, 6.0, false),
+        ]
+    );
+    // one step: every step as it came
+    assert_eq!(stored(1, 1).len(), 6);
+    assert_eq!(stored(1, 0)[3], (3.0, 0.0, 4.0, true));
+    assert!((TaskDqnConfig { n_step: 3, gamma: 0.5, ..small_dqn() }.bootstrap_discount() - 0.125).abs() < 1e-12);
+    assert!(TaskDqnConfig { n_step: 0, ..small_dqn() }.validate().unwrap_err().contains("dqn.n_step"));
+}
