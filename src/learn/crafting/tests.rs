@@ -320,6 +320,10 @@ fn configurations_parse_merge_and_refuse_bad_values() {
     bad.exploring_starts = 1.5;
     let e = bad.validate().unwrap_err().to_string();
     assert!(e.contains("exploring_starts = 1.5 must be in [0, 1]"), "{e}");
+    let mut bad = CraftRunConfig::defaults(CraftAgent::High);
+    bad.dqn.n_step = 3;
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("dqn.n_step = 3") && e.contains("one-step"), "{e}");
     for (agent, file) in [
         (CraftAgent::Low, include_str!("../../../configs/crafting_low.toml")),
         (CraftAgent::High, include_str!("../../../configs/crafting_high.toml")),
