@@ -192,6 +192,17 @@ pub trait TaskEnv {
     /// allows at least one action. (No default: an environment that wraps
     /// another must pass its mask on.)
     fn action_mask(&self) -> Option<&[bool]>;
+    /// The share of the task's constraint parts that hold now, in [0, 1]
+    /// (`None`: a task without parts). A wrapper must pass it on.
+    fn progress(&self) -> Option<f64> {
+        None
+    }
+}
+
+/// The share of `check`'s parts that hold (`None` without parts).
+pub fn progress_of(check: &Check) -> Option<f64> {
+    let total = check.total();
+    (total > 0).then(|| check.holding() as f64 / total as f64)
 }
 
 /// A [`TaskEnv`] of the push world: a task file's task over a scene of
@@ -584,6 +595,9 @@ impl<B: Backend, P: LowPolicy<B>> TaskEnv for HighLevelEnv<B, P> {
     fn action_mask(&self) -> Option<&[bool]> {
         (self.config.mask == InstructionMask::Open).then_some(&self.open[..])
     }
+    fn progress(&self) -> Option<f64> {
+        progress_of(&self.check())
+    }
 }
 
 impl<B: Backend, P: LowPolicy<B>> PushTaskEnv for HighLevelEnv<B, P> {
@@ -687,6 +701,9 @@ impl<B: Backend> TaskEnv for FlatEnv<B> {
     }
     fn action_mask(&self) -> Option<&[bool]> {
         None
+    }
+    fn progress(&self) -> Option<f64> {
+        progress_of(&self.task.check_graph(self.world.scene(), &self.graph))
     }
 }
 

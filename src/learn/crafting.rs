@@ -532,6 +532,12 @@ impl CraftRunConfig {
                 "dqn.net = \"grounded\" reads relation instructions in a CLEVR scene; the Crafting learners take `net` at the top level".into(),
             ));
         }
+        if self.dqn.shaping != 0.0 {
+            return Err(TrainError::Config(format!(
+                "dqn.shaping = {}: a Crafting task has no constraint parts to shape by (shaping is the push-world task learners', src/learn/offpolicy.rs)",
+                self.dqn.shaping
+            )));
+        }
         if self.dqn.n_step != 1 {
             return Err(TrainError::Config(format!(
                 "dqn.n_step = {}: the Crafting learners store one-step transitions (n-step returns are the push-world task learners', src/learn/offpolicy.rs)",

@@ -42,7 +42,7 @@ use super::encoder::BUILD_DEVICE;
 use super::per::{PerConfig, Priorities};
 use super::replay::{Batch, Label, ReplayBuffer};
 use super::train::{cycle_rng, TrainError};
-use crate::env::high::{TaskEnv, TaskStep};
+use crate::env::high::{progress_of, TaskEnv, TaskStep};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -161,6 +161,13 @@ pub struct TaskDqnConfig {
     /// target) or n, the target r_t + γ r_{t+1} + … + γⁿ⁻¹ r_{t+n−1} +
     /// γⁿ Q(s_{t+n}, ·). See [`TaskTrainer`]. Steps.
     pub n_step: usize,
+    /// Potential-based shaping (Ng, Harada & Russell 1999) of the rewards the
+    /// learner stores, c: r + c·(γ·Φ(s′) − Φ(s)), Φ the share of the task's
+    /// constraint parts that hold ([`TaskEnv::progress`]), 0 after a success
+    /// that ends the episode. 0 (the paper's): off. The optimal policies stay
+    /// the task's; the metrics and evaluations count the task's own reward.
+    /// Reward units.
+    pub shaping: f64,
 }
 
 /// Where a task learner's Q-values start.
@@ -219,6 +226,7 @@ impl Default for TaskDqnConfig {
             grounding: super::grounded::Grounding::Positions,
             q_start: QStart::Zero,
             n_step: 1,
+            shaping: 0.0,
         }
     }
 }
@@ -268,6 +276,9 @@ impl TaskDqnConfig {
         }
         if self.pair_hidden.iter().any(|&h| h < 1) {
             return Err("dqn.pair_hidden: every width must be at least 1".into());
+        }
+        if !self.shaping.is_finite() || self.shaping < 0.0 {
+            return Err(format!("dqn.shaping = {} must be 0 (off) or positive", self.shaping));
         }
         if self.n_step == 0 || self.n_step > 100 {
             return Err(format!("dqn.n_step = {} must be in 1..=100", self.n_step));
@@ -414,7 +425,8 @@ impl<Q: QFunction> std::fmt::Debug for DqnLearner<Q> {
 
 impl<Q: QFunction> DqnLearner<Q> {
     /// A learner whose networks `build` makes (once per var store); the target
-    /// starts as a copy. `rewards` = (r_min, r_max) of the task sets the clip.
+    /// starts as a copy. `rewards` = (r_min, r_max) of the task sets the clip
+    /// (its lower end lowered by `dqn.shaping`).
     pub fn new(
         cfg: TaskDqnConfig,
         rewards: (f64, f64),
@@ -428,7 +440,8 @@ impl<Q: QFunction> DqnLearner<Q> {
         target_vs.copy(&online_vs)?;
         let opt = Adam::new(&online_vs, cfg.lr);
         let h = 1.0 / (1.0 - cfg.gamma);
-        let clip = (rewards.0.min(rewards.1).min(0.0) * h, rewards.0.max(rewards.1).max(0.0) * h);
+        // a shaped return is the task's minus c·Φ(s) (the shaping telescopes), Φ in [0, 1]
+        let clip = (rewards.0.min(rewards.1).min(0.0) * h - cfg.shaping, rewards.0.max(rewards.1).max(0.0) * h);
         Ok(DqnLearner { online_vs, target_vs, online, target, opt, cfg, clip, updates: 0, device: BUILD_DEVICE })
     }
 
@@ -892,6 +905,9 @@ impl<E: TaskEnv, T: Default, F: FnMut(&E, &TaskStep) -> T> TaskEnv for Tracing<'
     fn action_mask(&self) -> Option<&[bool]> {
         self.env.action_mask()
     }
+    fn progress(&self) -> Option<f64> {
+        self.env.progress()
+    }
 }
 
 /// Success rate and mean return of some episodes.
@@ -1093,11 +1109,19 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
             let learning = e >= self.schedule.learning_starts;
             let mut state = self.env.reset(env_seed).map_err(|e| TrainError::Env(e.to_string()))?;
             let mut r = EpisodeResult::new();
+            let (c, gamma) = (self.learner.config().shaping, self.learner.config().gamma);
+            let mut phi = if c > 0.0 { self.env.progress().unwrap_or(0.0) } else { 0.0 };
             loop {
                 let eps = self.learner.config().epsilon(self.state.steps, total);
                 let a = self.learner.act(&state, n, self.env.action_mask(), eps, &mut rng);
                 let s = self.env.step(a).map_err(|e| TrainError::Env(e.to_string()))?;
-                self.store(&state, a, &s)?;
+                let mut reward = s.reward;
+                if c > 0.0 {
+                    let next = if s.terminated { 0.0 } else { progress_of(&s.check).unwrap_or(0.0) };
+                    reward += (c * (gamma * next - phi)) as f32;
+                    phi = next;
+                }
+                self.store(&state, a, reward, &s)?;
                 r.add(&s);
                 if learning && self.state.steps.is_multiple_of(self.schedule.train_every) && self.buffer.len() >= batch
                 {
@@ -1151,8 +1175,9 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
         Ok(m)
     }
 
-    /// Counts a step and stores what it completes (no relabeling: a task has
-    /// no goals to relabel with).
+    /// Counts a step and stores what it completes, `reward` being the step's
+    /// reward as the learner sees it (shaped, with `dqn.shaping`; no
+    /// relabeling: a task has no goals to relabel with).
     ///
     /// With `dqn.n_step` = n > 1 a step waits until n − 1 more have followed
     /// it and is stored with their discounted rewards and the state after
@@ -1163,15 +1188,15 @@ impl<E: TaskEnv, Q: QFunction> TaskTrainer<E, Q> {
     /// since their bootstrap would be after fewer than n steps (4 % of the
     /// steps of a failed 100-step episode at n = 5). Episodes end inside a
     /// metrics row, so nothing waits at a checkpoint.
-    fn store(&mut self, state: &[f32], a: usize, s: &TaskStep) -> Result<(), TrainError> {
+    fn store(&mut self, state: &[f32], a: usize, reward: f32, s: &TaskStep) -> Result<(), TrainError> {
         self.state.steps += 1;
         self.state.low_steps += s.low_steps as u64;
         let n = self.learner.config().n_step;
         if n == 1 {
-            return self.push(state, a, s.reward, s);
+            return self.push(state, a, reward, s);
         }
         let gamma = self.learner.config().gamma;
-        self.pending.push_back((state.to_vec(), a, s.reward));
+        self.pending.push_back((state.to_vec(), a, reward));
         let ret = |p: &VecDeque<(Vec<f32>, usize, f32)>| {
             p.iter().rev().fold(0.0f64, |acc, &(_, _, r)| f64::from(r) + gamma * acc) as f32
         };

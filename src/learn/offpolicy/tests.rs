@@ -340,11 +340,13 @@ fn a_floor_start_offsets_the_values_and_not_the_actions() {
     let env = one_instruction_env();
     let (w, n) = (env.state_width(), env.num_actions());
     let make = |q_start| {
-        tch::manual_seed(11);
         let cfg = TaskDqnConfig { q_start, ..small_dqn() };
         DqnLearner::new(cfg, (-10.0, 0.0), |p| Mlp::new(&(p / "q"), w as i64, &[64, 64], n as i64)).unwrap()
     };
     let (mut zero, mut floor) = (make(QStart::Zero), make(QStart::Floor));
+    // the same weights (the tests share libtorch's generator, so seeding does not promise them)
+    floor.online_vs.copy(&zero.online_vs).unwrap();
+    floor.target_vs.copy(&zero.target_vs).unwrap();
     assert!(zero.q_offset() == 0.0 && (floor.q_offset() + 100.0).abs() < 1e-9, "{}", floor.q_offset());
     let s = vec![0.25; w];
     let qz = Vec::<f32>::try_from(zero.q_values(&s, 1).view([-1])).unwrap();
@@ -387,10 +389,18 @@ fn a_floor_start_offsets_the_values_and_not_the_actions() {
 
 /// A scripted task: the state is the step count; episode seeds that are even
 /// succeed at their 4th step, odd ones end at the step limit of 6. The
-/// reward of step t (from 1) is −t, and 0 at the success.
+/// reward of step t (from 1) is −t, and 0 at the success. Of its 4
+/// constraint parts, min(t, 4) hold (min(t, 3) in an episode that fails).
 struct Chain {
     t: usize,
     succeeds: bool,
+}
+
+impl Chain {
+    fn check(&self) -> crate::task::Check {
+        let k = self.t.min(if self.succeeds { 4 } else { 3 });
+        crate::task::Check { parts: vec![(0..4).map(|i| i < k).collect()] }
+    }
 }
 
 impl TaskEnv for Chain {
@@ -413,7 +423,7 @@ impl TaskEnv for Chain {
             terminated: success,
             truncated: !success && self.t == 6,
             success,
-            check: Default::default(),
+            check: self.check(),
             low_steps: 1,
             pushes: Vec::new(),
             instruction_holds: None,
@@ -422,6 +432,32 @@ impl TaskEnv for Chain {
     fn action_mask(&self) -> Option<&[bool]> {
         None
     }
+    fn progress(&self) -> Option<f64> {
+        crate::env::high::progress_of(&self.check())
+    }
+}
+
+/// One episode of [`Chain`] (succeeding for an even `episode_seed`) with
+/// `cfg` at γ 0.5, and its stored transitions: (state, reward, next state,
+/// terminal), with the episode's return as the metrics count it.
+fn chain_episode(cfg: TaskDqnConfig, episode_seed: u64) -> (Vec<(f32, f32, f32, bool)>, f64) {
+    let cfg = TaskDqnConfig { gamma: 0.5, ..cfg };
+    let learner = DqnLearner::new(cfg, (-10.0, 0.0), |p| Mlp::new(&(p / "q"), 1, &[8], 2)).unwrap();
+    let mut sched = schedule(1000);
+    sched.learning_starts = 1000;
+    sched.log_every = 1;
+    let mut t = TaskTrainer::new(Chain { t: 0, succeeds: false }, learner, sched, &PerConfig::default(), 0).unwrap();
+    t.state.episodes =
+        (0..).find(|&e| TaskSchedule::episode_seed(0, e).is_multiple_of(2) == episode_seed.is_multiple_of(2)).unwrap();
+    let m = t.run_row(|_| {}).unwrap();
+    let b = t.buffer.gather(&(0..t.buffer.len()).collect::<Vec<_>>());
+    assert_eq!(t.state.steps, if episode_seed.is_multiple_of(2) { 4 } else { 6 }, "every step is counted");
+    let tuples = (0..b.len()).map(|i| (b.states[i], b.rewards[i], b.next_states[i], b.terminated[i] != 0.0));
+    (tuples.collect(), m.ret)
+}
+
+fn stored_steps(cfg: TaskDqnConfig, episode_seed: u64) -> Vec<(f32, f32, f32, bool)> {
+    chain_episode(cfg, episode_seed).0
 }
 
 /// With `n_step` = 3 every bootstrapped transition spans 3 steps, the ones
@@ -429,22 +465,7 @@ impl TaskEnv for Chain {
 /// that reaches the step limit is dropped.
 #[test]
 fn n_step_transitions_carry_n_rewards_and_end_at_a_success() {
-    let stored = |n_step: usize, episode_seed: u64| {
-        let cfg = TaskDqnConfig { n_step, gamma: 0.5, ..small_dqn() };
-        let learner = DqnLearner::new(cfg, (-10.0, 0.0), |p| Mlp::new(&(p / "q"), 1, &[8], 2)).unwrap();
-        let mut sched = schedule(1000);
-        sched.learning_starts = 1000;
-        sched.log_every = 1;
-        let mut t =
-            TaskTrainer::new(Chain { t: 0, succeeds: false }, learner, sched, &PerConfig::default(), 0).unwrap();
-        t.state.episodes = (0..)
-            .find(|&e| TaskSchedule::episode_seed(0, e).is_multiple_of(2) == episode_seed.is_multiple_of(2))
-            .unwrap();
-        t.run_row(|_| {}).unwrap();
-        let b = t.buffer.gather(&(0..t.buffer.len()).collect::<Vec<_>>());
-        assert_eq!(t.state.steps, if episode_seed.is_multiple_of(2) { 4 } else { 6 }, "every step is counted");
-        (0..b.len()).map(|i| (b.states[i], b.rewards[i], b.next_states[i], b.terminated[i] != 0.0)).collect::<Vec<_>>()
-    };
+    let stored = |n_step: usize, episode_seed: u64| stored_steps(TaskDqnConfig { n_step, ..small_dqn() }, episode_seed);
     // success at step 4: rewards −1, −2, −3, 0
     assert_eq!(
         stored(3, 0),
@@ -470,4 +491,29 @@ fn n_step_transitions_carry_n_rewards_and_end_at_a_success() {
     assert_eq!(stored(1, 0)[3], (3.0, 0.0, 4.0, true));
     assert!((TaskDqnConfig { n_step: 3, gamma: 0.5, ..small_dqn() }.bootstrap_discount() - 0.125).abs() < 1e-12);
     assert!(TaskDqnConfig { n_step: 0, ..small_dqn() }.validate().unwrap_err().contains("dqn.n_step"));
+}
+
+/// `shaping` = c adds c·(γ·Φ(s′) − Φ(s)) to each stored reward, Φ the share
+/// of constraint parts held and 0 after the success; the metrics keep the
+/// task's return, and the target's floor moves down by c.
+#[test]
+fn shaping_adds_the_potential_difference_and_leaves_the_metrics_alone() {
+    let shaped = TaskDqnConfig { shaping: 4.0, ..small_dqn() };
+    // success at step 4; parts 0 → 1/4 → 2/4 → 3/4 → (terminal) 0
+    let (tuples, ret) = chain_episode(shaped.clone(), 0);
+    let rewards: Vec<f32> = tuples.iter().map(|t| t.1).collect();
+    assert_eq!(rewards, vec![-1.0 + 0.5, -2.0, -3.0 - 0.5, -3.0]);
+    assert_eq!(ret, -6.0, "the task's own return");
+    // with 2-step transitions the shaped rewards are summed as they are
+    let two = stored_steps(TaskDqnConfig { n_step: 2, ..shaped.clone() }, 0);
+    assert_eq!(two[0].1, -0.5 + 0.5 * -2.0);
+    // a failed episode: Φ stays at 3/4 from step 3, so the later steps carry c·(γ − 1)·3/4
+    let (tuples, ret) = chain_episode(shaped.clone(), 1);
+    assert_eq!(tuples[4].1, -5.0 + 4.0 * (0.5 * 0.75 - 0.75));
+    assert_eq!(ret, -21.0);
+    assert_eq!(stored_steps(small_dqn(), 0)[0].1, -1.0, "off by default");
+    let l = DqnLearner::new(TaskDqnConfig { gamma: 0.5, ..shaped }, (-10.0, 0.0), |p| Mlp::new(&(p / "q"), 1, &[8], 2))
+        .unwrap();
+    assert_eq!(l.clip(), (-24.0, 0.0));
+    assert!(TaskDqnConfig { shaping: -1.0, ..small_dqn() }.validate().unwrap_err().contains("dqn.shaping = -1"));
 }
