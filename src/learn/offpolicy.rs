@@ -184,7 +184,9 @@ pub struct TaskDqnConfig {
 /// and what the updates carry is how much closer to success an action
 /// brings, back from the solved states. The constant changes no argmax, so
 /// acting is the same function of the network's output; only the update's
-/// targets see it.
+/// targets see it. Measured on the diverse tasks (docs/results/high.md), it
+/// learns less than the zero start: what the zero start learns there, it
+/// learns while its values are still optimistic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum QStart {
