@@ -177,9 +177,10 @@ pub struct TaskDqnConfig {
 /// and a network that starts near 0 is optimistic by that much. The target
 /// network pulls the values down by a factor of γ per target update, so at γ
 /// 0.98 and a copy every 500 updates they take about 160 copies (80,000
-/// updates) to reach the floor; until then an action the policy has taken
-/// less often keeps a higher value than the ones it has learnt about, and
-/// the greedy policy moves to it. With `floor` the network learns Q −
+/// updates) to reach the floor; until then, the hypothesis behind `floor`
+/// went, an action the policy has taken less often keeps a higher value
+/// than the ones it has learnt about, and the greedy policy moves to it.
+/// With `floor` the network learns Q −
 /// r_min/(1 − γ) instead: the values start where an unsolved state's are,
 /// and what the updates carry is how much closer to success an action
 /// brings, back from the solved states. The constant changes no argmax, so
